@@ -1,0 +1,198 @@
+"""Posed bodies: a clip turned into per-frame vertices, joints, parts, a fixed sample and a skeleton."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from mannequin import Mannequin
+from mannequin import _io as mannequin_io
+
+from paak.body import smplx
+from paak.body.parts import label_parts
+from paak.body.sampling import farthest_point_sample
+from paak.body.skinning import skin, weight_matrix
+from paak.io.clips import Clip
+
+NUM_BODY_JOINTS = 22
+SKIN_INFLUENCES = 4
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """What a skinned export needs: vertices[t] = sum_k w_k * world[t, j_k] @ inverse_bind[j_k] @ bind."""
+
+    joint_names: tuple[str, ...]
+    parents: np.ndarray
+    world_transforms: np.ndarray
+    inverse_bind: np.ndarray
+    bind_vertices: np.ndarray
+    skin_joints: np.ndarray
+    skin_weights: np.ndarray
+
+    def skinned_vertices(self) -> np.ndarray:
+        """Vertices [T, N, 3] by linear blend skinning of the bind mesh."""
+        weights = weight_matrix(self.skin_joints, self.skin_weights, len(self.joint_names))
+        return skin(self.world_transforms, self.inverse_bind, self.bind_vertices, weights)
+
+
+@dataclass(frozen=True)
+class BodySequence:
+    """A posed body per frame in clip coordinates (z up, metres)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    joints: np.ndarray
+    parts: np.ndarray
+    sample: np.ndarray
+    fps: float
+    source_frames: np.ndarray
+    skeleton: Skeleton | None = None
+
+    @property
+    def sampled_vertices(self) -> np.ndarray:
+        """Vertices of the fixed downsampled set [T, M, 3]."""
+        return self.vertices[:, self.sample]
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames."""
+        return len(self.vertices)
+
+
+class MannequinBody:
+    """The mannequin-x wooden body for one SMPL-X shape, posed from AMASS parameters in batches."""
+
+    def __init__(self, betas: np.ndarray | None = None) -> None:
+        shape = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32)[:10]
+        self.model = Mannequin("wooden", shape=shape, flat_hand_mean=True)
+        self.hand_mean = mannequin_io.load_calibration().hand_mean.astype(np.float32)
+        joints = np.asarray(self.model._skin_joint_indices)
+        self.skin_joints = joints.astype(np.int64)
+        self.skin_weights = np.asarray(self.model._skin_weights, np.float32)
+        self.bind_vertices = np.asarray(self.model._identity["skin_vertices"], np.float32)
+        bind_positions = np.asarray(self.model._identity["skin_bind_positions"], np.float64)
+        self.inverse_bind = np.tile(np.eye(4), (len(bind_positions), 1, 1))
+        self.inverse_bind[:, :3, 3] = -bind_positions
+        self.weights = weight_matrix(self.skin_joints, self.skin_weights, len(bind_positions))
+
+    @property
+    def faces(self) -> np.ndarray:
+        """Triangle indices [F, 3]."""
+        return np.asarray(self.model.faces, np.int64)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of all skeleton joints (SMPL-X names, body joints first)."""
+        return self.model.joint_names
+
+    def transforms(self, poses: np.ndarray, trans: np.ndarray) -> np.ndarray:
+        """World joint transforms [T, J, 4, 4] for AMASS poses [T, 165] and translations [T, 3]."""
+        poses = np.asarray(poses, np.float64)
+        return self.model.forward_skeleton(
+            body_pose=poses[:, 3:66].reshape(-1, 21, 3),
+            head_pose=np.zeros((len(poses), 3, 3)),
+            hand_pose=poses[:, 75:165].reshape(-1, 30, 3),
+            pelvis_rotation=poses[:, :3],
+            global_translation=np.asarray(trans, np.float64),
+        )
+
+    def vertices(self, transforms: np.ndarray, subset: np.ndarray | None = None) -> np.ndarray:
+        """Skinned vertices [T, N, 3] (or only ``subset`` of them) for world joint transforms."""
+        if subset is None:
+            return skin(transforms, self.inverse_bind, self.bind_vertices, self.weights)
+        return skin(transforms, self.inverse_bind, self.bind_vertices[subset], self.weights[subset])
+
+    def rest_joints(self) -> np.ndarray:
+        """Body joint positions [22, 3] in the rest pose."""
+        zeros = np.zeros((1, 165))
+        return self.transforms(zeros, np.zeros((1, 3)))[0, :NUM_BODY_JOINTS, :3, 3]
+
+    def skeleton(self, transforms: np.ndarray) -> Skeleton:
+        """The export skeleton for these world transforms."""
+        return Skeleton(
+            joint_names=self.joint_names,
+            parents=np.asarray(self.model.parents, np.int64),
+            world_transforms=transforms.astype(np.float32),
+            inverse_bind=self.inverse_bind.astype(np.float32),
+            bind_vertices=self.bind_vertices,
+            skin_joints=self.skin_joints,
+            skin_weights=self.skin_weights,
+        )
+
+
+def pose_clip(clip: Clip, body_model: str | os.PathLike[str] | None = None) -> BodySequence:
+    """Pose a clip: SMPL-X parameters with the mannequin (or SMPL-X files at ``body_model``), or a mesh."""
+    if clip.kind == "mesh":
+        return _mesh_sequence(clip)
+    if body_model is None:
+        return _mannequin_sequence(clip)
+    return _smplx_sequence(clip, smplx.load_smplx_model(body_model, clip.gender))
+
+
+def _mannequin_sequence(clip: Clip) -> BodySequence:
+    body = MannequinBody(clip.betas)
+    transforms = body.transforms(clip.poses, clip.trans)
+    rest = body.bind_vertices
+    return BodySequence(
+        vertices=body.vertices(transforms),
+        faces=body.faces,
+        joints=transforms[:, :NUM_BODY_JOINTS, :3, 3].astype(np.float32),
+        parts=label_parts(rest, body.rest_joints()),
+        sample=_mannequin_sample(),
+        fps=clip.fps,
+        source_frames=clip.source_frames,
+        skeleton=body.skeleton(transforms),
+    )
+
+
+@lru_cache(maxsize=1)
+def _mannequin_sample() -> np.ndarray:
+    # Sampled once on the mean-shape rest mesh so every mannequin clip shares the same vertex set.
+    return farthest_point_sample(MannequinBody().bind_vertices)
+
+
+def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:
+    poses = clip.poses.astype(np.float64)
+    vertices, world, rest_vertices = smplx.forward(model, poses, clip.trans.astype(np.float64), clip.betas)
+    _, rest_joints = smplx.shaped(model, clip.betas)
+    strongest = np.argsort(model.weights, axis=1)[:, -SKIN_INFLUENCES:]
+    weights = np.take_along_axis(model.weights, strongest, axis=1)
+    inverse_bind = np.tile(np.eye(4), (smplx.NUM_JOINTS, 1, 1))
+    inverse_bind[:, :3, 3] = -rest_joints
+    skeleton = Skeleton(
+        joint_names=tuple(f"joint_{index}" for index in range(smplx.NUM_JOINTS)),
+        parents=model.parents,
+        world_transforms=world.astype(np.float32),
+        inverse_bind=inverse_bind.astype(np.float32),
+        bind_vertices=rest_vertices.astype(np.float32),
+        skin_joints=strongest.astype(np.int64),
+        skin_weights=(weights / weights.sum(axis=1, keepdims=True)).astype(np.float32),
+    )
+    return BodySequence(
+        vertices=vertices.astype(np.float32),
+        faces=model.faces,
+        joints=world[:, :NUM_BODY_JOINTS, :3, 3].astype(np.float32),
+        parts=label_parts(rest_vertices, rest_joints[:NUM_BODY_JOINTS]),
+        sample=farthest_point_sample(model.v_template),
+        fps=clip.fps,
+        source_frames=clip.source_frames,
+        skeleton=skeleton,
+    )
+
+
+def _mesh_sequence(clip: Clip) -> BodySequence:
+    vertices = clip.vertices
+    parts = clip.parts if clip.parts is not None else label_parts(vertices[0], clip.joints[0])
+    return BodySequence(
+        vertices=vertices,
+        faces=clip.faces,
+        joints=clip.joints,
+        parts=parts,
+        sample=farthest_point_sample(vertices[0]),
+        fps=clip.fps,
+        source_frames=clip.source_frames,
+        skeleton=None,
+    )

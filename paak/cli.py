@@ -1,0 +1,267 @@
+"""The ``paak`` command (design 5): info, weights, place, evaluate, demo."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from paak import __version__
+from paak.classes import CLASS_NAMES
+from paak.errors import InputError
+from paak.io.atomic import write_json, write_npz
+
+SCENE_SUFFIXES = (".glb", ".gltf", ".ply", ".obj")
+PROGRESS_DELAY_S = 1.0
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, as for every user error
+        sys.stderr.write(f"paak: {message}\n")
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="paak", description="Place human animations into 3D scenes (PAAK).")
+    parser.add_argument("--version", action="version", version=f"paak {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    info = commands.add_parser("info", help="describe a scene or a clip")
+    info.add_argument("path")
+    info.add_argument("--scale", type=float, default=1.0, help="unit scale for scenes")
+
+    weights = commands.add_parser("weights", help="per-frame keyframe weights of a clip")
+    weights.add_argument("clip")
+    weights.add_argument("--json", dest="json_out")
+    weights.add_argument("--body-model")
+
+    place = commands.add_parser("place", help="place a clip in a scene")
+    _placement_arguments(place)
+    place.add_argument("--json", dest="json_out")
+    place.add_argument("--npz", dest="npz_out")
+
+    evaluate = commands.add_parser("evaluate", help="metrics of a placement")
+    evaluate.add_argument("scene")
+    evaluate.add_argument("clip")
+    evaluate.add_argument("--placement", required=True)
+    evaluate.add_argument("--json", dest="json_out")
+    evaluate.add_argument("--body-model")
+    evaluate.add_argument("--scale", type=float, default=1.0)
+
+    demo = commands.add_parser("demo", help="place the demo clip in the demo scene, headless")
+    demo.add_argument("--out", default="paak-demo")
+    return parser
+
+
+def _placement_arguments(parser: argparse.ArgumentParser) -> None:
+    from paak.keyframes.weights import METHODS
+
+    parser.add_argument("scene")
+    parser.add_argument("clip")
+    parser.add_argument("--method", choices=METHODS, default="geometric")
+    parser.add_argument("--keyframes", help='JSON: {"weights": [...]} or {"pins": {"frame": weight}}')
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--body-model", help="folder or file of real SMPL-X model files")
+    parser.add_argument("--scale", type=float, default=1.0, help="unit scale of the scene")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    handlers = {"info": _info, "weights": _weights, "place": _place, "evaluate": _evaluate, "demo": _demo}
+    try:
+        return handlers[args.command](args)
+    except InputError as error:
+        sys.stderr.write(f"paak: {error}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("paak: interrupted\n")
+        return 130
+
+
+def _is_scene(path: str) -> bool:
+    return Path(path).suffix.lower() in SCENE_SUFFIXES
+
+
+def _load_scene(path: str, scale: float = 1.0):
+    from paak.scene import load_scene
+
+    return load_scene(path, scale=scale)
+
+
+def _info(args: argparse.Namespace) -> int:
+    if _is_scene(args.path):
+        scene = _load_scene(args.path, args.scale)
+        mesh = scene.mesh
+        counts = Counter(CLASS_NAMES[c] for c in mesh.object_classes)
+        low, high = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+        print(f"scene: {args.path}")
+        print(f"objects: {len(mesh.object_names)}  triangles: {len(mesh.faces)}")
+        print("classes: " + ", ".join(f"{name} x{count}" for name, count in sorted(counts.items())))
+        print(f"bounding box (m, z up): min {np.round(low, 3).tolist()}  max {np.round(high, 3).tolist()}")
+        print(f"grid: {scene.sdf.shape} cells of {scene.cell} m")
+        for warning in mesh.warnings:
+            print(f"warning: {warning}")
+        return 0
+    from paak.pipeline import prepare_clip
+
+    prepared = prepare_clip(args.path)
+    clip, body = prepared.clip, prepared.body
+    frames = clip.num_frames
+    low = body.vertices.reshape(-1, 3).min(axis=0)
+    high = body.vertices.reshape(-1, 3).max(axis=0)
+    postures = Counter(prepared.interactions.posture_names)
+    print(f"clip: {args.path} ({clip.kind})")
+    print(f"frames: {frames} at {clip.fps:g} fps (source {clip.source_fps:g} fps, "
+          f"{len(np.unique(clip.source_frames))} source frames)  duration: {frames / clip.fps:.2f} s")
+    print(f"body: {body.vertices.shape[1]} vertices, {len(body.sample)} sampled")
+    print(f"bounding box (m, z up): min {np.round(low, 3).tolist()}  max {np.round(high, 3).tolist()}")
+    print("postures: " + ", ".join(f"{name} x{count}" for name, count in postures.most_common()))
+    return 0
+
+
+def _weights(args: argparse.Namespace) -> int:
+    from paak.pipeline import prepare_clip, weigh
+
+    prepared = prepare_clip(args.clip, args.body_model)
+    weights = weigh(prepared, "geometric")
+    g = weights.geometric
+    labels = prepared.interactions.class_labels
+    dominant = [CLASS_NAMES[_frame_dominant(row)] for row in labels]
+    record = {
+        "clip": prepared.clip.path,
+        "frames": prepared.clip.source_frames.tolist(),
+        "fps": prepared.clip.fps,
+        "dominant_class": CLASS_NAMES[g.dominant_class],
+        "W_s": g.W_s.tolist(),
+        "W_m": g.W_m.tolist(),
+        "K_g": g.K_g.tolist(),
+        "frame_class": dominant,
+        "posture": prepared.interactions.posture_names,
+    }
+    if args.json_out:
+        write_json(args.json_out, record)
+    else:
+        print(f"{'frame':>5} {'posture':<10} {'class':<10} {'W_s':>6} {'W_m':>7} {'K_g':>6}")
+        for t in range(len(g.K_g)):
+            print(f"{t:>5} {record['posture'][t]:<10} {dominant[t]:<10} {g.W_s[t]:>6.0f} "
+                  f"{g.W_m[t]:>7.4f} {g.K_g[t]:>6.3f}")
+    return 0
+
+
+def _frame_dominant(labels: np.ndarray) -> int:
+    """The most frequent non-void label of one frame (floor counts here), or void."""
+    counts = np.bincount(labels, minlength=len(CLASS_NAMES))
+    counts[0] = 0
+    return int(counts.argmax()) if counts.any() else 0
+
+
+class _TerminalProgress:
+    """A progress bar that appears only when the placement takes longer than a second."""
+
+    def __init__(self) -> None:
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=100, delay=PROGRESS_DELAY_S, unit="%", file=sys.stderr,
+                         bar_format="{l_bar}{bar}| {elapsed} {postfix}", leave=False)
+
+    def __call__(self, progress) -> None:
+        if progress.phase == "score":
+            fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
+            self._bar.set_description("scoring candidates")
+        else:
+            fraction = 0.5 + 0.5 * (progress.iteration + 1) / 60
+            self._bar.set_description("refining seeds")
+        self._bar.n = min(100, round(100 * fraction))
+        if progress.best is not None:
+            self._bar.set_postfix_str(f"best E={progress.best.energy:.3g}", refresh=False)
+        self._bar.refresh()
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def _place(args: argparse.Namespace) -> int:
+    from paak.pipeline import placed_vertices, placement_record, prepare_clip, run_placement, weigh
+    from paak.placement import SearchSettings
+
+    started = time.perf_counter()
+    scene = _load_scene(args.scene, args.scale)
+    scene_loaded = time.perf_counter()
+    prepared = prepare_clip(args.clip, args.body_model)
+    weighed_at = time.perf_counter()
+    weights = weigh(prepared, args.method, args.keyframes)
+    keyframes_at = time.perf_counter()
+    bar = _TerminalProgress()
+    try:
+        outcome = run_placement(scene, prepared, weights, SearchSettings(seed=args.seed), bar)
+    finally:
+        bar.close()
+    timings = {
+        "load": (scene_loaded - started) + prepared.timings_s["load"],
+        "interactions": prepared.timings_s["interactions"],
+        "keyframes": keyframes_at - weighed_at,
+        "search": outcome.timings_s["search"],
+        "refine": outcome.timings_s["refine"],
+    }
+    timings["total"] = time.perf_counter() - started
+    record = placement_record(args.scene, prepared, outcome, timings)
+    if args.json_out:
+        write_json(args.json_out, record)
+    if args.npz_out:
+        write_npz(args.npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
+                  faces=prepared.body.faces, frames=prepared.clip.source_frames)
+    best = outcome.result.best
+    metrics = outcome.metrics
+    print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
+          f"translation {np.round(best.translation, 3).tolist()} yaw {best.yaw_deg:.1f} deg "
+          f"energy {best.energy:.4g}")
+    print(f"metrics: non-collision {metrics.non_collision:.3f}  contact {metrics.contact:.3f}  "
+          f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
+          f"({timings['total']:.2f} s)")
+    return 0
+
+
+def _read_placement(path: str) -> np.ndarray:
+    try:
+        data = json.loads(Path(path).read_text())
+        transform = np.asarray(data["transform"], dtype=float)
+    except FileNotFoundError:
+        raise InputError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(path, f"not a readable JSON file ({error})") from None
+    except (KeyError, TypeError, ValueError):
+        raise InputError(path, 'expected a placement JSON with a 4x4 "transform"') from None
+    if transform.shape != (4, 4) or not np.isfinite(transform).all():
+        raise InputError(path, f'"transform" must be a finite 4x4 matrix, got shape {transform.shape}')
+    return transform
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from paak.metrics import evaluate
+    from paak.pipeline import prepare_clip
+
+    transform = _read_placement(args.placement)
+    scene = _load_scene(args.scene, args.scale)
+    prepared = prepare_clip(args.clip, args.body_model)
+    metrics = evaluate(scene, prepared.body, prepared.interactions, transform).as_dict()
+    if args.json_out:
+        write_json(args.json_out, {"scene": args.scene, "clip": args.clip, "metrics": metrics})
+    print("  ".join(f"{name} {value:.3f}" for name, value in metrics.items()))
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from paak.pipeline import DEMO_CLIP, DEMO_SCENE
+
+    out = Path(args.out)
+    return _place(argparse.Namespace(
+        scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method="geometric", keyframes=None, seed=0,
+        body_model=None, scale=1.0, json_out=str(out / "placement.json"), npz_out=None,
+    ))
+
+

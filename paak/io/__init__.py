@@ -1,0 +1,1 @@
+"""Readers for user files: animation clips and scenes."""

@@ -1,0 +1,54 @@
+"""Atomic file writes: a temporary file beside the target, then a rename, so no half-written output."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+
+@contextmanager
+def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path in the target's folder; on success it replaces ``path``."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or target.suffix,
+                                         dir=target.parent)
+    os.close(handle)
+    try:
+        yield Path(temporary)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def write_atomic(path: str | Path, write: Callable[[IO[bytes]], Any]) -> None:
+    """Call ``write`` on a binary file object that becomes ``path`` only if it returns."""
+    with atomic_path(path) as temporary, open(temporary, "wb") as stream:
+        write(stream)
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write JSON atomically, converting numpy arrays and scalars."""
+    text = json.dumps(data, indent=2, default=_plain)
+    write_atomic(path, lambda stream: stream.write(text.encode()))
+
+
+def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """Write an uncompressed npz atomically."""
+    write_atomic(path, lambda stream: np.savez(stream, **arrays))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")

@@ -1,0 +1,289 @@
+"""Clip readers: AMASS-style SMPL-X parameter .npz and mesh-sequence .npz, resampled to a common rate."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from paak.errors import InputError
+
+POSE_DIM = 165
+SMPLH_DIM = 156
+BODY_DIM = 66
+NUM_BETAS = 10
+NUM_BODY_JOINTS = 22
+DEFAULT_FPS = 30.0
+F32 = np.float32
+FRAME_RATE_KEYS = ("mocap_frame_rate", "mocap_framerate")
+
+
+@dataclass(frozen=True)
+class Clip:
+    """A motion clip as loaded: SMPL-X parameters (``kind == "smplx"``) or a mesh sequence (``"mesh"``)."""
+
+    path: str
+    kind: str
+    fps: float
+    source_fps: float
+    source_frames: np.ndarray
+    poses: np.ndarray | None = None
+    trans: np.ndarray | None = None
+    betas: np.ndarray | None = None
+    gender: str = "neutral"
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+    joints: np.ndarray | None = None
+    parts: np.ndarray | None = None
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames after resampling."""
+        return len(self.source_frames)
+
+
+def load_clip(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> Clip:
+    """Read a SMPL-X parameter or mesh-sequence .npz and resample it to ``fps``."""
+    data = _read_npz(path)
+    if "poses" in data:
+        return _smplx_clip(path, data, fps)
+    if "vertices" in data:
+        return _mesh_clip(path, data, fps)
+    raise InputError(path, "missing key 'poses' (SMPL-X parameters) or 'vertices' (mesh sequence)")
+
+
+def save_clip_npz(
+    path: str | os.PathLike[str],
+    poses: np.ndarray,
+    trans: np.ndarray,
+    betas: np.ndarray,
+    fps: float,
+    gender: str = "neutral",
+) -> None:
+    """Write an AMASS-layout SMPL-X .npz atomically (a temporary file renamed into place)."""
+    arrays = {
+        "poses": np.asarray(poses, np.float32),
+        "trans": np.asarray(trans, np.float32),
+        "betas": np.asarray(betas, np.float32),
+        "mocap_frame_rate": np.float64(fps),
+        "gender": np.array(gender),
+    }
+    _write_atomically(path, arrays)
+
+
+def save_mesh_clip_npz(
+    path: str | os.PathLike[str],
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    joints: np.ndarray,
+    fps: float,
+    parts: np.ndarray | None = None,
+) -> None:
+    """Write a mesh-sequence .npz atomically."""
+    arrays = {
+        "vertices": np.asarray(vertices, np.float32),
+        "faces": np.asarray(faces, np.int32),
+        "joints": np.asarray(joints, np.float32),
+        "fps": np.float64(fps),
+    }
+    if parts is not None:
+        arrays["parts"] = np.asarray(parts, np.int8)
+    _write_atomically(path, arrays)
+
+
+def _write_atomically(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> None:
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            np.savez_compressed(stream, **arrays)
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, target)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    if not Path(path).is_file():
+        raise InputError(path, "file not found")
+    try:
+        archive = np.load(path, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise InputError(path, "not an .npz archive (it holds a single array)")
+        with archive:
+            return {key: archive[key] for key in archive.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
+        if isinstance(error, InputError):
+            raise
+        raise InputError(path, f"not a readable .npz archive ({type(error).__name__}: {error})") from None
+
+
+def _smplx_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: float) -> Clip:
+    poses = _numeric(path, data, "poses", ndim=2)
+    if poses.shape[1] < BODY_DIM:
+        raise InputError(path, f"'poses' has shape {poses.shape}, expected [T, 165], [T, 156] or [T, >=66]")
+    poses = _pad_poses(poses[:, :POSE_DIM])
+    frames = _frame_count(path, poses)
+    trans = _numeric(path, data, "trans", ndim=2)
+    if trans.shape != (frames, 3):
+        raise InputError(path, f"'trans' has shape {trans.shape}, expected {(frames, 3)}")
+    betas = _numeric(path, data, "betas").reshape(-1)[:NUM_BETAS]
+    betas = np.pad(betas, (0, NUM_BETAS - len(betas)))
+    source_fps = _frame_rate(path, data, FRAME_RATE_KEYS)
+    for key, values in (("poses", poses), ("trans", trans), ("betas", betas[None])):
+        _check_finite(path, key, values)
+    times, source_frames = _resample_times(frames, source_fps, fps)
+    return Clip(
+        path=str(path),
+        kind="smplx",
+        fps=float(fps),
+        source_fps=source_fps,
+        source_frames=source_frames,
+        poses=_slerp_axis_angles(poses.reshape(frames, -1, 3), times).reshape(-1, POSE_DIM).astype(F32),
+        trans=_lerp(trans, times).astype(np.float32),
+        betas=betas.astype(np.float32),
+        gender=_gender(data),
+    )
+
+
+def _mesh_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: float) -> Clip:
+    vertices = _numeric(path, data, "vertices", ndim=3)
+    if vertices.shape[2] != 3:
+        raise InputError(path, f"'vertices' has shape {vertices.shape}, expected [T, N, 3]")
+    frames = _frame_count(path, vertices)
+    count = vertices.shape[1]
+    faces = _numeric(path, data, "faces", ndim=2)
+    if faces.shape[1] != 3 or len(faces) == 0:
+        raise InputError(path, f"'faces' has shape {faces.shape}, expected [F, 3] with F > 0")
+    if not np.issubdtype(faces.dtype, np.integer):
+        raise InputError(path, f"'faces' must hold integers, got {faces.dtype}")
+    if faces.min() < 0 or faces.max() >= count:
+        bounds = f"[{faces.min()}, {faces.max()}]"
+        raise InputError(path, f"'faces' indices must lie in [0, {count - 1}], got {bounds}")
+    joints = _numeric(path, data, "joints", ndim=3)
+    if joints.shape != (frames, NUM_BODY_JOINTS, 3):
+        raise InputError(path, f"'joints' has shape {joints.shape}, expected {(frames, NUM_BODY_JOINTS, 3)}")
+    source_fps = _frame_rate(path, data, ("fps",))
+    for key, values in (("vertices", vertices), ("joints", joints)):
+        _check_finite(path, key, values)
+    times, source_frames = _resample_times(frames, source_fps, fps)
+    return Clip(
+        path=str(path),
+        kind="mesh",
+        fps=float(fps),
+        source_fps=source_fps,
+        source_frames=source_frames,
+        vertices=_lerp(vertices, times).astype(np.float32),
+        faces=faces.astype(np.int64),
+        joints=_lerp(joints, times).astype(np.float32),
+        parts=_parts(path, data, count),
+    )
+
+
+def _numeric(
+    path: str | os.PathLike[str], data: dict[str, np.ndarray], key: str, ndim: int | None = None
+) -> np.ndarray:
+    if key not in data:
+        raise InputError(path, f"missing key '{key}'")
+    values = data[key]
+    if not (np.issubdtype(values.dtype, np.number) or values.dtype == bool):
+        raise InputError(path, f"'{key}' must be numeric, got dtype {values.dtype}")
+    if ndim is not None and values.ndim != ndim:
+        raise InputError(path, f"'{key}' has shape {values.shape}, expected {ndim} dimensions")
+    return values
+
+
+def _pad_poses(poses: np.ndarray) -> np.ndarray:
+    # SMPL-H stores hands right after the body (no jaw/eyes); SMPL-X puts jaw and eyes in between.
+    if poses.shape[1] == SMPLH_DIM:
+        poses = np.concatenate((poses[:, :BODY_DIM], np.zeros((len(poses), 9)), poses[:, BODY_DIM:]), axis=1)
+    return np.pad(poses.astype(np.float64), ((0, 0), (0, POSE_DIM - poses.shape[1])))
+
+
+def _frame_count(path: str | os.PathLike[str], values: np.ndarray) -> int:
+    if len(values) == 0:
+        raise InputError(path, "the clip has zero frames")
+    return len(values)
+
+
+def _frame_rate(path: str | os.PathLike[str], data: dict[str, np.ndarray], keys: tuple[str, ...]) -> float:
+    key = next((key for key in keys if key in data), None)
+    if key is None:
+        raise InputError(path, f"missing frame rate (key {' or '.join(repr(k) for k in keys)})")
+    values = data[key]
+    if values.size != 1 or not np.issubdtype(values.dtype, np.number):
+        raise InputError(path, f"'{key}' must be one number, got {values!r}")
+    rate = float(values.reshape(()))
+    if not np.isfinite(rate) or rate <= 0:
+        raise InputError(path, f"'{key}' must be a positive frame rate, got {rate}")
+    return rate
+
+
+def _check_finite(path: str | os.PathLike[str], key: str, values: np.ndarray) -> None:
+    bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+    if bad.any():
+        raise InputError(path, f"'{key}' holds NaN or infinite values (first at frame {int(np.argmax(bad))})")
+
+
+def _parts(path: str | os.PathLike[str], data: dict[str, np.ndarray], count: int) -> np.ndarray | None:
+    if "parts" not in data:
+        return None
+    parts = _numeric(path, data, "parts").reshape(-1)
+    if parts.shape != (count,):
+        raise InputError(path, f"'parts' has shape {data['parts'].shape}, expected {(count,)}")
+    return parts.astype(np.int8)
+
+
+def _gender(data: dict[str, np.ndarray]) -> str:
+    if "gender" not in data:
+        return "neutral"
+    value = data["gender"]
+    text = value.item() if value.size == 1 else "neutral"
+    return (text.decode() if isinstance(text, bytes) else str(text)).strip().lower() or "neutral"
+
+
+def _resample_times(frames: int, source_fps: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Output times in source-frame units and the nearest source frame of each."""
+    count = int(np.floor((frames - 1) * fps / source_fps + 1e-9)) + 1
+    times = np.minimum(np.arange(count) * (source_fps / fps), frames - 1)
+    return times, np.rint(times).astype(np.int64)
+
+
+def _lerp(values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    if np.all(times == np.round(times)):
+        return values[times.astype(np.int64)]
+    lower = np.floor(times).astype(np.int64)
+    upper = np.minimum(lower + 1, len(values) - 1)
+    alpha = (times - lower).reshape(-1, *([1] * (values.ndim - 1)))
+    return values[lower] * (1 - alpha) + values[upper] * alpha
+
+
+def _slerp_axis_angles(rotvecs: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Slerp every joint's axis-angle track [T, J, 3] to fractional frame ``times``."""
+    if np.all(times == np.round(times)):
+        return rotvecs[times.astype(np.int64)]
+    frames, joints = rotvecs.shape[:2]
+    quats = Rotation.from_rotvec(rotvecs.reshape(-1, 3)).as_quat().reshape(frames, joints, 4)
+    lower = np.floor(times).astype(np.int64)
+    upper = np.minimum(lower + 1, frames - 1)
+    q0, q1 = quats[lower], quats[upper]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0, -q1, q1)
+    dot = np.clip(np.abs(dot), -1.0, 1.0)
+    angle = np.arccos(dot)
+    alpha = (times - lower)[:, None, None]
+    sine = np.sin(angle)
+    small = sine < 1e-6
+    safe = np.where(small, 1.0, sine)
+    w0 = np.where(small, 1 - alpha, np.sin((1 - alpha) * angle) / safe)
+    w1 = np.where(small, alpha, np.sin(alpha * angle) / safe)
+    blended = w0 * q0 + w1 * q1
+    blended /= np.linalg.norm(blended, axis=-1, keepdims=True)
+    return Rotation.from_quat(blended.reshape(-1, 4)).as_rotvec().reshape(len(times), joints, 3)

@@ -1,0 +1,91 @@
+"""The per-frame weights a placement uses: a method's weights, then the user's overrides."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from paak.body import BodySequence
+from paak.errors import InputError
+from paak.interaction import Interactions
+from paak.keyframes.geometric import GeometricWeights, geometric_weights
+
+METHODS = ("geometric", "uniform")
+
+
+@dataclass(frozen=True)
+class KeyframeWeights:
+    method: str
+    geometric: GeometricWeights
+    used: np.ndarray  # [T] the weights the objective uses (before its normalisation to mean 1)
+
+    @property
+    def K_g(self) -> np.ndarray:
+        return self.geometric.K_g
+
+
+def method_weights(method: str, body: BodySequence, interactions: Interactions) -> KeyframeWeights:
+    """The weights of a method: ``uniform`` (the POSA-T baseline) or ``geometric`` (K_g)."""
+    geometric = geometric_weights(interactions.class_labels, body.joints[:, 0])
+    if method == "uniform":
+        used = np.ones(len(geometric.K_g))
+    elif method == "geometric":
+        used = geometric.K_g.copy()
+        if used.sum() <= 0:
+            used = np.ones(len(used))  # a clip without interactions or motion: nothing to prefer
+    else:
+        raise InputError(None, f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    return KeyframeWeights(method=method, geometric=geometric, used=used)
+
+
+def with_overrides(weights: KeyframeWeights, used: np.ndarray) -> KeyframeWeights:
+    """The same weights with the frames in use replaced (edited by hand or read from a file)."""
+    return KeyframeWeights(method=weights.method, geometric=weights.geometric, used=np.asarray(used, float))
+
+
+def read_keyframes(path: str | Path, base: np.ndarray) -> np.ndarray:
+    """Weights from ``{"weights": [...]}`` (one per frame) or ``{"pins": {"frame": w}}`` over ``base``."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(path, "no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise InputError(path, f"not a readable JSON file ({error})") from None
+    frames = len(base)
+    if not isinstance(data, dict) or not ({"weights", "pins"} & set(data)):
+        raise InputError(path, 'expected an object with "weights" (a list) or "pins" (frame -> weight)')
+    if "weights" in data:
+        values = data["weights"]
+        if not isinstance(values, list) or len(values) != frames:
+            got = len(values) if isinstance(values, list) else type(values).__name__
+            raise InputError(path, f'"weights" must be a list of {frames} numbers (one per frame), got {got}')
+        used = _numbers(path, values)
+    else:
+        used = np.array(base, float)
+        pins = data["pins"]
+        if not isinstance(pins, dict):
+            raise InputError(path, '"pins" must map frame numbers to weights')
+        for key, value in pins.items():
+            try:
+                frame = int(key)
+            except ValueError:
+                raise InputError(path, f'pin {key!r} is not a frame number') from None
+            if not 0 <= frame < frames:
+                raise InputError(path, f"pin frame {frame} is outside the clip's {frames} frames")
+            used[frame] = _numbers(path, [value])[0]
+    if used.sum() <= 0:
+        raise InputError(path, "the weights sum to zero: at least one frame must count")
+    return used
+
+
+def _numbers(path: str | Path, values: list) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(path, "weights must be numbers") from None
+    if not np.isfinite(array).all() or (array < 0).any():
+        raise InputError(path, "weights must be finite and not negative")
+    return array

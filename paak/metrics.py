@@ -1,0 +1,65 @@
+"""Placement quality metrics of design 4.5 on the full-resolution placed body."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from paak.body import BodySequence
+from paak.body.parts import PART_NAMES
+from paak.interaction import Interactions
+from paak.scene import Scene
+
+CONTACT_DISTANCE = 0.02
+SEMANTIC_DISTANCE = 0.05
+FOOT_FLOOR_DISTANCE = 0.03
+
+
+@dataclass(frozen=True)
+class Metrics:
+    non_collision: float  # mean over frames of the fraction of vertices with sdf >= 0
+    contact: float  # fraction of frames with some vertex within 2 cm of a surface
+    semantic_match: float  # fraction of contact vertices near a surface of a compatible class
+    foot_floor: float  # fraction of floor-contact frames with the lowest sole within 3 cm of the floor
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """Apply a 4x4 transform to points [..., 3]."""
+    return points @ transform[:3, :3].T + transform[:3, 3]
+
+
+def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
+    """All four metrics for the body placed by ``transform`` (clip -> world)."""
+    placed = transform_points(body.vertices, transform).astype(np.float32)  # [T, N, 3]
+    frames, count = placed.shape[:2]
+    sdf = scene.sdf_at(placed.reshape(-1, 3)).reshape(frames, count)
+    non_collision = float((sdf >= 0).mean(axis=1).mean())
+    contact = float((sdf <= CONTACT_DISTANCE).any(axis=1).mean())
+
+    sampled = placed[:, body.sample]
+    in_contact = interactions.contact > 0.5
+    if in_contact.any():
+        points = sampled[in_contact]
+        near = np.abs(scene.sdf_at(points)) <= SEMANTIC_DISTANCE
+        scene_class = scene.class_at(points)
+        compatible = interactions.class_probs[in_contact, scene_class] > 0
+        semantic_match = float((near & compatible).mean())
+    else:
+        semantic_match = 0.0
+
+    feet = np.isin(body.parts, [i for i, name in enumerate(PART_NAMES) if name.startswith("foot")])
+    floor_frames = in_contact[:, feet[body.sample]].any(axis=1)
+    if floor_frames.any():
+        soles = placed[floor_frames][:, feet]  # [F, S, 3]
+        lowest = soles[..., 2].argmin(axis=1)
+        lowest_points = soles[np.arange(len(soles)), lowest]
+        floor_z = scene.floor_height_at(lowest_points[:, :2])
+        gap = np.abs(lowest_points[:, 2] - floor_z)
+        foot_floor = float((gap <= FOOT_FLOOR_DISTANCE).mean())  # no floor below counts as a miss
+    else:
+        foot_floor = 1.0
+    return Metrics(non_collision, contact, semantic_match, foot_floor)

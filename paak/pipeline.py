@@ -1,0 +1,112 @@
+"""The end-to-end steps the command line and the application share: prepare, weigh, place, report."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from paak import __version__
+from paak.body import BodySequence, pose_clip
+from paak.interaction import Interactions, estimate_interactions
+from paak.io.clips import Clip, load_clip
+from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
+from paak.metrics import Metrics, evaluate, transform_points
+from paak.placement import DEFAULT_SETTINGS, Progress, SearchResult, SearchSettings, place
+from paak.scene import Scene
+
+RESOURCES = Path(__file__).resolve().parent.parent / "resources"
+DEMO_SCENE = RESOURCES / "demo" / "living_room.glb"
+DEMO_CLIP = RESOURCES / "clips" / "sit_down.npz"
+
+
+@dataclass(frozen=True)
+class PreparedClip:
+    """A clip posed on its body with its interaction estimate."""
+
+    clip: Clip
+    body: BodySequence
+    interactions: Interactions
+    timings_s: dict[str, float]
+
+
+@dataclass(frozen=True)
+class PlacementOutcome:
+    weights: KeyframeWeights
+    result: SearchResult
+    metrics: Metrics
+    timings_s: dict[str, float]
+
+    @property
+    def transform(self) -> np.ndarray:
+        return self.result.best.transform
+
+
+def prepare_clip(path: str | Path, body_model: str | Path | None = None) -> PreparedClip:
+    """Load, pose and estimate interactions for a clip file."""
+    started = time.perf_counter()
+    clip = load_clip(path)
+    body = pose_clip(clip, body_model)
+    loaded = time.perf_counter()
+    interactions = estimate_interactions(body)
+    done = time.perf_counter()
+    return PreparedClip(clip, body, interactions, {"load": loaded - started, "interactions": done - loaded})
+
+
+def weigh(prepared: PreparedClip, method: str, keyframes: str | Path | None = None) -> KeyframeWeights:
+    """The method's weights, overridden by a keyframes file when one is given."""
+    weights = method_weights(method, prepared.body, prepared.interactions)
+    if keyframes is not None:
+        weights = with_overrides(weights, read_keyframes(keyframes, weights.used))
+    return weights
+
+
+def run_placement(
+    scene: Scene,
+    prepared: PreparedClip,
+    weights: KeyframeWeights,
+    settings: SearchSettings = DEFAULT_SETTINGS,
+    progress: Callable[[Progress], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> PlacementOutcome:
+    """Search the placement and measure it."""
+    result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel)
+    metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
+    return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
+
+
+def placed_vertices(body: BodySequence, transform: np.ndarray) -> np.ndarray:
+    """The full-resolution body [T, N, 3] in the world frame."""
+    return transform_points(body.vertices, transform).astype(np.float32)
+
+
+def placement_record(scene_path: str | Path, prepared: PreparedClip, outcome: PlacementOutcome,
+                     timings_s: dict[str, float]) -> dict:
+    """The ``place --json`` document of design 5."""
+    best = outcome.result.best
+    return {
+        "version": __version__,
+        "scene": str(scene_path),
+        "clip": prepared.clip.path,
+        "method": outcome.weights.method,
+        "frames": prepared.clip.source_frames.tolist(),
+        "fps": prepared.clip.fps,
+        "transform": best.transform.tolist(),
+        "translation": best.translation.tolist(),
+        "yaw_deg": best.yaw_deg,
+        "energy": best.energy,
+        "candidates": [
+            {"translation": c.translation.tolist(), "yaw_deg": c.yaw_deg, "energy": c.energy}
+            for c in outcome.result.candidates
+        ],
+        "weights": {
+            "K_g": outcome.weights.K_g.tolist(),
+            "K_a": None,
+            "used": outcome.weights.used.tolist(),
+        },
+        "metrics": outcome.metrics.as_dict(),
+        "timings_s": timings_s,
+    }

@@ -1,0 +1,258 @@
+"""The keyframe-weighted placement search of paper sec. 3.4 / 4.2 and design 4.4.
+
+A grid of candidate positions over the scene's floor times 12 yaws, each scored in one vectorised
+pass on a weight-preserving subset of frames and vertices; the 10 best distinct candidates are refined
+by gradient descent on (x, y, z, theta) with the full objective; the lowest energy wins.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from scipy import ndimage
+
+from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
+from paak.scene import Scene
+
+FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
+
+
+class Cancelled(Exception):  # noqa: N818 (it is not an error: the user asked for it)
+    """The search was cancelled through its ``cancel`` callable."""
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    grid_step: float = 0.2  # metres between candidate positions
+    yaws: int = 12  # every 30 degrees
+    seeds: int = 10  # candidates refined
+    iterations: int = 60
+    coarse_frames: int = 8
+    coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
+    refine_frames: int = 16
+    refine_vertices: int = 256
+    learning_rate: float = 0.02
+    duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
+    duplicate_yaw_deg: float = 45.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Candidate:
+    translation: np.ndarray  # [3] tau
+    yaw: float  # radians
+    energy: float
+
+    @property
+    def yaw_deg(self) -> float:
+        return float(np.degrees(self.yaw))
+
+    @property
+    def transform(self) -> np.ndarray:
+        """4x4 matrix mapping clip coordinates to world coordinates."""
+        return placement_matrix(self.translation, self.yaw)
+
+
+@dataclass(frozen=True)
+class Progress:
+    """One report from the search, for a progress bar or a live view."""
+
+    phase: str  # "score" or "refine"
+    candidates_scored: int
+    candidates_total: int
+    seed: int  # index of the seed being refined (-1 while scoring)
+    iteration: int
+    best: Candidate | None
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    best: Candidate
+    candidates: list[Candidate]  # the refined seeds, lowest energy first
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def placement_matrix(translation: np.ndarray, yaw: float) -> np.ndarray:
+    """world = Rz(yaw) @ v + translation, as a 4x4 matrix."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    matrix = np.eye(4)
+    matrix[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+    matrix[:3, 3] = translation
+    return matrix
+
+
+def systematic_frames(weights: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frames chosen at evenly spaced quantiles of the cumulative weight, with the weights they carry.
+
+    The weighted sum over the chosen frames estimates the full weighted sum, so the coarse pass ranks
+    candidates by (an estimate of) the same energy the refinement minimises.
+    """
+    if count >= len(weights):
+        return np.arange(len(weights)), np.asarray(weights, np.float64)
+    cumulative = np.cumsum(weights)
+    quantiles = (np.arange(count) + 0.5) / count * cumulative[-1]
+    frames = np.searchsorted(cumulative, quantiles)
+    unique, repeats = np.unique(frames, return_counts=True)
+    return unique, repeats * cumulative[-1] / count
+
+
+def floor_under_furniture(floor_height: np.ndarray, cell: float) -> np.ndarray:
+    """Floor heights with columns under furniture (NaN there) filled from the nearest free floor.
+
+    The anchor of a clip that lies on a bed or sits on a sofa is above furniture, not free floor.
+    """
+    valid = np.isfinite(floor_height)
+    distance, (ix, iy) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    filled = floor_height[ix, iy]
+    return np.where(distance * cell <= FURNITURE_REACH, filled, np.nan)
+
+
+def candidate_positions(scene: Scene, step: float, rng: np.random.Generator) -> np.ndarray:
+    """[P, 3] positions over the floor (x, y, floor height) on a grid with a seeded phase."""
+    if not np.isfinite(scene.floor_height).any():
+        raise ValueError("the scene has no floor to place a clip on")
+    heights = floor_under_furniture(scene.floor_height, scene.cell)
+    valid = np.isfinite(heights)
+    ix, iy = np.nonzero(valid)
+    xy = scene.origin[:2] + np.stack([ix, iy], axis=-1) * scene.cell
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    phase = rng.uniform(0.0, step, size=2)
+    gx = np.arange(lo[0] + phase[0], hi[0], step)
+    gy = np.arange(lo[1] + phase[1], hi[1], step)
+    grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
+    cells = np.round((grid - scene.origin[:2]) / scene.cell).astype(int)
+    cells = np.clip(cells, 0, np.array(heights.shape) - 1)
+    z = heights[cells[:, 0], cells[:, 1]]
+    keep = np.isfinite(z)
+    return np.concatenate([grid[keep], z[keep, None]], axis=-1)
+
+
+def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: SearchSettings) -> list[int]:
+    chosen: list[int] = []
+    limit = np.radians(settings.duplicate_yaw_deg)
+    for index in order:
+        close = [
+            np.linalg.norm(xy[index] - xy[other]) < settings.duplicate_distance
+            and abs((yaw[index] - yaw[other] + np.pi) % (2 * np.pi) - np.pi) < limit
+            for other in chosen
+        ]
+        if not any(close):
+            chosen.append(int(index))
+            if len(chosen) == settings.seeds:
+                break
+    return chosen
+
+
+def search(
+    scene: Scene,
+    terms: ObjectiveTerms,
+    anchor: np.ndarray,
+    clip_floor: float,
+    settings: SearchSettings | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
+) -> SearchResult:
+    """Place the body: ``anchor`` (clip xy) lands on candidate positions, ``clip_floor`` on the floor."""
+    settings = settings or SearchSettings()
+    started = time.perf_counter()
+    torch.manual_seed(settings.seed)
+    rng = np.random.default_rng(settings.seed)
+    field_ = SceneField(scene)
+    report = progress or (lambda _: None)
+    cancelled = cancel or (lambda: False)
+
+    positions = candidate_positions(scene, settings.grid_step, rng)
+    yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
+    frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.coarse_frames)
+    coarse = terms.select(frames, frame_weights, settings.coarse_vertices)
+
+    rotations = rotation_z(torch.as_tensor(yaws, dtype=torch.float32))  # [Y, 3, 3]
+    rotated = torch.einsum("yij,tmj->ytmi", rotations, coarse.vertices)  # [Y, T, M, 3]
+    anchor_rotated = rotations[:, :2, :2] @ torch.as_tensor(anchor[:2], dtype=torch.float32)  # [Y, 2]
+    pos = torch.as_tensor(positions, dtype=torch.float32)
+    total = len(positions) * len(yaws)
+    energies = torch.empty(len(positions), len(yaws))
+    chunk = max(1, 4_000_000 // (rotated[0].numel() // 3 * len(yaws)))
+    best: Candidate | None = None
+    with torch.no_grad():
+        for start in range(0, len(positions), chunk):
+            if cancelled():
+                raise Cancelled
+            p = pos[start : start + chunk]  # [P, 3]
+            offset = torch.empty(len(p), len(yaws), 3)
+            offset[..., :2] = p[:, None, :2] - anchor_rotated[None]
+            offset[..., 2] = p[:, None, 2] - clip_floor
+            points = rotated[None] + offset[:, :, None, None, :]  # [P, Y, T, M, 3]
+            flat = points.reshape(-1, *points.shape[2:])
+            energies[start : start + chunk] = energy_nearest(field_, coarse, flat).reshape(len(p), len(yaws))
+            flat_best = int(torch.argmin(energies[: start + len(p)]))
+            pi, yi = divmod(flat_best, len(yaws))
+            best = Candidate(offset_for(positions[pi], yaws[yi], anchor, clip_floor), float(yaws[yi]),
+                             float(energies[pi, yi]))
+            report(Progress("score", min(total, (start + len(p)) * len(yaws)), total, -1, 0, best))
+    scored = time.perf_counter()
+
+    flat_energies = energies.reshape(-1).numpy()
+    order = np.argsort(flat_energies, kind="stable")
+    cand_xy = np.repeat(positions[:, :2], len(yaws), axis=0)
+    cand_yaw = np.tile(yaws, len(positions))
+    seeds = _distinct(order, cand_xy, cand_yaw, settings)
+    initial = [
+        (offset_for(positions[i // len(yaws)], yaws[i % len(yaws)], anchor, clip_floor), yaws[i % len(yaws)])
+        for i in seeds
+    ]
+    refined = refine(field_, terms, initial, settings, report, cancelled, total)
+    finished = time.perf_counter()
+    return SearchResult(
+        best=refined[0],
+        candidates=refined,
+        timings_s={"search": scored - started, "refine": finished - scored},
+    )
+
+
+def offset_for(position: np.ndarray, yaw: float, anchor: np.ndarray, clip_floor: float) -> np.ndarray:
+    """The translation tau that puts the rotated anchor at ``position`` and the clip floor on its floor."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    rotated = np.array([c * anchor[0] - s * anchor[1], s * anchor[0] + c * anchor[1]])
+    return np.array([position[0] - rotated[0], position[1] - rotated[1], position[2] - clip_floor])
+
+
+def refine(
+    field_: SceneField,
+    terms: ObjectiveTerms,
+    initial: list[tuple[np.ndarray, float]],
+    settings: SearchSettings,
+    report: Callable[[Progress], None],
+    cancelled: Callable[[], bool],
+    total: int,
+) -> list[Candidate]:
+    """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
+    frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.refine_frames)
+    subset = terms.select(frames, frame_weights, settings.refine_vertices)
+    translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
+    yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
+    optimiser = torch.optim.Adam([translation, yaw], lr=settings.learning_rate)
+    for iteration in range(settings.iterations):
+        if cancelled():
+            raise Cancelled
+        optimiser.zero_grad()
+        values = energy(field_, subset, translation, yaw)
+        values.sum().backward()
+        optimiser.step()
+        if iteration % 5 == 0 or iteration == settings.iterations - 1:
+            values = values.detach()
+            leader = int(torch.argmin(values))
+            best = Candidate(translation[leader].detach().numpy().astype(np.float64),
+                             float(yaw[leader].detach()), float(values[leader]))
+            report(Progress("refine", total, total, leader, iteration, best))
+    with torch.no_grad():
+        final = energy(field_, terms, translation, yaw).numpy()
+    candidates = [
+        Candidate(translation[i].detach().numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
+        for i in range(len(initial))
+    ]
+    return sorted(candidates, key=lambda candidate: candidate.energy)

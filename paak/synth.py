@@ -1,0 +1,528 @@
+"""Procedural SMPL-X motions (AMASS layout, z up) for demo clips and training corpora.
+
+A motion is a list of phases between key poses eased with minimum jerk; the root translation is then
+solved so the supporting body region rests on its surface (soles on the floor, buttocks on a seat)
+and a planted foot does not slide (the lowest sole vertex of the stance foot is held in place).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
+
+from paak.body.model import MannequinBody
+from paak.body.parts import PART_INDEX, label_parts
+from paak.io.clips import save_clip_npz
+
+# Indices into the 21-joint SMPL-X body pose (pelvis excluded).
+L_HIP, R_HIP, SPINE1, L_KNEE, R_KNEE, SPINE2, L_ANKLE, R_ANKLE, SPINE3 = range(9)
+NECK, L_COLLAR, R_COLLAR, HEAD, L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW, L_WRIST, R_WRIST = range(11, 21)
+# SMPL-X's rest frame is y up facing +z; AMASS data is z up: a +90 degree turn about x gets there.
+Y_UP_TO_Z_UP = Rotation.from_euler("x", 90, degrees=True)
+
+
+@dataclass(frozen=True)
+class MotionParams:
+    """Knobs shared by every motion: scene heights, timing, placement and body shape."""
+
+    seat_height: float = 0.45
+    bed_height: float = 0.45
+    table_height: float = 0.74
+    duration_scale: float = 1.0
+    heading: float = 0.0
+    start: tuple[float, float] = (0.0, 0.0)
+    betas: tuple[float, ...] = (0.0,) * 10
+    jitter: float = 0.0
+    seed: int = 0
+    fps: float = 30.0
+
+
+@dataclass(frozen=True)
+class Motion:
+    """SMPL-X parameters in AMASS layout."""
+
+    poses: np.ndarray
+    trans: np.ndarray
+    betas: np.ndarray
+    fps: float
+    gender: str = "neutral"
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the motion as an AMASS-layout .npz (atomically)."""
+        save_clip_npz(path, self.poses, self.trans, self.betas, self.fps, self.gender)
+
+
+@dataclass(frozen=True)
+class Key:
+    """A key pose: body joint rotations [21, 3] (axis-angle), pelvis pitch and heading offset in degrees."""
+
+    body: np.ndarray
+    pitch: float = 0.0
+    yaw: float = 0.0
+    support: str = "feet"
+
+
+@dataclass
+class Track:
+    """Per-frame body rotations, pelvis pitch/yaw and support, before the root is solved.
+
+    ``support[t]`` is (region before, region after, cross-fade weight) so a change of support eases in.
+    """
+
+    body: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    support: list[tuple[str, str, float]] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------------------------
+# Key-pose library. Angles in degrees, in SMPL-X's rest frame: x is the body's left, y up, z forward.
+
+
+def rotvec(x: float = 0.0, y: float = 0.0, z: float = 0.0, order: str = "xyz") -> np.ndarray:
+    """Axis-angle of extrinsic Euler angles in degrees about x, y and z, applied in ``order``."""
+    angles = {"x": x, "y": y, "z": z}
+    return Rotation.from_euler(order, [angles[axis] for axis in order], degrees=True).as_rotvec()
+
+
+def neutral() -> np.ndarray:
+    """Body pose [21, 3] standing with arms relaxed at the sides."""
+    body = np.zeros((21, 3))
+    body[L_SHOULDER] = rotvec(z=-72)
+    body[R_SHOULDER] = rotvec(z=72)
+    body[L_ELBOW] = rotvec(y=-12)
+    body[R_ELBOW] = rotvec(y=12)
+    return body
+
+
+def set_leg(body: np.ndarray, side: str, hip: float, knee: float, ankle: float, abduct: float = 0.0) -> None:
+    """Hip flexion (thigh forward), knee flexion and ankle dorsiflexion (toes up), degrees."""
+    hip_index, knee_index, ankle_index = (L_HIP, L_KNEE, L_ANKLE) if side == "l" else (R_HIP, R_KNEE, R_ANKLE)
+    sign = 1.0 if side == "l" else -1.0
+    body[hip_index] = rotvec(x=-hip, z=sign * abduct, order="zyx")
+    body[knee_index] = rotvec(x=knee)
+    body[ankle_index] = rotvec(x=-ankle)
+
+
+def set_legs_flat(body: np.ndarray, hip: float, knee: float, pitch: float, abduct: float = 4.0) -> None:
+    """Both legs with each foot in its rest orientation (flat, forward) for a pelvis pitched by ``pitch``."""
+    for side in "lr":
+        set_leg(body, side, hip, knee, ankle=0.0, abduct=abduct)
+        hip_index, knee_index, ankle_index = (
+            (L_HIP, L_KNEE, L_ANKLE) if side == "l" else (R_HIP, R_KNEE, R_ANKLE)
+        )
+        chain = (
+            Rotation.from_euler("x", pitch, degrees=True)
+            * Rotation.from_rotvec(body[hip_index])
+            * Rotation.from_rotvec(body[knee_index])
+        )
+        body[ankle_index] = chain.inv().as_rotvec()
+
+
+def set_spine(body: np.ndarray, flex: float, head: float = 0.0) -> None:
+    """Forward flexion spread over the three spine joints; ``head`` nods the head on the neck."""
+    for joint in (SPINE1, SPINE2, SPINE3):
+        body[joint] = rotvec(x=flex / 3)
+    body[NECK] = rotvec(x=head * 0.5)
+    body[HEAD] = rotvec(x=head * 0.5)
+
+
+def set_arm_forward(body: np.ndarray, side: str, down: float, lean: float, elbow: float = 6.0) -> None:
+    """Arm raised forward and tilted ``down``; the wrist turns the hand level, palm down, under ``lean``."""
+    sign = 1.0 if side == "l" else -1.0
+    shoulder, elbow_index, wrist = (
+        (L_SHOULDER, L_ELBOW, L_WRIST) if side == "l" else (R_SHOULDER, R_ELBOW, R_WRIST)
+    )
+    forward = Rotation.from_euler("y", -sign * 82, degrees=True)
+    upper = Rotation.from_euler("x", down, degrees=True) * forward
+    bend = Rotation.from_euler("y", -sign * elbow, degrees=True)
+    level = Rotation.from_euler("x", -lean, degrees=True) * forward
+    body[shoulder] = upper.as_rotvec()
+    body[elbow_index] = bend.as_rotvec()
+    body[wrist] = ((upper * bend).inv() * level).as_rotvec()
+
+
+def set_arms_rest(body: np.ndarray, swing_l: float = 0.0, swing_r: float = 0.0, elbow: float = 12.0) -> None:
+    """Arms hanging at the sides, swung forward by the given degrees, elbows slightly bent."""
+    for side, swing, bend in (("l", swing_l, elbow), ("r", swing_r, elbow)):
+        sign = 1.0 if side == "l" else -1.0
+        shoulder, elbow_index = (L_SHOULDER, L_ELBOW) if side == "l" else (R_SHOULDER, R_ELBOW)
+        hang = Rotation.from_euler("z", -sign * 72, degrees=True)
+        body[shoulder] = (Rotation.from_euler("x", -swing, degrees=True) * hang).as_rotvec()
+        body[elbow_index] = rotvec(y=-sign * bend)
+
+
+def standing(pitch: float = 0.0, knee: float = 3.0) -> Key:
+    """Upright stance, feet flat, arms relaxed."""
+    body = np.zeros((21, 3))
+    set_arms_rest(body)
+    set_legs_flat(body, hip=pitch + knee / 2, knee=knee, pitch=pitch)
+    return Key(body, pitch=pitch)
+
+
+def seated(
+    shin_tilt: float,
+    thigh_drop: float = 0.0,
+    lean: float = -4.0,
+    knee_spread: float = 8.0,
+    left_drop: float = 0.0,
+) -> Key:
+    """Sitting upright with thighs ``thigh_drop`` below horizontal and shins tilted forward, feet flat.
+
+    ``left_drop`` lowers the left thigh further: the mannequin's hips are not level, so one foot would hover.
+    """
+    body = np.zeros((21, 3))
+    set_arms_rest(body, swing_l=25, swing_r=25, elbow=45)
+    right = body.copy()
+    for pose, drop in ((body, thigh_drop + left_drop), (right, thigh_drop)):
+        set_legs_flat(pose, hip=90 - drop + lean, knee=90 - drop - shin_tilt, pitch=lean, abduct=knee_spread)
+    body[[R_HIP, R_KNEE, R_ANKLE]] = right[[R_HIP, R_KNEE, R_ANKLE]]
+    set_spine(body, flex=4.0)
+    return Key(body, pitch=lean, support="feet")
+
+
+# ----------------------------------------------------------------------------------------------
+# Timing, easing and the root solve.
+
+
+def minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """Minimum-jerk easing of a phase in [0, 1] (zero velocity and acceleration at both ends)."""
+    s = np.clip(s, 0.0, 1.0)
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def blend_rotations(first: np.ndarray, second: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Slerp between rotation vectors [..., 3] with weights broadcast over the leading axes."""
+    r0 = Rotation.from_rotvec(first.reshape(-1, 3))
+    r1 = Rotation.from_rotvec(second.reshape(-1, 3))
+    delta = (r0.inv() * r1).as_rotvec().reshape(first.shape)
+    step = Rotation.from_rotvec((delta * weight[..., None]).reshape(-1, 3))
+    return (r0 * step).as_rotvec().reshape(first.shape)
+
+
+def key_track(keys: list[Key], durations: list[float], fps: float) -> Track:
+    """Frames from key poses joined by minimum-jerk phases of the given durations (seconds)."""
+    bodies, pitches, yaws, supports = [], [], [], []
+    for first, second, duration in zip(keys[:-1], keys[1:], durations, strict=True):
+        count = max(int(round(duration * fps)), 1)
+        weight = minimum_jerk(np.arange(count) / count)
+        bodies.append(
+            blend_rotations(
+                np.broadcast_to(first.body, (count, 21, 3)).copy(),
+                np.broadcast_to(second.body, (count, 21, 3)).copy(),
+                np.repeat(weight[:, None], 21, axis=1),
+            )
+        )
+        pitches.append(first.pitch + (second.pitch - first.pitch) * weight)
+        yaws.append(first.yaw + (second.yaw - first.yaw) * weight)
+        supports += [(first.support, second.support, float(w)) for w in weight]
+    bodies.append(keys[-1].body[None])
+    pitches.append([keys[-1].pitch])
+    yaws.append([keys[-1].yaw])
+    supports.append((keys[-1].support, keys[-1].support, 0.0))
+    return Track(np.concatenate(bodies), np.concatenate(pitches), np.concatenate(yaws), supports)
+
+
+def jittered(durations: list[float], params: MotionParams, rng: np.random.Generator) -> list[float]:
+    """Phase durations scaled by the duration scale and a random timing jitter."""
+    factors = 1.0 + params.jitter * rng.uniform(-1.0, 1.0, len(durations))
+    return [
+        duration * params.duration_scale * factor for duration, factor in zip(durations, factors, strict=True)
+    ]
+
+
+def root_orientation(pitch: np.ndarray, yaw: np.ndarray, heading: float) -> np.ndarray:
+    """AMASS root_orient [T, 3]: heading yaw about world z, z-up turn, then the pelvis pitch."""
+    # Heading 0 faces +x: the body faces -y after the z-up turn, so a quarter turn is added.
+    turn = Rotation.from_euler("z", (np.degrees(heading) + 90 + np.asarray(yaw))[:, None], degrees=True)
+    tilt = Rotation.from_euler("x", np.asarray(pitch)[:, None], degrees=True)
+    return (turn * Y_UP_TO_Z_UP * tilt).as_rotvec()
+
+
+class Regions:
+    """Vertex subsets the root solve and tests use: soles, buttocks, the seated back and thighs."""
+
+    def __init__(self, body: MannequinBody) -> None:
+        rest = body.bind_vertices
+        joints = body.rest_joints()
+        parts = label_parts(rest, joints)
+        self.parts = parts
+        up = rest[:, 1]
+        feet = {side: np.flatnonzero(parts == PART_INDEX[f"foot_{side}"]) for side in "lr"}
+        self.soles = {side: index[up[index] < up[index].min() + 0.012] for side, index in feet.items()}
+        pelvis = joints[0]
+        behind = (parts == PART_INDEX["pelvis"]) & (rest[:, 2] < pelvis[2]) & (up < pelvis[1])
+        self.buttocks = np.flatnonzero(behind)
+        # The buttocks rest on the seat; the wooden thighs' undersides sink up to ~3 cm, as into a cushion.
+        self.seat = self.buttocks
+        lying_parts = [PART_INDEX[name] for name in ("pelvis", "thigh_l", "thigh_r", "torso", "head")]
+        self.lying = np.flatnonzero(np.isin(parts, lying_parts))
+
+
+def solve_root(
+    body: MannequinBody,
+    regions: Regions,
+    track: Track,
+    heights: dict[str, float],
+    params: MotionParams,
+    drift: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """AMASS poses [T, 165] and trans [T, 3] with the support region on its surface and no foot slip."""
+    frames = len(track.body)
+    poses = np.zeros((frames, 165))
+    poses[:, :3] = root_orientation(track.pitch, track.yaw, params.heading)
+    poses[:, 3:66] = track.body.reshape(frames, 63)
+    poses[:, 75:] = body.hand_mean.reshape(1, 90)
+    transforms = body.transforms(poses, np.zeros((frames, 3)))
+    soles = np.concatenate((regions.soles["l"], regions.soles["r"]))
+    sole_points = body.vertices(transforms, soles)
+    support_sets = {"feet": soles, "seat": regions.seat, "lying": regions.lying}
+    used = {name for step in track.support for name in step[:2]}
+    points = {name: body.vertices(transforms, support_sets[name]) for name in used}
+    trans = np.zeros((frames, 3))
+    pelvis = transforms[:, 0, :3, 3]
+    for t in range(frames):
+        before, after, weight = track.support[t]
+        lift = [heights[name] - points[name][t, :, 2].min() for name in (before, after)]
+        trans[t, 2] = (1 - weight) * lift[0] + weight * lift[1]
+        support = before if weight < 0.5 else after
+        if t == 0:
+            continue
+        if support == "feet":
+            # Roll without slip: the sole vertex touching the floor now keeps last frame's position.
+            contact = int(np.argmin(sole_points[t, :, 2]))
+            step = sole_points[t - 1, contact, :2] - sole_points[t, contact, :2]
+        else:
+            step = pelvis[t - 1, :2] - pelvis[t, :2]
+        trans[t, :2] = trans[t - 1, :2] + step
+    if drift is not None:
+        trans[:, :2] += drift
+    trans[:, :2] += np.asarray(params.start) - trans[0, :2] - pelvis[0, :2]
+    return poses.astype(np.float32), trans.astype(np.float32)
+
+
+def seat_contact_height(body: MannequinBody, regions: Regions, key: Key) -> float:
+    """Height of the lowest seat-region vertex when the key pose stands with its soles on z = 0."""
+    track = Track(key.body[None], np.array([key.pitch]), np.array([key.yaw]), [("feet", "feet", 0.0)])
+    poses, trans = solve_root(body, regions, track, {"feet": 0.0}, MotionParams())
+    transforms = body.transforms(poses, trans)
+    return float(body.vertices(transforms, regions.seat)[0, :, 2].min())
+
+
+def seated_for_height(body: MannequinBody, regions: Regions, height: float) -> Key:
+    """The seated key whose buttocks rest at ``height`` with the feet flat on the floor (bisection)."""
+
+    def key(u: float, left_drop: float = 0.0) -> Key:
+        # u < 0 drops the thighs (higher seats), u > 0 tilts the shins forward (lower seats).
+        return seated(shin_tilt=max(u, 0.0) * 50.0, thigh_drop=max(-u, 0.0) * 35.0, left_drop=left_drop)
+
+    low, high = -1.0, 1.0
+    for _ in range(18):
+        middle = 0.5 * (low + high)
+        if seat_contact_height(body, regions, key(middle)) > height:
+            low = middle
+        else:
+            high = middle
+    u = 0.5 * (low + high)
+    low, high = -8.0, 8.0
+    for _ in range(12):
+        middle = 0.5 * (low + high)
+        left, right = sole_heights(body, regions, key(u, middle))
+        if left > right:
+            low = middle
+        else:
+            high = middle
+    return replace(key(u, 0.5 * (low + high)), support="seat")
+
+
+def sole_heights(body: MannequinBody, regions: Regions, key: Key) -> tuple[float, float]:
+    """Lowest left and right sole heights of a key pose with the root at the origin."""
+    track = Track(key.body[None], np.array([key.pitch]), np.array([key.yaw]), [("feet", "feet", 0.0)])
+    poses, _ = solve_root(body, regions, track, {"feet": 0.0}, MotionParams())
+    transforms = body.transforms(poses, np.zeros((1, 3)))
+    left, right = (body.vertices(transforms, regions.soles[side])[0, :, 2].min() for side in "lr")
+    return float(left), float(right)
+
+
+# ----------------------------------------------------------------------------------------------
+# Motions.
+
+
+def _setup(params: MotionParams) -> tuple[MannequinBody, Regions, np.random.Generator]:
+    body = MannequinBody(np.asarray(params.betas, np.float32))
+    return body, Regions(body), np.random.default_rng(params.seed)
+
+
+def _motion(poses: np.ndarray, trans: np.ndarray, params: MotionParams) -> Motion:
+    return Motion(poses=poses, trans=trans, betas=np.asarray(params.betas, np.float32), fps=params.fps)
+
+
+def sit_down(params: MotionParams = MotionParams()) -> Motion:
+    """Stand, lower onto a seat of ``seat_height`` behind the body with the feet planted, sit still."""
+    body, regions, rng = _setup(params)
+    seat = seated_for_height(body, regions, params.seat_height)
+    lowering = _lowering_key(seat)
+    keys = [standing(), standing(), lowering, replace(seat, support="feet"), seat, seat]
+    durations = jittered([0.4, 0.7, 0.6, 0.25, 0.85], params, rng)
+    track = key_track(keys, durations, params.fps)
+    heights = {"feet": 0.0, "seat": params.seat_height}
+    return _motion(*solve_root(body, regions, track, heights, params), params)
+
+
+def _lowering_key(seat: Key) -> Key:
+    """Half-way down: hips back and the torso leaning forward over the feet for balance."""
+    body = seat.body.copy()
+    lean = 28.0
+    set_legs_flat(body, hip=60 + lean, knee=70, pitch=lean)
+    set_spine(body, flex=10.0, head=-10.0)
+    set_arms_rest(body, swing_l=35, swing_r=35, elbow=30)
+    return Key(body, pitch=lean)
+
+
+def lie_back(params: MotionParams = MotionParams()) -> Motion:
+    """Sit on a bed edge, lie back onto the back while swinging the legs up, end supine on the bed."""
+    body, regions, rng = _setup(params)
+    seat = seated_for_height(body, regions, params.bed_height)
+    keys = [seat, seat, _reclining_key(), _legs_up_key(), _supine_key(), _supine_key()]
+    durations = jittered([0.5, 0.9, 0.7, 0.6, 0.5], params, rng)
+    track = key_track(keys, durations, params.fps)
+    heights = {"seat": params.bed_height, "lying": params.bed_height}
+    # Scoot in from the edge (backwards in the sitting body's frame) so the lying body ends on the bed.
+    heading = params.heading
+    backward = -np.array([np.cos(heading), np.sin(heading)])
+    progress = minimum_jerk(np.linspace(-0.5, 1.3, len(track.body)))
+    drift = 0.35 * progress[:, None] * backward[None]
+    return _motion(*solve_root(body, regions, track, heights, params, drift), params)
+
+
+def _reclining_key() -> Key:
+    """Torso half-way back, thighs still on the bed, shins hanging, beginning to turn."""
+    body = np.zeros((21, 3))
+    set_arms_rest(body, swing_l=10, swing_r=10, elbow=25)
+    for side in "lr":
+        set_leg(body, side, hip=50, knee=80, ankle=-10, abduct=6)
+    set_spine(body, flex=8.0, head=15.0)
+    return Key(body, pitch=-45, yaw=20, support="seat")
+
+
+def _legs_up_key() -> Key:
+    """Nearly lying, legs lifted and swinging round onto the bed."""
+    body = np.zeros((21, 3))
+    set_arms_rest(body, swing_l=5, swing_r=5, elbow=20)
+    for side in "lr":
+        set_leg(body, side, hip=55, knee=60, ankle=-15, abduct=4)
+    set_spine(body, flex=4.0, head=15.0)
+    return Key(body, pitch=-80, yaw=65, support="lying")
+
+
+def _supine_key() -> Key:
+    """Lying on the back, legs straight along the bed, arms at the sides."""
+    body = np.zeros((21, 3))
+    set_arms_rest(body, elbow=10)
+    for side in "lr":
+        set_leg(body, side, hip=2, knee=4, ankle=-20, abduct=3)
+    set_spine(body, flex=0.0, head=8.0)
+    return Key(body, pitch=-90, yaw=90, support="lying")
+
+
+def reach(params: MotionParams = MotionParams()) -> Motion:
+    """Stand, lean forward and rest both palms on a table top of ``table_height``, hold, stand back up."""
+    body, regions, rng = _setup(params)
+    lean = _leaning_key(body, regions, params.table_height)
+    keys = [standing(), standing(), lean, lean, standing(), standing()]
+    durations = jittered([0.4, 1.0, 0.8, 0.9, 0.3], params, rng)
+    track = key_track(keys, durations, params.fps)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+
+
+def palm_height(body: MannequinBody, regions: Regions, key: Key) -> float:
+    """Height of the lowest hand vertex when the key pose stands on z = 0."""
+    track = Track(key.body[None], np.array([key.pitch]), np.array([key.yaw]), [("feet", "feet", 0.0)])
+    poses, trans = solve_root(body, regions, track, {"feet": 0.0}, MotionParams())
+    hands = np.flatnonzero(np.isin(regions.parts, [PART_INDEX["hand_l"], PART_INDEX["hand_r"]]))
+    return float(body.vertices(body.transforms(poses, trans), hands)[0, :, 2].min())
+
+
+def _leaning_key(body: MannequinBody, regions: Regions, table_height: float) -> Key:
+    """Torso leaning forward from the hips with both arms reaching down so the palms meet the table."""
+    pitch, flex = 25.0, 15.0
+
+    def key(down: float) -> Key:
+        pose = np.zeros((21, 3))
+        set_legs_flat(pose, hip=pitch + 4, knee=8, pitch=pitch)
+        set_spine(pose, flex=flex, head=-20.0)
+        for side in "lr":
+            set_arm_forward(pose, side, down=down, lean=pitch + flex)
+        return Key(pose, pitch=pitch)
+
+    low, high = -30.0, 50.0
+    for _ in range(16):
+        middle = 0.5 * (low + high)
+        if palm_height(body, regions, key(middle)) > table_height:
+            low = middle
+        else:
+            high = middle
+    return key(0.5 * (low + high))
+
+
+# Sagittal gait curves (degrees) over one cycle starting at the left heel strike.
+_GAIT_PHASE = np.array([0.0, 0.12, 0.3, 0.5, 0.62, 0.75, 0.88, 1.0])
+_GAIT_HIP = np.array([24.0, 20.0, 6.0, -10.0, -4.0, 18.0, 27.0, 24.0])
+_GAIT_KNEE = np.array([4.0, 16.0, 6.0, 8.0, 42.0, 64.0, 24.0, 4.0])
+_GAIT_ANKLE = np.array([0.0, -6.0, 6.0, 8.0, -12.0, 8.0, 6.0, 0.0])
+
+
+def _gait_curve(values: np.ndarray) -> CubicSpline:
+    return CubicSpline(_GAIT_PHASE, values, bc_type="periodic")
+
+
+def walk(params: MotionParams = MotionParams(), steps: float = 4.0, turn: float = 20.0) -> Motion:
+    """A few steps from standing to standing with arm swing and a gentle ``turn`` (degrees) of heading."""
+    body, regions, rng = _setup(params)
+    period = 1.05 * params.duration_scale * (1.0 + params.jitter * rng.uniform(-1.0, 1.0))
+    frames = int(round((steps / 2 + 0.6) * period * params.fps))
+    times = np.arange(frames) / params.fps
+    ramp_time = 0.35 * period
+    amplitude = minimum_jerk(times / ramp_time) * minimum_jerk((times[-1] - times) / ramp_time)
+    phase = np.mod(times / period, 1.0)
+    hip, knee, ankle = (_gait_curve(values) for values in (_GAIT_HIP, _GAIT_KNEE, _GAIT_ANKLE))
+    stand = standing().body
+    track_body = np.broadcast_to(stand, (frames, 21, 3)).copy()
+    swing = {}
+    for side, offset in (("l", 0.0), ("r", 0.5)):
+        local = np.mod(phase + offset, 1.0)
+        swing[side] = hip(local)
+        for t in range(frames):
+            a = amplitude[t]
+            set_leg(
+                track_body[t],
+                side,
+                hip=2 + a * (hip(local[t]) - 2) + 1.5,
+                knee=3 + a * (knee(local[t]) - 3),
+                ankle=a * ankle(local[t]) + 1.5,
+                abduct=3.0,
+            )
+    for t in range(frames):
+        a = amplitude[t]
+        set_arms_rest(
+            track_body[t], swing_l=a * 0.6 * swing["r"][t], swing_r=a * 0.6 * swing["l"][t], elbow=14 + a * 8
+        )
+        twist = a * 4.0 * np.sin(2 * np.pi * phase[t])
+        track_body[t, SPINE2] = rotvec(x=2.0, y=-twist)
+    pitch = 3.0 * amplitude
+    yaw = turn * minimum_jerk(times / times[-1])
+    track = Track(track_body, pitch, yaw, [("feet", "feet", 0.0)] * frames)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+
+
+MOTIONS: dict[str, Callable[[MotionParams], Motion]] = {
+    "walk": walk,
+    "sit_down": sit_down,
+    "lie_back": lie_back,
+    "reach": reach,
+}

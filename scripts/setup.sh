@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Creates .venv with the package and its test tools, and the system libraries Open3D and Qt need.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SYSTEM_PACKAGES=(libgl1 libegl1 libgl1-mesa-dri libusb-1.0-0 libgomp1 libxkbcommon0 libxcb-cursor0
+                 libdbus-1-3 fontconfig libfontconfig1 libxrender1 libglib2.0-0)
+command -v node >/dev/null || SYSTEM_PACKAGES+=(nodejs npm)
+
+missing=()
+for package in "${SYSTEM_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "ok installed" || missing+=("$package")
+done
+if ((${#missing[@]})); then
+    if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+        echo "setup: installing system libraries: ${missing[*]}"
+        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}"
+    else
+        echo "setup: missing system libraries; install them with:"
+        echo "  sudo apt-get install -y ${missing[*]}"
+    fi
+fi
+
+PYTHON=${PYTHON:-python3}
+[[ -x .venv/bin/python ]] || "$PYTHON" -m venv .venv
+.venv/bin/python -m pip install --quiet --upgrade pip
+# torch first and pinned: an unpinned resolve would pull a multi-gigabyte CUDA build.
+.venv/bin/python -m pip install --quiet "torch==2.13.0"
+.venv/bin/python -m pip install --quiet -e ".[app,dev]"
+# The Khronos glTF validator the export tests run, pinned by tools/gltf/package-lock.json.
+if command -v npm >/dev/null; then
+    (cd tools/gltf && npm ci --no-audit --no-fund --silent)
+else
+    echo "setup: npm not found: the glTF validation tests will be skipped"
+fi
+echo "setup: done; the command is .venv/bin/paak"

@@ -1,0 +1,301 @@
+"""Scene loading (glTF/PLY/OBJ, labels, bad input) and the sdf/class/floor grids with their cache."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+import trimesh
+
+import paak.scene
+from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR, MISC
+from paak.errors import InputError
+from paak.io.scenes import load_scene_mesh
+from paak.scene import build_scene, load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "resources" / "demo" / "living_room.glb"
+KENNEY = Path("/work/shared/assets/kenney-furniture")
+KENNEY_SCALE = 0.64
+
+needs_kenney = pytest.mark.skipif(not KENNEY.is_dir(), reason="Kenney assets not available")
+
+
+def names_of(classes: np.ndarray) -> list[str]:
+    """Class names of class indices."""
+    return [CLASS_NAMES[c] for c in classes]
+
+
+def test_demo_scene_objects_and_classes() -> None:
+    mesh = load_scene_mesh(DEMO)
+    counts = Counter(names_of(mesh.object_classes))
+    assert counts["floor"] == 12 and counts["wall"] == 17
+    assert counts["sofa"] == 1 and counts["bed"] == 1 and counts["chair"] == 6 and counts["table"] == 3
+    assert {"lighting", "plant", "shelving", "tv_monitor", "cabinet"} <= set(counts)
+    named = dict(zip(mesh.object_names, names_of(mesh.object_classes), strict=True))
+    assert named["sofa"] == "sofa" and named["coffee_table"] == "table" and named["dining_chair_1"] == "chair"
+    assert mesh.warnings == []
+    assert mesh.vertices.dtype == np.float32 and np.isfinite(mesh.vertices).all()
+    assert len(mesh.face_class) == len(mesh.faces) == len(mesh.face_object) == len(mesh.face_material)
+    low, high = mesh.bounds
+    assert low[2] == pytest.approx(-0.093, abs=0.01) and 2.3 < high[2] < 2.5  # floor top at z = 0, walls
+    assert 7.0 < high[0] - low[0] < 8.0 and 5.0 < high[1] - low[1] < 5.5
+
+
+def test_demo_scene_keeps_materials() -> None:
+    mesh = load_scene_mesh(DEMO)
+    sofa = mesh.object_names.index("sofa")
+    colours = {mesh.materials[m].base_color for m in np.unique(mesh.face_material[mesh.face_object == sofa])}
+    assert len(colours) == 2 and all(len(c) == 4 for c in colours)
+
+
+@needs_kenney
+def test_gltf_y_up_becomes_z_up() -> None:
+    mesh = load_scene_mesh(KENNEY / "chair.glb", scale=KENNEY_SCALE)
+    assert mesh.object_names == ["chair"] and names_of(mesh.object_classes) == ["chair"]
+    low, high = mesh.bounds
+    assert low[2] == pytest.approx(0.0, abs=1e-4) and 0.8 < high[2] < 0.9  # backrest top
+    # the front (glTF +z) faces world -y: the seat reaches further towards -y than towards +y
+    assert -low[1] > high[1]
+    seat_z = _seat_height(mesh.vertices, mesh.faces)
+    assert seat_z == pytest.approx(0.45, abs=0.03)
+
+
+def _seat_height(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Height of the largest-area up-facing horizontal surface below 0.7 m (the seat)."""
+    tri = vertices[faces].astype(np.float64)
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(normal, axis=1)
+    z = tri[:, :, 2].mean(axis=1)
+    up = (normal[:, 2] > 0.99 * area) & (z > 0.2) & (z < 0.7)
+    heights = np.round(z[up], 2)
+    totals = {h: area[up][heights == h].sum() for h in np.unique(heights)}
+    return float(max(totals, key=totals.get))
+
+
+@needs_kenney
+def test_keyword_priorities_on_kenney_names() -> None:
+    expected = {"cabinetBed": "cabinet", "tableCoffee": "table", "chairDesk": "chair", "loungeSofa": "sofa",
+                "bedDouble": "bed", "lampRoundFloor": "lighting", "wallDoorway": "wall", "floorFull": "floor",
+                "cabinetTelevision": "cabinet", "televisionModern": "tv_monitor", "bookcaseOpen": "shelving",
+                "pottedPlant": "plant", "kitchenFridge": "appliances", "loungeSofaOttoman": "seating"}
+    for asset, name in expected.items():
+        mesh = load_scene_mesh(KENNEY / f"{asset}.glb")
+        assert names_of(mesh.object_classes) == [name], asset
+
+
+@needs_kenney
+def test_multi_node_asset_is_one_object() -> None:
+    mesh = load_scene_mesh(KENNEY / "bedDouble.glb")  # a root node with pillow and cover children
+    assert mesh.object_names == ["bedDouble"] and set(mesh.face_object) == {0}
+
+
+@needs_kenney
+def test_sidecar_and_labels_argument_override(tmp_path: Path) -> None:
+    scene = tmp_path / "room.glb"
+    scene.write_bytes((KENNEY / "loungeSofa.glb").read_bytes())
+    (tmp_path / "room.labels.json").write_text(json.dumps({"LOUNGE*": "bed"}))
+    assert names_of(load_scene_mesh(scene).object_classes) == ["bed"]
+    assert names_of(load_scene_mesh(scene, labels={"*sofa": "seating"}).object_classes) == ["seating"]
+
+
+# ---------------------------------------------------------------- grids
+
+
+@pytest.fixture(scope="module")
+def demo_scene(tmp_path_factory: pytest.TempPathFactory) -> paak.scene.Scene:
+    return load_scene(DEMO, cell=0.04, cache_dir=tmp_path_factory.mktemp("grids"))
+
+
+def test_sdf_sign_on_non_watertight_assets(demo_scene: paak.scene.Scene) -> None:
+    sofa_seat = [0.5, 3.3, 0.3]  # sofa at (0.45, 3.3) facing +x, seat top at 0.43 m
+    points = np.array([sofa_seat, [0.5, 3.3, 0.53], [3.0, 2.5, -0.05], [3.0, 2.5, -0.25],
+                       [6.1, 3.8, 0.35], [1.4, 1.75, 0.42]])
+    sdf = demo_scene.sdf_at(points)
+    assert sdf[0] < -0.05  # inside the cushion
+    assert 0.05 < sdf[1] < 0.15  # 10 cm above the seat
+    assert sdf[2] < 0 and sdf[3] < -0.2  # below the floor top surface
+    assert sdf[4] < 0  # inside the mattress
+    assert sdf[5] < 0  # inside a dining chair's seat
+
+
+def test_sdf_in_free_space_is_the_distance(demo_scene: paak.scene.Scene) -> None:
+    point = np.array([[3.0, 2.5, 1.0]])
+    raycaster = o3d.t.geometry.RaycastingScene()
+    raycaster.add_triangles(o3d.core.Tensor(demo_scene.mesh.vertices),
+                            o3d.core.Tensor(demo_scene.mesh.faces.astype(np.uint32)))
+    exact = raycaster.compute_distance(o3d.core.Tensor(point.astype(np.float32))).numpy()
+    assert demo_scene.sdf_at(point)[0] == pytest.approx(exact[0], abs=0.01)
+    assert demo_scene.sdf_at(np.array([[20.0, 2.5, 1.0]]))[0] > 10  # grows outside the grid
+
+
+def test_class_grid_and_floor_height(demo_scene: paak.scene.Scene) -> None:
+    classes = demo_scene.class_at(np.array([[0.5, 3.3, 0.45], [3.0, 2.5, 0.03], [6.1, 3.5, 0.55]]))
+    assert names_of(classes) == ["sofa", "floor", "bed"]
+    heights = demo_scene.floor_height_at(np.array([[3.0, 2.5], [6.1, 3.8], [-0.05, 2.5], [50.0, 0.0]]))
+    assert heights[0] == pytest.approx(0.0, abs=1e-4)
+    assert np.isnan(heights[1:]).all()  # under the bed, under a wall, off the grid
+    assert demo_scene.sdf.dtype == np.float32 and demo_scene.classes.dtype == np.uint8
+    assert demo_scene.floor_height.shape == demo_scene.sdf.shape[:2]
+
+
+def test_cache_is_used_and_identical(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "stool.ply"
+    trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
+    mesh = load_scene_mesh(path, labels={"stool": "stool"})
+    first = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("*.npz"))) == 1 and not list(tmp_path.glob("*.tmp"))
+
+    def no_rebuild(*args: object) -> None:
+        raise AssertionError("grids rebuilt although cached")
+
+    monkeypatch.setattr(paak.scene, "compute_grids", no_rebuild)
+    second = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
+    for name in ("sdf", "classes", "floor_height", "origin"):
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+    with pytest.raises(AssertionError, match="rebuilt"):
+        build_scene(mesh, cell=0.05, cache_dir=tmp_path)  # other grid parameters: another key
+
+
+def test_cache_dir_from_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PAAK_CACHE_DIR", str(tmp_path))
+    assert paak.scene.cache_path(load_scene_mesh(DEMO), 0.02, 0.3).parent == tmp_path
+
+
+def test_small_box_floor_and_ply_labels(tmp_path: Path) -> None:
+    floor = trimesh.creation.box((2.0, 2.0, 0.1))
+    floor.apply_translation((0, 0, -0.05))
+    box = trimesh.creation.box((0.4, 0.4, 0.4))
+    box.apply_translation((0, 0, 0.2))
+    both = trimesh.util.concatenate([floor, box])
+    labels = np.concatenate([np.full(len(floor.faces), FLOOR), np.full(len(box.faces), CLASS_INDEX["stool"])])
+    path = tmp_path / "scan.ply"
+    _write_labelled_ply(path, both, labels)
+    mesh = load_scene_mesh(path)
+    assert sorted(names_of(mesh.object_classes)) == ["floor", "stool"] and mesh.warnings == []
+    scene = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
+    sdf = scene.sdf_at(np.array([[0, 0, 0.2], [0, 0, 0.6], [0.8, 0.8, -0.2], [0.8, 0.8, 0.5]]))
+    assert sdf[0] < -0.15 and sdf[1] == pytest.approx(0.2, abs=0.01) and sdf[2] < 0
+    assert sdf[3] == pytest.approx(0.5, abs=0.01)
+    assert names_of(scene.class_at(np.array([[0, 0, 0.45], [0.8, 0.8, 0.05]]))) == ["stool", "floor"]
+
+
+def _write_labelled_ply(path: Path, mesh: trimesh.Trimesh, face_labels: np.ndarray) -> None:
+    """An ASCII PLY with an integer 'label' property per face."""
+    lines = ["ply", "format ascii 1.0", f"element vertex {len(mesh.vertices)}", "property float x",
+             "property float y", "property float z", f"element face {len(mesh.faces)}",
+             "property list uchar int vertex_indices", "property int label", "end_header"]
+    lines += [f"{x} {y} {z}" for x, y, z in mesh.vertices]
+    lines += [f"3 {a} {b} {c} {lab}" for (a, b, c), lab in zip(mesh.faces, face_labels, strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_obj_groups_are_objects(tmp_path: Path) -> None:
+    path = tmp_path / "room.obj"
+    scene = trimesh.Scene({"sofa_1": trimesh.creation.box((1, 1, 1)), "thing": trimesh.creation.icosphere()})
+    scene.export(path)
+    mesh = load_scene_mesh(path)
+    named = dict(zip(mesh.object_names, names_of(mesh.object_classes), strict=True))
+    assert named["sofa_1"] == "sofa" and named["thing"] == "misc"
+    assert any("thing" in w for w in mesh.warnings)
+
+
+def test_scale_multiplies_coordinates() -> None:
+    base = load_scene_mesh(DEMO)
+    double = load_scene_mesh(DEMO, scale=2.0)
+    np.testing.assert_allclose(double.vertices, 2 * base.vertices, rtol=1e-6)
+    assert double.digest != base.digest
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def _assert_input_error(path: Path, match: str, **kwargs: object) -> InputError:
+    with pytest.raises(InputError, match=match) as caught:
+        load_scene_mesh(path, **kwargs)
+    assert str(path) in str(caught.value) and "\n" not in str(caught.value)
+    return caught.value
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    _assert_input_error(tmp_path / "nope.glb", "not found")
+
+
+def test_unsupported_extension(tmp_path: Path) -> None:
+    path = tmp_path / "scene.fbx"
+    path.write_bytes(b"whatever")
+    _assert_input_error(path, "unsupported")
+
+
+def test_not_a_mesh(tmp_path: Path) -> None:
+    path = tmp_path / "notes.glb"
+    path.write_text("hello, I am text")
+    _assert_input_error(path, "not a GLB")
+    obj = tmp_path / "notes.obj"
+    obj.write_text("hello, I am text\n")
+    _assert_input_error(obj, "no triangles|not a readable mesh")
+
+
+def test_corrupt_glb(tmp_path: Path) -> None:
+    data = DEMO.read_bytes()
+    path = tmp_path / "cut.glb"
+    path.write_bytes(data[: len(data) // 3])
+    _assert_input_error(path, "corrupt")
+    garbled = tmp_path / "garbled.glb"
+    garbled.write_bytes(data[:20] + bytes(range(256)) * 8)
+    _assert_input_error(garbled, "corrupt")
+
+
+def test_empty_scene(tmp_path: Path) -> None:
+    path = tmp_path / "empty.gltf"
+    gltf = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{"name": "chair"}]}
+    path.write_text(json.dumps(gltf))
+    _assert_input_error(path, "no triangles")
+
+
+def test_nan_vertices(tmp_path: Path) -> None:
+    box = trimesh.creation.box()
+    vertices = box.vertices.copy()
+    vertices[0, 0] = np.nan
+    path = tmp_path / "nan.ply"
+    trimesh.Trimesh(vertices, box.faces, process=False).export(path)
+    _assert_input_error(path, "NaN")
+
+
+def test_bad_sidecar_json(tmp_path: Path) -> None:
+    path = tmp_path / "room.glb"
+    path.write_bytes(DEMO.read_bytes())
+    (tmp_path / "room.labels.json").write_text("{not json")
+    with pytest.raises(InputError, match="not valid JSON") as caught:
+        load_scene_mesh(path)
+    assert "room.labels.json" in str(caught.value)
+
+
+def test_unknown_class_in_sidecar(tmp_path: Path) -> None:
+    path = tmp_path / "room.glb"
+    path.write_bytes(DEMO.read_bytes())
+    (tmp_path / "room.labels.json").write_text(json.dumps({"sofa": "spaceship"}))
+    with pytest.raises(InputError, match="unknown class 'spaceship'") as caught:
+        load_scene_mesh(path)
+    assert "room.labels.json" in str(caught.value)
+    with pytest.raises(InputError, match="unknown class"):
+        load_scene_mesh(DEMO, labels={"sofa": "spaceship"})
+
+
+def test_ply_without_labels_warns(tmp_path: Path) -> None:
+    path = tmp_path / "scan.ply"
+    trimesh.creation.box().export(path)
+    mesh = load_scene_mesh(path)
+    assert set(mesh.object_classes) == {MISC}
+    assert len(mesh.warnings) == 1 and "scan.ply" in mesh.warnings[0] and "misc" in mesh.warnings[0]
+
+
+def test_ply_label_out_of_range(tmp_path: Path) -> None:
+    path = tmp_path / "scan.ply"
+    box = trimesh.creation.box()
+    _write_labelled_ply(path, box, np.full(len(box.faces), 99))
+    _assert_input_error(path, "outside the mpcat40 range")

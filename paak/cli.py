@@ -44,6 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     _placement_arguments(place)
     place.add_argument("--json", dest="json_out")
     place.add_argument("--npz", dest="npz_out")
+    place.add_argument("--glb", dest="glb_out", help="export the populated scene as GLB")
+    place.add_argument("--body-only", action="store_true", help="leave the scene out of the GLB")
 
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
@@ -215,6 +217,11 @@ def _place(args: argparse.Namespace) -> int:
     if args.npz_out:
         write_npz(args.npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
                   faces=prepared.body.faces, frames=prepared.clip.source_frames)
+    if args.glb_out:
+        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+
+        meshes = [] if args.body_only else scene_export_meshes(scene.mesh)
+        export_glb(args.glb_out, meshes, [PlacedBody(Path(args.clip).stem, prepared.body, outcome.transform)])
     best = outcome.result.best
     metrics = outcome.metrics
     print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
@@ -262,6 +269,7 @@ def _demo(args: argparse.Namespace) -> int:
     return _place(argparse.Namespace(
         scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method="geometric", keyframes=None, seed=0,
         body_model=None, scale=1.0, json_out=str(out / "placement.json"), npz_out=None,
+        glb_out=str(out / "populated.glb"), body_only=False,
     ))
 
 

@@ -183,7 +183,9 @@ def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Anima
                    inverseBindMatrices=builder.accessor(inverse_bind, FLOAT, "MAT4"), skeleton=joints[0])
     builder.gltf.skins.append(skin)
     extra = {
-        "JOINTS_0": builder.accessor(skeleton.skin_joints.astype(np.uint16), USHORT, "VEC4", ARRAY_BUFFER),
+        # A joint slot with zero weight must name joint 0 (the validator flags anything else).
+        "JOINTS_0": builder.accessor(np.where(skeleton.skin_weights > 0, skeleton.skin_joints, 0).astype(np.uint16),
+                                     USHORT, "VEC4", ARRAY_BUFFER),
         "WEIGHTS_0": builder.accessor(_normalised_weights(skeleton.skin_weights), FLOAT, "VEC4", ARRAY_BUFFER),
     }
     primitive = _primitive(builder, skeleton.bind_vertices, body.faces,

@@ -73,7 +73,10 @@ def _placement_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
+        return int(exit_.code or 0)
     handlers = {"info": _info, "weights": _weights, "place": _place, "evaluate": _evaluate, "demo": _demo}
     try:
         return handlers[args.command](args)

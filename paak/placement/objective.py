@@ -9,10 +9,13 @@ import torch
 
 from paak.scene import Scene
 
-# Per-vertex costs in metres: a contact 1 cm off its surface costs 0.1, 3 cm 0.9, 10 cm 10; a free vertex
-# 3 cm inside a solid 0.3; a contact on a class it does not expect up to 0.5 * -log(LOG_FLOOR) = 3.5.
+# Per-vertex costs in metres: a contact 1 cm off its surface costs 0.1, 3 cm 0.83, saturating towards
+# W_CONTACT * CONTACT_SCALE**2 = 10 far away (Geman-McClure), so an estimated contact the scene cannot
+# satisfy does not outweigh everything else; a free vertex 3 cm inside a solid costs 1.2 (penetration is
+# what looks worst); a contact on a class it does not expect up to 0.5 * -log(LOG_FLOOR) = 3.5.
 W_CONTACT = 1000.0
-W_PEN = 10.0
+CONTACT_SCALE = 0.1
+W_PEN = 40.0
 W_SEM = 0.5
 LOG_FLOOR = 1e-3  # probability given to a class the contact does not expect: -log is the worst cost
 
@@ -125,11 +128,17 @@ def rotation_z(theta: torch.Tensor) -> torch.Tensor:
     return torch.stack([c, -s, zero, s, c, zero, zero, zero, one], dim=-1).reshape(*theta.shape, 3, 3)
 
 
+def robust_square(distance: torch.Tensor) -> torch.Tensor:
+    """d^2 near zero, saturating at CONTACT_SCALE^2 (Geman-McClure)."""
+    squared = distance.square()
+    return squared * CONTACT_SCALE**2 / (squared + CONTACT_SCALE**2)
+
+
 def frame_losses(sdf: torch.Tensor, class_cost_at_scene: torch.Tensor, terms: ObjectiveTerms) -> torch.Tensor:
     """L_afford + L_pen per frame from per-vertex sdf [..., T, M] and semantic cost [..., T, M]."""
     contact = terms.contact
     per_vertex = (
-        W_CONTACT * contact * sdf.square()
+        W_CONTACT * contact * robust_square(sdf)
         + W_SEM * contact * class_cost_at_scene
         + W_PEN * (1 - contact) * torch.relu(-sdf)
     )

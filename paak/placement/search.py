@@ -249,10 +249,11 @@ def refine(
             best = Candidate(translation[leader].detach().numpy().astype(np.float64),
                              float(yaw[leader].detach()), float(values[leader]))
             report(Progress("refine", total, total, leader, iteration, best))
+    translation, yaw = translation.detach(), yaw.detach()
     with torch.no_grad():
         final = energy(field_, terms, translation, yaw).numpy()
     candidates = [
-        Candidate(translation[i].detach().numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
+        Candidate(translation[i].numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
         for i in range(len(initial))
     ]
     return sorted(candidates, key=lambda candidate: candidate.energy)

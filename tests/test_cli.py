@@ -1,0 +1,99 @@
+"""The `paak` command line contract of design 5: outputs, fields and exit codes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from paak.cli import main
+from paak.pipeline import DEMO_SCENE, RESOURCES
+
+CLIPS = RESOURCES / "clips"
+PLACE_FIELDS = {"version", "scene", "clip", "method", "frames", "fps", "transform", "translation", "yaw_deg",
+                "energy", "candidates", "weights", "metrics", "timings_s"}
+
+
+def run(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("name", ["sit_down", "lie_back", "walk", "reach_table"])
+def test_info_on_every_demo_clip(capsys, name):
+    code, out, err = run(capsys, "info", CLIPS / f"{name}.npz")
+    assert code == 0, err
+    assert "frames:" in out and "30 fps" in out and "duration:" in out and "bounding box" in out
+
+
+def test_info_on_the_demo_scene_lists_classes_with_counts(capsys):
+    code, out, _ = run(capsys, "info", DEMO_SCENE)
+    assert code == 0
+    for expected in ("sofa x1", "bed x1", "table x", "chair x", "floor x", "wall x"):
+        assert expected in out
+
+
+def test_weights_of_sit_down_peak_on_the_seated_frames(capsys, tmp_path):
+    out_json = tmp_path / "w.json"
+    code, _, err = run(capsys, "weights", CLIPS / "sit_down.npz", "--json", out_json)
+    assert code == 0, err
+    record = json.loads(out_json.read_text())
+    k_g = np.array(record["K_g"])
+    postures = np.array(record["posture"])
+    assert len(k_g) == len(postures) == len(record["W_s"]) == len(record["W_m"]) == len(record["frame_class"])
+    assert record["dominant_class"] in ("chair", "sofa", "seating", "stool")
+    assert postures[k_g.argmax()] == "sitting"
+    assert k_g[postures == "sitting"].mean() > 4 * k_g[postures == "standing"].mean()
+
+
+def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):
+    out_json, out_npz = tmp_path / "p.json", tmp_path / "p.npz"
+    code, out, err = run(capsys, "place", DEMO_SCENE, CLIPS / "reach_table.npz", "--method", "uniform",
+                         "--json", out_json, "--npz", out_npz)
+    assert code == 0, err
+    record = json.loads(out_json.read_text())
+    assert set(record) == PLACE_FIELDS
+    frames = len(record["frames"])
+    assert record["method"] == "uniform" and record["fps"] == 30
+    assert np.array(record["transform"]).shape == (4, 4) and len(record["translation"]) == 3
+    assert len(record["candidates"]) == 10
+    assert set(record["candidates"][0]) == {"translation", "yaw_deg", "energy"}
+    assert record["candidates"][0]["energy"] == record["energy"]
+    assert set(record["weights"]) == {"K_g", "K_a", "used"} and len(record["weights"]["used"]) == frames
+    assert set(record["metrics"]) == {"non_collision", "contact", "semantic_match", "foot_floor"}
+    assert set(record["timings_s"]) == {"load", "interactions", "keyframes", "search", "refine", "total"}
+    placed = np.load(out_npz)
+    assert set(placed.files) == {"vertices", "faces", "frames"}
+    assert placed["vertices"].dtype == np.float32 and placed["vertices"].shape[0] == frames
+    np.testing.assert_array_equal(placed["frames"], record["frames"])
+
+    code, out, err = run(capsys, "evaluate", DEMO_SCENE, CLIPS / "reach_table.npz", "--placement", out_json)
+    assert code == 0, err
+    assert f"non_collision {record['metrics']['non_collision']:.3f}" in out
+
+
+def _one_line_exit_2(capsys, *args):
+    code, _, err = run(capsys, *args)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    return err
+
+
+def test_bad_inputs_exit_2_with_one_line(capsys, tmp_path):
+    text = tmp_path / "notes.npz"
+    text.write_text("not a zip")
+    err = _one_line_exit_2(capsys, "place", DEMO_SCENE, text)
+    assert str(text) in err
+    err = _one_line_exit_2(capsys, "place", tmp_path / "missing.glb", CLIPS / "walk.npz")
+    assert "missing.glb" in err
+    _one_line_exit_2(capsys, "place", DEMO_SCENE, CLIPS / "walk.npz", "--method", "psychic")
+    keyframes = tmp_path / "k.json"
+    keyframes.write_text('{"weights": [1, 2, 3]}')
+    err = _one_line_exit_2(capsys, "place", DEMO_SCENE, CLIPS / "walk.npz", "--keyframes", keyframes)
+    assert "k.json" in err
+    placement = tmp_path / "p.json"
+    placement.write_text('{"transform": [[1, 0], [0, 1]]}')
+    err = _one_line_exit_2(capsys, "evaluate", DEMO_SCENE, CLIPS / "walk.npz", "--placement", placement)
+    assert "4x4" in err
+    _one_line_exit_2(capsys, "weights", tmp_path / "none.npz")
+    _one_line_exit_2(capsys, "info", text)

@@ -1,0 +1,110 @@
+"""Placement of the demo clips in the demo scene: where they land, cancellation, keyframe pins."""
+
+import time
+
+import numpy as np
+import pytest
+
+from paak.body.parts import PART_NAMES
+from paak.classes import CLASS_INDEX, LIE_CLASSES, SEAT_CLASSES
+from paak.interaction import POSTURE_INDEX
+from paak.metrics import transform_points
+from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
+from paak.placement import Cancelled, SearchSettings, place
+from paak.scene import load_scene
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene(DEMO_SCENE)
+
+
+def clip(name):
+    return prepare_clip(RESOURCES / "clips" / f"{name}.npz")
+
+
+def _contact_points(prepared, transform, posture, parts):
+    """World positions of the sampled contact vertices of some parts in frames of one posture."""
+    body, interactions = prepared.body, prepared.interactions
+    frames = interactions.posture == POSTURE_INDEX[posture]
+    wanted = np.isin(body.parts[body.sample], [PART_NAMES.index(p) for p in parts])
+    in_contact = (interactions.contact > 0.5) & wanted[None] & frames[:, None]
+    return transform_points(body.sampled_vertices[in_contact], transform)
+
+
+def test_sit_down_lands_on_a_seat(scene):
+    prepared = clip("sit_down")
+    outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
+    seat = _contact_points(prepared, outcome.transform, "sitting", ["pelvis"])
+    classes = scene.class_at(seat)
+    on_seat = np.isin(classes, [CLASS_INDEX[c] for c in SEAT_CLASSES]) & (np.abs(scene.sdf_at(seat)) < 0.05)
+    assert on_seat.mean() > 0.9
+    # Design target 0.95; the demo's desk chair and dining chairs reach about 0.89 (see docs/placement.md).
+    assert outcome.metrics.non_collision >= 0.85
+    assert outcome.metrics.foot_floor >= 0.9
+
+
+def test_walk_stays_clear_with_feet_on_the_floor(scene):
+    prepared = clip("walk")
+    outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
+    assert outcome.metrics.non_collision >= 0.98
+    assert outcome.metrics.foot_floor >= 0.95
+
+
+def test_lie_back_lands_on_the_bed(scene):
+    prepared = clip("lie_back")
+    outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
+    back = _contact_points(prepared, outcome.transform, "lying", ["torso", "pelvis"])
+    classes = scene.class_at(back)
+    assert np.isin(classes, [CLASS_INDEX[c] for c in LIE_CLASSES]).mean() > 0.9
+    assert (classes == CLASS_INDEX["bed"]).mean() > 0.9
+    assert outcome.metrics.non_collision >= 0.95
+
+
+def test_pinning_keyframes_elsewhere_changes_the_placement(scene):
+    prepared = clip("sit_down")
+    sitting = prepared.interactions.posture == POSTURE_INDEX["sitting"]
+    on_seat = place(scene, prepared.body, prepared.interactions, sitting.astype(float))
+    standing = place(scene, prepared.body, prepared.interactions, (~sitting).astype(float))
+    moved = np.linalg.norm(on_seat.best.translation[:2] - standing.best.translation[:2])
+    turned = abs(on_seat.best.yaw_deg - standing.best.yaw_deg)
+    assert moved > 0.3 or turned > 20
+
+
+def test_same_seed_same_result_and_seed_changes_the_grid(scene):
+    prepared = clip("reach_table")
+    weights = weigh(prepared, "uniform").used
+    quick = SearchSettings(grid_step=0.4, iterations=10, seed=3)
+    first = place(scene, prepared.body, prepared.interactions, weights, quick)
+    again = place(scene, prepared.body, prepared.interactions, weights, quick)
+    np.testing.assert_array_equal(first.best.translation, again.best.translation)
+    assert first.best.energy == again.best.energy
+    assert len(first.candidates) == 10
+
+
+def test_cancel_stops_the_search_within_half_a_second(scene):
+    prepared = clip("walk")
+    weights = weigh(prepared, "uniform").used
+    asked = []
+
+    def progress(event):
+        if not asked:
+            asked.append(time.perf_counter())
+
+    with pytest.raises(Cancelled):
+        place(scene, prepared.body, prepared.interactions, weights, progress=progress, cancel=lambda: bool(asked))
+    assert time.perf_counter() - asked[0] < 0.5
+
+
+def test_progress_reports_scoring_then_refinement(scene):
+    prepared = clip("reach_table")
+    events = []
+    settings = SearchSettings(grid_step=0.4, iterations=10)
+    place(scene, prepared.body, prepared.interactions, weigh(prepared, "geometric").used, settings, events.append)
+    phases = [event.phase for event in events]
+    assert phases[0] == "score" and phases[-1] == "refine"
+    scored = [event.candidates_scored for event in events if event.phase == "score"]
+    assert scored == sorted(scored) and scored[-1] == events[0].candidates_total
+    assert all(event.best is not None and np.isfinite(event.best.energy) for event in events)

@@ -11,7 +11,6 @@ from paak.body import pose_clip
 from paak.interaction import estimate_interactions
 from paak.io.clips import load_clip
 from paak.pipeline import RESOURCES
-from paak.scene import load_scene  # noqa: F401  (imported for the same start-up cost as the application)
 
 CLIPS = ("sit_down", "lie_back", "walk", "reach_table")
 REPEATS = 5

@@ -8,7 +8,7 @@ y-up change sit on the body's root node, so the skin and the animation stay in c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +63,8 @@ def scene_export_meshes(mesh: SceneMesh) -> list[ExportMesh]:
 
 @dataclass(frozen=True)
 class PlacedBody:
+    """A body sequence and its placement; the name prefixes its nodes, skin, mesh and animation."""
+
     name: str
     body: BodySequence
     transform: np.ndarray  # 4x4 clip -> world
@@ -250,13 +252,27 @@ def _add_morph_body(builder: _Builder, placed: PlacedBody, animation: gl.Animati
                                                   target=gl.AnimationChannelTarget(node=node, path="weights")))
 
 
+def _distinct_names(bodies: list[PlacedBody], taken: set[str]) -> list[PlacedBody]:
+    """The bodies, a name already taken (by a scene node or an earlier body) suffixed _2, _3, ..."""
+    used = set(taken)
+    result = []
+    for placed in bodies:
+        name, count = placed.name, 1
+        while name in used:
+            count += 1
+            name = f"{placed.name}_{count}"
+        used.add(name)
+        result.append(replace(placed, name=name))
+    return result
+
+
 def export_glb(path: str | Path, meshes: list[ExportMesh], bodies: list[PlacedBody]) -> None:
     """Write a GLB with the scene meshes and each placed body, each body with its own animation."""
     builder = _Builder()
     materials: dict = {}
     for mesh in meshes:
         _add_scene_mesh(builder, mesh, materials)
-    for placed in bodies:
+    for placed in _distinct_names(bodies, {mesh.name for mesh in meshes}):
         animation = gl.Animation(name=f"{placed.name}_motion", samplers=[], channels=[])
         if placed.body.skeleton is not None:
             _add_skinned_body(builder, placed, animation)

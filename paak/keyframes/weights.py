@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +22,9 @@ class KeyframeWeights:
     method: str
     geometric: GeometricWeights
     used: np.ndarray  # [T] the weights the objective uses (before its normalisation to mean 1)
+    K_g_hat: np.ndarray | None = None  # [T] the keyframe network's output (active method)
+    W_d: np.ndarray | None = None  # [T] BADGE diversity (active method)
+    K_a: np.ndarray | None = None  # [T] active keyframe weights (active method)
 
     @property
     def K_g(self) -> np.ndarray:
@@ -43,7 +47,7 @@ def method_weights(method: str, body: BodySequence, interactions: Interactions) 
 
 def with_overrides(weights: KeyframeWeights, used: np.ndarray) -> KeyframeWeights:
     """The same weights with the frames in use replaced (edited by hand or read from a file)."""
-    return KeyframeWeights(method=weights.method, geometric=weights.geometric, used=np.asarray(used, float))
+    return dataclasses.replace(weights, used=np.asarray(used, float))
 
 
 def read_keyframes(path: str | Path, base: np.ndarray) -> np.ndarray:

@@ -57,15 +57,21 @@ def _parser() -> argparse.ArgumentParser:
 
     demo = commands.add_parser("demo", help="place the demo clip in the demo scene, headless")
     demo.add_argument("--out", default="paak-demo")
+
+    train = commands.add_parser("train", help="train the keyframe network on a directory of clips")
+    train.add_argument("corpus_dir")
+    train.add_argument("--out", required=True)
+    train.add_argument("--epochs", type=int, default=10)
+    train.add_argument("--lr", type=float, default=1e-3)
     return parser
 
 
 def _placement_arguments(parser: argparse.ArgumentParser) -> None:
-    from paak.keyframes.weights import METHODS
+    from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 
     parser.add_argument("scene")
     parser.add_argument("clip")
-    parser.add_argument("--method", choices=METHODS, default="geometric")
+    parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
     parser.add_argument("--keyframes", help='JSON: {"weights": [...]} or {"pins": {"frame": weight}}')
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--body-model", help="folder or file of real SMPL-X model files")
@@ -77,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
         return int(exit_.code or 0)
-    handlers = {"info": _info, "weights": _weights, "place": _place, "evaluate": _evaluate, "demo": _demo}
+    handlers = {"info": _info, "weights": _weights, "place": _place, "evaluate": _evaluate, "demo": _demo,
+                "train": _train}
     try:
         return handlers[args.command](args)
     except InputError as error:
@@ -133,7 +140,7 @@ def _weights(args: argparse.Namespace) -> int:
     from paak.pipeline import prepare_clip, weigh
 
     prepared = prepare_clip(args.clip, args.body_model)
-    weights = weigh(prepared, "geometric")
+    weights = weigh(prepared, "active")
     g = weights.geometric
     labels = prepared.interactions.class_labels
     dominant = [CLASS_NAMES[_frame_dominant(row)] for row in labels]
@@ -145,16 +152,21 @@ def _weights(args: argparse.Namespace) -> int:
         "W_s": g.W_s.tolist(),
         "W_m": g.W_m.tolist(),
         "K_g": g.K_g.tolist(),
+        "K_g_hat": weights.K_g_hat.tolist(),
+        "W_d": weights.W_d.tolist(),
+        "K_a": weights.K_a.tolist(),
         "frame_class": dominant,
         "posture": prepared.interactions.posture_names,
     }
     if args.json_out:
         write_json(args.json_out, record)
     else:
-        print(f"{'frame':>5} {'posture':<10} {'class':<10} {'W_s':>6} {'W_m':>7} {'K_g':>6}")
+        print(f"{'frame':>5} {'posture':<10} {'class':<10} {'W_s':>6} {'W_m':>7} {'K_g':>6} {'K_g^':>6} "
+              f"{'W_d':>6} {'K_a':>6}")
         for t in range(len(g.K_g)):
             print(f"{t:>5} {record['posture'][t]:<10} {dominant[t]:<10} {g.W_s[t]:>6.0f} "
-                  f"{g.W_m[t]:>7.4f} {g.K_g[t]:>6.3f}")
+                  f"{g.W_m[t]:>7.4f} {g.K_g[t]:>6.3f} {weights.K_g_hat[t]:>6.3f} {weights.W_d[t]:>6.3f} "
+                  f"{weights.K_a[t]:>6.3f}")
     return 0
 
 
@@ -266,13 +278,44 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from paak.keyframes.weights import DEFAULT_METHOD
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE
 
     out = Path(args.out)
     return _place(argparse.Namespace(
-        scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method="geometric", keyframes=None, seed=0,
+        scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method=DEFAULT_METHOD, keyframes=None, seed=0,
         body_model=None, scale=1.0, json_out=str(out / "placement.json"), npz_out=None,
         glb_out=str(out / "populated.glb"), body_only=False,
     ))
 
 
+
+
+def _train(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from paak.keyframes.train import train_network
+
+    bars: dict[str, tqdm] = {}
+
+    def advance(stage: str, done: int, total: int, postfix: str) -> None:
+        if stage not in bars:
+            bars[stage] = tqdm(total=total, desc=stage, unit="clip" if stage == "loading" else "step",
+                               file=sys.stderr, leave=False)
+        bars[stage].set_postfix_str(postfix, refresh=False)
+        bars[stage].update(done - bars[stage].n)
+
+    try:
+        report = train_network(
+            args.corpus_dir, args.out, epochs=args.epochs, lr=args.lr,
+            progress=lambda step, total, loss: advance("training", step, total, f"loss {loss:.4f}"),
+            loading=lambda done, total, name: advance("loading", done, total, name),
+        )
+    finally:
+        for bar in bars.values():
+            bar.close()
+    print(f"trained on {report.train_clips} clips ({report.held_out_clips} held out), {report.epochs} epochs, "
+          f"lr {report.lr:g}: train loss {report.train_loss_before:.4f} -> {report.train_loss_after:.4f}, "
+          f"held-out loss {report.held_out_loss_before:.4f} -> {report.held_out_loss_after:.4f}, "
+          f"held-out Pearson {report.held_out_pearson:.3f}; wrote {args.out}")
+    return 0

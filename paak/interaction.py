@@ -27,7 +27,7 @@ HAND_DISTRIBUTION = {"table": 0.6, "counter": 0.15, "cabinet": 0.1, "chest_of_dr
 
 # Skeleton joints (SMPL-X body order).
 PELVIS, L_HIP, R_HIP, L_KNEE, R_KNEE, L_ANKLE, R_ANKLE = 0, 1, 2, 4, 5, 7, 8
-L_FOOT, R_FOOT, NECK, L_WRIST, R_WRIST = 10, 11, 12, 20, 21
+L_FOOT, R_FOOT, NECK, L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW, L_WRIST, R_WRIST = 10, 11, 12, 16, 17, 18, 19, 20, 21
 
 # Thresholds in metres, metres per second and degrees; chosen on the demo and corpus clips.
 SOLE_BAND = 0.025  # a sole vertex this close to the clip's floor is on it
@@ -38,8 +38,11 @@ WALK_SPEED = 0.35
 VERTICAL_SPEED = 0.3
 HAND_REST_SPEED = 0.35
 HAND_TABLE_HEIGHT = (0.55, 1.15)  # above the clip floor
-HAND_REACH = 0.25  # wrist ahead of the pelvis along the heading
+HAND_REACH = 0.3  # wrist ahead of the pelvis along the heading
+CROUCH_BALANCE = 0.22  # pelvis within this of the feet, horizontally: balanced over them
 TABLE_CLEARANCE = 0.15
+ARM_EXTENSION = 0.7  # shoulder-to-wrist over arm length: a hand on a table ahead has the arm nearly straight
+HAND_HOLD_S = 0.3
 
 
 @dataclass(frozen=True)
@@ -121,14 +124,20 @@ def classify_postures(joints: np.ndarray, lowest: np.ndarray, floor: float, fps:
     posture[walking] = POSTURE_INDEX["walking"]
     reaching = _hands_resting(joints, floor, fps).any(axis=1) & ~walking & level
     posture[reaching] = POSTURE_INDEX["reaching"]
-    bent = (thigh_tilt > 50.0) & (pelvis_height < 0.85)
-    crouching = bent & (knee_angle < 75.0) & (pelvis_height < 0.5)
+    # Thighs forward and knees bent, up to a bar stool. A crouch keeps the pelvis over the feet; a seat
+    # carries a pelvis that is well behind them.
+    bent = (thigh_tilt > 40.0) & (pelvis_height < 1.1) & (knee_angle < 150.0)
+    feet = joints[:, [L_ANKLE, R_ANKLE, L_FOOT, R_FOOT], :2].mean(axis=1)
+    over_feet = np.linalg.norm(pelvis[:, :2] - feet, axis=-1) < CROUCH_BALANCE
+    crouching = bent & over_feet & (pelvis_height < 0.9)
     posture[bent & ~crouching] = POSTURE_INDEX["sitting"]
     posture[crouching] = POSTURE_INDEX["crouching"]
     lying = (torso_tilt > 55.0) & (pelvis_height < 0.8)
     posture[lying] = POSTURE_INDEX["lying"]
     supported = np.isin(posture, [POSTURE_INDEX["sitting"], POSTURE_INDEX["lying"]])
-    posture[(lowest - floor > AIRBORNE_GAP) & ~supported] = POSTURE_INDEX["airborne"]
+    # Feet off the floor with the pelvis low is a transition onto a support (legs swinging up onto a bed).
+    extended = pelvis_height > 0.75
+    posture[(lowest - floor > AIRBORNE_GAP) & ~supported & extended] = POSTURE_INDEX["airborne"]
     return posture
 
 
@@ -139,18 +148,34 @@ def _hands_resting(joints: np.ndarray, floor: float, fps: float) -> np.ndarray:
     heading = np.stack([across[:, 1], -across[:, 0]], axis=-1)  # (right-to-left hips) x up = forward
     heading /= np.linalg.norm(heading, axis=-1, keepdims=True).clip(1e-9)
     resting = []
-    for wrist in (L_WRIST, R_WRIST):
+    for shoulder, elbow, wrist in ((L_SHOULDER, L_ELBOW, L_WRIST), (R_SHOULDER, R_ELBOW, R_WRIST)):
         hand = joints[:, wrist]
+        arm_length = np.median(np.linalg.norm(joints[:, elbow] - joints[:, shoulder], axis=-1)
+                               + np.linalg.norm(hand - joints[:, elbow], axis=-1))
+        extended = np.linalg.norm(hand - joints[:, shoulder], axis=-1) > ARM_EXTENSION * arm_length
         height = hand[:, 2] - floor
         ahead = np.sum((hand[:, :2] - pelvis[:, :2]) * heading, axis=-1)
         still = _speed(hand, fps) < HAND_REST_SPEED
         # Above the knees by a table's clearance, so hands resting in the lap do not count.
         over_knees = hand[:, 2] > joints[:, [L_KNEE, R_KNEE], 2].max(axis=1) + TABLE_CLEARANCE
-        resting.append(
+        candidate = (
             (height > HAND_TABLE_HEIGHT[0]) & (height < HAND_TABLE_HEIGHT[1]) & (ahead > HAND_REACH)
-            & still & over_knees
+            & still & over_knees & extended
         )
+        resting.append(_held(candidate, round(HAND_HOLD_S * fps)))
     return np.stack(resting, axis=1)
+
+
+def _held(flags: np.ndarray, frames: int) -> np.ndarray:
+    """Keep only runs of True at least ``frames`` long (a hand passing through a pose is not resting)."""
+    padded = np.concatenate([[False], flags, [False]])
+    changes = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    starts, ends = changes[::2], changes[1::2]
+    held = np.zeros_like(flags)
+    for start, end in zip(starts, ends, strict=True):
+        if end - start >= frames:
+            held[start:end] = True
+    return held
 
 
 def estimate_interactions(body: BodySequence) -> Interactions:

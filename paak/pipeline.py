@@ -104,7 +104,7 @@ def placement_record(scene_path: str | Path, prepared: PreparedClip, outcome: Pl
         ],
         "weights": {
             "K_g": outcome.weights.K_g.tolist(),
-            "K_a": None,
+            "K_a": None if outcome.weights.K_a is None else outcome.weights.K_a.tolist(),
             "used": outcome.weights.used.tolist(),
         },
         "metrics": outcome.metrics.as_dict(),

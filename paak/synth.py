@@ -520,9 +520,128 @@ def walk(params: MotionParams = MotionParams(), steps: float = 4.0, turn: float 
     return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
 
 
+def stand_up(params: MotionParams = MotionParams()) -> Motion:
+    """Sit still on a seat of ``seat_height``, lean forward over the planted feet and rise to standing."""
+    body, regions, rng = _setup(params)
+    seat = seated_for_height(body, regions, params.seat_height)
+    keys = [seat, seat, replace(seat, support="feet"), _lowering_key(seat), standing(), standing()]
+    durations = jittered([0.6, 0.25, 0.6, 0.7, 0.5], params, rng)
+    track = key_track(keys, durations, params.fps)
+    heights = {"feet": 0.0, "seat": params.seat_height}
+    return _motion(*solve_root(body, regions, track, heights, params), params)
+
+
+def get_up(params: MotionParams = MotionParams()) -> Motion:
+    """Lie supine on a bed of ``bed_height``, swing the legs down to sit on its edge, then stand up."""
+    body, regions, rng = _setup(params)
+    seat = seated_for_height(body, regions, params.bed_height)
+    keys = [_supine_key(), _supine_key(), _legs_up_key(), _reclining_key(), seat, seat,
+            replace(seat, support="feet"), _lowering_key(seat), standing(), standing()]
+    durations = jittered([0.5, 0.6, 0.7, 0.9, 0.4, 0.25, 0.6, 0.7, 0.4], params, rng)
+    track = key_track(keys, durations, params.fps)
+    heights = {"feet": 0.0, "seat": params.bed_height, "lying": params.bed_height}
+    # The reverse of lie_back's scoot: from the middle of the bed forward to its edge while sitting up.
+    on_bed = sum(max(int(round(d * params.fps)), 1) for d in durations[:5])
+    progress = np.ones(len(track.body))
+    progress[:on_bed] = minimum_jerk(np.linspace(-0.3, 1.5, on_bed))
+    forward = np.array([np.cos(params.heading), np.sin(params.heading)])
+    drift = 0.35 * progress[:, None] * forward[None]
+    return _motion(*solve_root(body, regions, track, heights, params, drift), params)
+
+
+def _squat_key(pitch: float, hip: float, knee: float, arms: float = 20.0) -> Key:
+    """Knees bent with the feet flat, the torso pitched forward by ``pitch`` and the arms swung by ``arms``."""
+    body = np.zeros((21, 3))
+    set_legs_flat(body, hip=hip, knee=knee, pitch=pitch)
+    set_spine(body, flex=8.0, head=-8.0)
+    set_arms_rest(body, swing_l=arms, swing_r=arms, elbow=25)
+    return Key(body, pitch=pitch)
+
+
+def crouch(params: MotionParams = MotionParams()) -> Motion:
+    """Squat down deep as if to pick something off the floor, stay low, rise again."""
+    body, regions, rng = _setup(params)
+    low = _squat_key(pitch=40.0, hip=115.0, knee=125.0, arms=45.0)
+    keys = [standing(), standing(), _squat_key(25.0, 70.0, 70.0), low, low, standing(), standing()]
+    durations = jittered([0.4, 0.5, 0.5, 0.8, 0.8, 0.4], params, rng)
+    track = key_track(keys, durations, params.fps)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+
+
+def jump(params: MotionParams = MotionParams(), height: float = 0.22) -> Motion:
+    """Counter-movement vertical jump: dip, extend with the arms thrown up, fly ``height`` metres, land."""
+    body, regions, rng = _setup(params)
+    dip = _squat_key(pitch=30.0, hip=75.0, knee=85.0, arms=-30.0)
+    extended = standing()
+    set_arms_rest(extended.body, swing_l=150, swing_r=150, elbow=10)
+    for side in "lr":
+        set_leg(extended.body, side, hip=2.0, knee=2.0, ankle=-30.0, abduct=3.0)
+    landing = _squat_key(pitch=20.0, hip=50.0, knee=60.0, arms=40.0)
+    keys = [standing(), standing(), dip, extended, extended, landing, standing(), standing()]
+    flight = float(np.sqrt(8.0 * height / 9.81))
+    durations = jittered([0.4, 0.5, 0.25, 0.0, 0.3, 0.5, 0.4], params, rng)
+    durations[3] = flight  # ballistic: the flight time follows from the height, not from the timing jitter
+    track = key_track(keys, durations, params.fps)
+    poses, trans = solve_root(body, regions, track, {"feet": 0.0}, params)
+    counts = [max(int(round(d * params.fps)), 1) for d in durations]
+    takeoff = sum(counts[:3])
+    s = np.arange(counts[3]) / counts[3]
+    trans[takeoff : takeoff + counts[3], 2] += (4.0 * height * s * (1.0 - s)).astype(np.float32)
+    return _motion(poses, trans, params)
+
+
+def idle(params: MotionParams = MotionParams()) -> Motion:
+    """Stand in place shifting the weight, looking around and moving the arms a little."""
+    body, regions, rng = _setup(params)
+    keys = []
+    for _ in range(5):
+        key = standing(pitch=rng.uniform(-2.0, 4.0), knee=rng.uniform(2.0, 10.0))
+        set_arms_rest(key.body, swing_l=rng.uniform(-10, 30), swing_r=rng.uniform(-10, 30), elbow=rng.uniform(10, 50))
+        key.body[HEAD] = rotvec(x=rng.uniform(-10, 15), y=rng.uniform(-35, 35))
+        keys.append(replace(key, yaw=rng.uniform(-10.0, 10.0)))
+    durations = jittered([0.8, 0.7, 0.9, 0.6], params, rng)
+    track = key_track(keys, durations, params.fps)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+
+
+def sequence(first: Motion, second: Motion) -> Motion:
+    """Two motions of one body played one after the other, the second shifted to start where the first ends."""
+    shift = first.trans[-1] - second.trans[0]
+    shift[2] = 0.0  # each root solve already put its support on its surface
+    return replace(
+        first, poses=np.concatenate((first.poses, second.poses[1:])),
+        trans=np.concatenate((first.trans, second.trans[1:] + shift)),
+    )
+
+
+def walk_then_sit(params: MotionParams = MotionParams(), turn: float = 20.0) -> Motion:
+    """Walk a few steps with a ``turn`` (degrees), then sit down on a seat behind the body."""
+    walked = walk(params, steps=3.0, turn=turn)
+    return sequence(walked, sit_down(replace(params, heading=params.heading + np.radians(turn))))
+
+
+def sit_then_stand(params: MotionParams = MotionParams()) -> Motion:
+    """Sit down on a seat, stay a moment and stand up again."""
+    return sequence(sit_down(params), stand_up(params))
+
+
+def walk_then_reach(params: MotionParams = MotionParams(), turn: float = 20.0) -> Motion:
+    """Walk to a table and lean on it with both palms."""
+    walked = walk(params, steps=3.0, turn=turn)
+    return sequence(walked, reach(replace(params, heading=params.heading + np.radians(turn))))
+
+
 MOTIONS: dict[str, Callable[[MotionParams], Motion]] = {
     "walk": walk,
     "sit_down": sit_down,
     "lie_back": lie_back,
     "reach": reach,
+    "stand_up": stand_up,
+    "get_up": get_up,
+    "crouch": crouch,
+    "jump": jump,
+    "idle": idle,
+    "walk_then_sit": walk_then_sit,
+    "sit_then_stand": sit_then_stand,
+    "walk_then_reach": walk_then_reach,
 }

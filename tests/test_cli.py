@@ -44,6 +44,18 @@ def test_weights_of_sit_down_peak_on_the_seated_frames(capsys, tmp_path):
     assert record["dominant_class"] in ("chair", "sofa", "seating", "stool")
     assert postures[k_g.argmax()] == "sitting"
     assert k_g[postures == "sitting"].mean() > 4 * k_g[postures == "standing"].mean()
+    for key in ("K_g_hat", "W_d", "K_a"):
+        assert len(record[key]) == len(k_g)
+    assert max(record["K_a"]) == pytest.approx(1.0) and min(record["K_a"]) >= 0
+
+
+def test_place_defaults_to_active_weights(capsys, tmp_path):
+    out_json = tmp_path / "p.json"
+    code, _, err = run(capsys, "place", DEMO_SCENE, CLIPS / "walk.npz", "--json", out_json)
+    assert code == 0, err
+    record = json.loads(out_json.read_text())
+    assert record["method"] == "active"
+    np.testing.assert_allclose(record["weights"]["used"], record["weights"]["K_a"])
 
 
 def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):

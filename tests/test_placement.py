@@ -105,6 +105,7 @@ def test_progress_reports_scoring_then_refinement(scene):
     place(scene, prepared.body, prepared.interactions, weigh(prepared, "geometric").used, settings, events.append)
     phases = [event.phase for event in events]
     assert phases[0] == "score" and phases[-1] == "refine"
-    scored = [event.candidates_scored for event in events if event.phase == "score"]
-    assert scored == sorted(scored) and scored[-1] == events[0].candidates_total
+    scoring = [event for event in events if event.phase == "score"]
+    scored = [event.candidates_scored for event in scoring]
+    assert scored == sorted(scored) and scored[-1] == scoring[-1].candidates_total
     assert all(event.best is not None and np.isfinite(event.best.energy) for event in events)

@@ -14,7 +14,8 @@ from paak.errors import InputError
 from paak.interaction import Interactions
 from paak.keyframes.geometric import GeometricWeights, geometric_weights
 
-METHODS = ("geometric", "uniform")
+METHODS = ("active", "geometric", "uniform")
+DEFAULT_METHOD = "active"
 
 
 @dataclass(frozen=True)
@@ -32,17 +33,28 @@ class KeyframeWeights:
 
 
 def method_weights(method: str, body: BodySequence, interactions: Interactions) -> KeyframeWeights:
-    """The weights of a method: ``uniform`` (the POSA-T baseline) or ``geometric`` (K_g)."""
+    """The weights of a method: ``uniform`` (POSA-T), ``geometric`` (K_g) or ``active`` (K_a, the default)."""
+    if method not in METHODS:
+        raise InputError(None, f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     geometric = geometric_weights(interactions.class_labels, body.joints[:, 0])
+    active = None
     if method == "uniform":
         used = np.ones(len(geometric.K_g))
     elif method == "geometric":
         used = geometric.K_g.copy()
-        if used.sum() <= 0:
-            used = np.ones(len(used))  # a clip without interactions or motion: nothing to prefer
     else:
-        raise InputError(None, f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    return KeyframeWeights(method=method, geometric=geometric, used=used)
+        from paak.keyframes.active import active_weights  # torch is imported only when it is needed
+
+        active = active_weights(body, interactions, geometric)
+        used = active.K_a.copy()
+    if used.sum() <= 0:
+        used = np.ones(len(used))  # a clip without interactions or motion: nothing to prefer
+    return KeyframeWeights(
+        method=method, geometric=geometric, used=used,
+        K_g_hat=None if active is None else active.K_g_hat,
+        W_d=None if active is None else active.W_d,
+        K_a=None if active is None else active.K_a,
+    )
 
 
 def with_overrides(weights: KeyframeWeights, used: np.ndarray) -> KeyframeWeights:

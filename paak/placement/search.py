@@ -18,6 +18,7 @@ from scipy import ndimage
 from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
 from paak.scene import Scene
 
+CHUNK_POINTS = 2_000_000  # points scored per chunk: well under 0.1 s, so cancelling is quick
 FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
 
 
@@ -35,6 +36,7 @@ class SearchSettings:
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
     refine_frames: int = 16
     refine_vertices: int = 256
+    local_leaders: int = 40  # grid candidates whose neighbourhood is scored at half steps
     learning_rate: float = 0.02
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
@@ -131,7 +133,7 @@ def candidate_positions(scene: Scene, step: float, rng: np.random.Generator) -> 
     return np.concatenate([grid[keep], z[keep, None]], axis=-1)
 
 
-def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: SearchSettings) -> list[int]:
+def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: SearchSettings, count: int) -> list[int]:
     chosen: list[int] = []
     limit = np.radians(settings.duplicate_yaw_deg)
     for index in order:
@@ -142,7 +144,7 @@ def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: Sear
         ]
         if not any(close):
             chosen.append(int(index))
-            if len(chosen) == settings.seeds:
+            if len(chosen) == count:
                 break
     return chosen
 
@@ -169,42 +171,34 @@ def search(
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
     frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.coarse_frames)
     coarse = terms.select(frames, frame_weights, settings.coarse_vertices)
+    grid_yaws = np.tile(yaws, len(positions))
+    grid_positions = np.repeat(positions, len(yaws), axis=0)
+    grid_translations = np.concatenate([grid_positions[:, :2] - _rotate_xy(anchor, grid_yaws),
+                                        grid_positions[:, 2:] - clip_floor], axis=1)
+    energies = _score(field_, coarse, grid_translations, grid_yaws, report, cancelled, 0)
+    order = np.argsort(energies, kind="stable")
+    leaders = _distinct(order, grid_positions[:, :2], grid_yaws, settings, settings.local_leaders)
 
-    rotations = rotation_z(torch.as_tensor(yaws, dtype=torch.float32))  # [Y, 3, 3]
-    rotated = torch.einsum("yij,tmj->ytmi", rotations, coarse.vertices)  # [Y, T, M, 3]
-    anchor_rotated = rotations[:, :2, :2] @ torch.as_tensor(anchor[:2], dtype=torch.float32)  # [Y, 2]
-    pos = torch.as_tensor(positions, dtype=torch.float32)
-    total = len(positions) * len(yaws)
-    energies = torch.empty(len(positions), len(yaws))
-    chunk = max(1, 4_000_000 // (rotated[0].numel() // 3 * len(yaws)))
-    best: Candidate | None = None
-    with torch.no_grad():
-        for start in range(0, len(positions), chunk):
-            if cancelled():
-                raise Cancelled
-            p = pos[start : start + chunk]  # [P, 3]
-            offset = torch.empty(len(p), len(yaws), 3)
-            offset[..., :2] = p[:, None, :2] - anchor_rotated[None]
-            offset[..., 2] = p[:, None, 2] - clip_floor
-            points = rotated[None] + offset[:, :, None, None, :]  # [P, Y, T, M, 3]
-            flat = points.reshape(-1, *points.shape[2:])
-            energies[start : start + chunk] = energy_nearest(field_, coarse, flat).reshape(len(p), len(yaws))
-            flat_best = int(torch.argmin(energies[: start + len(p)]))
-            pi, yi = divmod(flat_best, len(yaws))
-            best = Candidate(offset_for(positions[pi], yaws[yi], anchor, clip_floor), float(yaws[yi]),
-                             float(energies[pi, yi]))
-            report(Progress("score", min(total, (start + len(p)) * len(yaws)), total, -1, 0, best))
+    # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
+    # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
+    step, turn = settings.grid_step / 2, np.pi / settings.yaws
+    offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
+                       axis=-1).reshape(-1, 3)
+    moves = np.pad(offsets[:, :2], ((0, 0), (0, 1)))
+    local_translations = (grid_translations[leaders][:, None, :] + moves[None]).reshape(-1, 3)
+    local_yaws = (grid_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
+    # A yaw change turns the anchor too: keep the anchor where the grid put it.
+    local_translations += _anchor_shift(anchor, np.repeat(grid_yaws[leaders], len(offsets)), local_yaws)
+    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(grid_yaws))
+    total = len(grid_yaws) + len(local_yaws)
+    all_translations = np.concatenate([grid_translations, local_translations])
+    all_yaws = np.concatenate([grid_yaws, local_yaws])
+    all_energies = np.concatenate([energies, local_energies])
+    anchors_xy = all_translations[:, :2] + _rotate_xy(anchor, all_yaws)
+    order = np.argsort(all_energies, kind="stable")
+    seeds = _distinct(order, anchors_xy, all_yaws, settings, settings.seeds)
+    initial = [(all_translations[i], float(all_yaws[i])) for i in seeds]
     scored = time.perf_counter()
-
-    flat_energies = energies.reshape(-1).numpy()
-    order = np.argsort(flat_energies, kind="stable")
-    cand_xy = np.repeat(positions[:, :2], len(yaws), axis=0)
-    cand_yaw = np.tile(yaws, len(positions))
-    seeds = _distinct(order, cand_xy, cand_yaw, settings)
-    initial = [
-        (offset_for(positions[i // len(yaws)], yaws[i % len(yaws)], anchor, clip_floor), yaws[i % len(yaws)])
-        for i in seeds
-    ]
     refined = refine(field_, terms, initial, settings, report, cancelled, total)
     finished = time.perf_counter()
     return SearchResult(
@@ -214,11 +208,48 @@ def search(
     )
 
 
-def offset_for(position: np.ndarray, yaw: float, anchor: np.ndarray, clip_floor: float) -> np.ndarray:
-    """The translation tau that puts the rotated anchor at ``position`` and the clip floor on its floor."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    rotated = np.array([c * anchor[0] - s * anchor[1], s * anchor[0] + c * anchor[1]])
-    return np.array([position[0] - rotated[0], position[1] - rotated[1], position[2] - clip_floor])
+def _rotate_xy(anchor: np.ndarray, yaws: np.ndarray) -> np.ndarray:
+    """The anchor's xy [N, 2] rotated by each yaw [N]."""
+    c, s = np.cos(yaws), np.sin(yaws)
+    return np.stack([c * anchor[0] - s * anchor[1], s * anchor[0] + c * anchor[1]], axis=-1)
+
+
+def _anchor_shift(anchor: np.ndarray, old_yaws: np.ndarray, new_yaws: np.ndarray) -> np.ndarray:
+    """Translation change [N, 3] that keeps the rotated anchor in place when the yaw changes."""
+    shift = _rotate_xy(anchor, old_yaws) - _rotate_xy(anchor, new_yaws)
+    return np.pad(shift, ((0, 0), (0, 1)))
+
+
+def _score(
+    field_: SceneField,
+    terms: ObjectiveTerms,
+    translations: np.ndarray,
+    yaws: np.ndarray,
+    report: Callable[[Progress], None],
+    cancelled: Callable[[], bool],
+    scored_before: int,
+) -> np.ndarray:
+    """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups.
+
+    Progress counts continue from ``scored_before`` (the grid pass) and end at this pass's total."""
+    energies = np.empty(len(yaws))
+    points_per_candidate = terms.vertices.shape[0] * terms.vertices.shape[1]
+    chunk = max(1, CHUNK_POINTS // points_per_candidate)
+    best_index = -1
+    with torch.no_grad():
+        for start in range(0, len(yaws), chunk):
+            if cancelled():
+                raise Cancelled
+            rotation = rotation_z(torch.as_tensor(yaws[start : start + chunk], dtype=torch.float32))
+            shift = torch.as_tensor(translations[start : start + chunk], dtype=torch.float32)
+            points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + shift[:, None, None, :]
+            energies[start : start + chunk] = energy_nearest(field_, terms, points).numpy()
+            done = start + len(rotation)
+            best_index = int(np.argmin(energies[:done]))
+            best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
+                             float(energies[best_index]))
+            report(Progress("score", scored_before + done, scored_before + len(yaws), -1, 0, best))
+    return energies
 
 
 def refine(

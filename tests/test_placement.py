@@ -34,15 +34,15 @@ def _contact_points(prepared, transform, posture, parts):
     return transform_points(body.sampled_vertices[in_contact], transform)
 
 
-def test_sit_down_lands_on_a_seat(scene):
+@pytest.mark.parametrize("method", ["geometric", "active"])
+def test_sit_down_lands_on_a_seat(scene, method):
     prepared = clip("sit_down")
-    outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
+    outcome = run_placement(scene, prepared, weigh(prepared, method))
     seat = _contact_points(prepared, outcome.transform, "sitting", ["pelvis"])
     classes = scene.class_at(seat)
     on_seat = np.isin(classes, [CLASS_INDEX[c] for c in SEAT_CLASSES]) & (np.abs(scene.sdf_at(seat)) < 0.05)
     assert on_seat.mean() > 0.9
-    # Design target 0.95; the demo's desk chair and dining chairs reach about 0.89 (see docs/placement.md).
-    assert outcome.metrics.non_collision >= 0.85
+    assert outcome.metrics.non_collision >= 0.95
     assert outcome.metrics.foot_floor >= 0.9
 
 

@@ -30,18 +30,20 @@ class ObjectiveTerms:
     weights: torch.Tensor  # [T] keyframe weights, mean 1
     vertex_weights: torch.Tensor  # [M] how many vertices of the full set each one stands for
 
-    def select(self, frames: np.ndarray, frame_weights: np.ndarray, spread: int) -> ObjectiveTerms:
-        """A subset of frames (carrying ``frame_weights``) and of vertices: every vertex in contact in one
-        of those frames plus the first ``spread`` of the others (the sample is in farthest-point order,
-        so any prefix covers the body), weighted to stand for all of them."""
+    def select(self, frames: np.ndarray, frame_weights: np.ndarray, spread: int, contacts: int) -> ObjectiveTerms:
+        """A subset of frames (carrying ``frame_weights``) and of vertices: the first ``contacts`` vertices
+        in contact in one of those frames and the first ``spread`` of the others (the sample is in
+        farthest-point order, so any prefix covers its region), weighted to stand for all of them."""
         f = torch.as_tensor(frames)
         in_contact = self.contact[f].amax(dim=0) > 0.05
-        free = torch.nonzero(~in_contact)[:, 0]
-        kept_free = free[:spread]
-        v = torch.sort(torch.cat([torch.nonzero(in_contact)[:, 0], kept_free])).values
         vertex_weights = torch.ones(len(self.vertex_weights))
-        if len(kept_free):
-            vertex_weights[kept_free] = len(free) / len(kept_free)
+        kept = []
+        for group, limit in ((torch.nonzero(in_contact)[:, 0], contacts), (torch.nonzero(~in_contact)[:, 0], spread)):
+            chosen = group[:limit]
+            if len(chosen):
+                vertex_weights[chosen] = len(group) / len(chosen)
+            kept.append(chosen)
+        v = torch.sort(torch.cat(kept)).values
         return ObjectiveTerms(
             vertices=self.vertices[f][:, v],
             contact=self.contact[f][:, v],

@@ -34,8 +34,10 @@ class SearchSettings:
     iterations: int = 60
     coarse_frames: int = 8
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
+    coarse_contacts: int = 96  # contact vertices kept in the coarse pass
     refine_frames: int = 16
     refine_vertices: int = 256
+    refine_contacts: int = 256
     local_leaders: int = 40  # grid candidates whose neighbourhood is scored at half steps
     learning_rate: float = 0.02
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
@@ -170,7 +172,7 @@ def search(
     positions = candidate_positions(scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
     frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.coarse_frames)
-    coarse = terms.select(frames, frame_weights, settings.coarse_vertices)
+    coarse = terms.select(frames, frame_weights, settings.coarse_vertices, settings.coarse_contacts)
     grid_yaws = np.tile(yaws, len(positions))
     grid_positions = np.repeat(positions, len(yaws), axis=0)
     grid_translations = np.concatenate([grid_positions[:, :2] - _rotate_xy(anchor, grid_yaws),
@@ -263,7 +265,7 @@ def refine(
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
     frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.refine_frames)
-    subset = terms.select(frames, frame_weights, settings.refine_vertices)
+    subset = terms.select(frames, frame_weights, settings.refine_vertices, settings.refine_contacts)
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
     optimiser = torch.optim.Adam([translation, yaw], lr=settings.learning_rate)

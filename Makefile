@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml scripts/setup.sh tools/gltf/package-lock.json
 	touch $(STAMP)
 
 run: setup
-	$(VENV)/bin/paak demo --out out/demo
+	$(VENV)/bin/paak-studio
 
 test: setup
 	$(VENV)/bin/pytest -q

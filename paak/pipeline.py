@@ -13,6 +13,7 @@ from paak import __version__
 from paak.body import BodySequence, pose_clip
 from paak.interaction import Interactions, estimate_interactions
 from paak.io.clips import Clip, load_clip
+from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
 from paak.metrics import Metrics, evaluate, transform_points
 from paak.placement import DEFAULT_SETTINGS, Progress, SearchResult, SearchSettings, place
@@ -56,9 +57,15 @@ def prepare_clip(path: str | Path, body_model: str | Path | None = None) -> Prep
     return PreparedClip(clip, body, interactions, {"load": loaded - started, "interactions": done - loaded})
 
 
-def weigh(prepared: PreparedClip, method: str, keyframes: str | Path | None = None) -> KeyframeWeights:
-    """The method's weights, overridden by a keyframes file when one is given."""
-    weights = method_weights(method, prepared.body, prepared.interactions)
+def weigh(
+    prepared: PreparedClip,
+    method: str,
+    keyframes: str | Path | None = None,
+    lambda_s: float = LAMBDA_S,
+    lambda_m: float = LAMBDA_M,
+) -> KeyframeWeights:
+    """The method's weights (K_g with the given lambdas), overridden by a keyframes file when one is given."""
+    weights = method_weights(method, prepared.body, prepared.interactions, lambda_s=lambda_s, lambda_m=lambda_m)
     if keyframes is not None:
         weights = with_overrides(weights, read_keyframes(keyframes, weights.used))
     return weights

@@ -12,7 +12,7 @@ import numpy as np
 from paak.body import BodySequence
 from paak.errors import InputError
 from paak.interaction import Interactions
-from paak.keyframes.geometric import GeometricWeights, geometric_weights
+from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S, GeometricWeights, geometric_weights
 
 METHODS = ("active", "geometric", "uniform")
 DEFAULT_METHOD = "active"
@@ -32,11 +32,15 @@ class KeyframeWeights:
         return self.geometric.K_g
 
 
-def method_weights(method: str, body: BodySequence, interactions: Interactions) -> KeyframeWeights:
-    """The weights of a method: ``uniform`` (POSA-T), ``geometric`` (K_g) or ``active`` (K_a, the default)."""
+def method_weights(
+    method: str, body: BodySequence, interactions: Interactions, lambda_s: float = LAMBDA_S, lambda_m: float = LAMBDA_M
+) -> KeyframeWeights:
+    """The weights of a method: ``uniform`` (POSA-T), ``geometric`` (K_g) or ``active`` (K_a, the default).
+
+    The lambdas shape K_g, and through it the active method's W_d (K_g is its gradient target)."""
     if method not in METHODS:
         raise InputError(None, f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
-    geometric = geometric_weights(interactions.class_labels, body.joints[:, 0])
+    geometric = geometric_weights(interactions.class_labels, body.joints[:, 0], lambda_s=lambda_s, lambda_m=lambda_m)
     active = None
     if method == "uniform":
         used = np.ones(len(geometric.K_g))

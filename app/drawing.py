@@ -1,0 +1,76 @@
+"""Open3D geometry for the render process: the scene by class or material, the body, contacts, markers."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+
+from app.geometry import PALETTE, BodyArrays, SceneArrays, transformed
+from paak.classes import WALL
+
+BODY_COLOUR = (0.93, 0.72, 0.52)
+CHOSEN_COLOUR = (0.95, 0.35, 0.1)
+CANDIDATE_COLOUR = (0.2, 0.45, 0.85)
+
+
+def _flat_mesh(vertices: np.ndarray, faces: np.ndarray, face_colours: np.ndarray) -> o3d.geometry.TriangleMesh:
+    """Unshared vertices so each triangle is flat and one colour."""
+    corners = vertices[faces].reshape(-1, 3).astype(np.float64)
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(corners),
+                                     o3d.utility.Vector3iVector(np.arange(len(corners)).reshape(-1, 3)))
+    mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(face_colours, 3, axis=0).astype(np.float64))
+    mesh.compute_vertex_normals()
+    return mesh
+
+
+def scene_parts(mesh: SceneArrays, by_class: bool) -> tuple[o3d.geometry.TriangleMesh, list[tuple[np.ndarray, object]]]:
+    """The non-wall part of the scene and each wall object (its bounding box [2, 3], mesh), by class or material."""
+    colours = PALETTE[mesh.face_class] if by_class else mesh.face_colour
+    is_wall = np.isin(mesh.face_object, mesh.wall_objects) | (mesh.face_class == WALL)
+    rest = _flat_mesh(mesh.vertices, mesh.faces[~is_wall], colours[~is_wall])
+    walls = []
+    for obj in np.unique(mesh.face_object[is_wall]):
+        faces = is_wall & (mesh.face_object == obj)
+        corners = mesh.vertices[mesh.faces[faces]].reshape(-1, 3)
+        box = np.array([corners.min(axis=0), corners.max(axis=0)])
+        walls.append((box, _flat_mesh(mesh.vertices, mesh.faces[faces], colours[faces])))
+    return rest, walls
+
+
+def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray) -> o3d.geometry.TriangleMesh:
+    """The body at one frame, placed in the world, smooth shaded."""
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(transformed(body.vertices[frame], transform)),
+                                     o3d.utility.Vector3iVector(body.faces))
+    mesh.compute_vertex_normals()
+    mesh.paint_uniform_color(BODY_COLOUR)
+    return mesh
+
+
+def contact_points(body: BodyArrays, frame: int, transform: np.ndarray) -> o3d.geometry.PointCloud | None:
+    """The sampled vertices in contact (probability above 0.5) at one frame, coloured by their class."""
+    touching = body.contact[frame] > 0.5
+    if not touching.any():
+        return None
+    points = transformed(body.vertices[frame, body.sample[touching]], transform)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
+    cloud.colors = o3d.utility.Vector3dVector(PALETTE[body.class_labels[frame, touching]])
+    return cloud
+
+
+def candidate_markers(anchor: np.ndarray, transforms: list[np.ndarray], chosen: int) -> o3d.geometry.TriangleMesh:
+    """A disc and an arrow along the body's heading (clip +x) per candidate; the chosen one larger and orange."""
+    markers = o3d.geometry.TriangleMesh()
+    for index, transform in enumerate(transforms):
+        scale = 1.4 if index == chosen else 1.0
+        disc = o3d.geometry.TriangleMesh.create_cylinder(radius=0.09 * scale, height=0.02)
+        arrow = o3d.geometry.TriangleMesh.create_arrow(cylinder_radius=0.02 * scale, cone_radius=0.045 * scale,
+                                                       cylinder_height=0.16 * scale, cone_height=0.09 * scale)
+        arrow.rotate(o3d.geometry.get_rotation_matrix_from_xyz((0.0, np.pi / 2, 0.0)), center=(0, 0, 0))
+        arrow.translate((0.0, 0.0, 0.03))
+        marker = disc + arrow
+        marker.rotate(transform[:3, :3], center=(0, 0, 0))
+        marker.translate(transformed(anchor, transform) + np.array([0.0, 0.0, 0.02]))
+        marker.paint_uniform_color(CHOSEN_COLOUR if index == chosen else CANDIDATE_COLOUR)
+        markers += marker
+    markers.compute_vertex_normals()
+    return markers

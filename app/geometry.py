@@ -1,0 +1,125 @@
+"""What the 3D view shows, as plain arrays and small records that can cross to the render process."""
+
+from __future__ import annotations
+
+import colorsys
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from app.camera import OrbitCamera
+from paak.classes import CLASS_INDEX, CLASS_NAMES, WALL
+
+if TYPE_CHECKING:
+    from paak.body import BodySequence
+    from paak.interaction import Interactions
+    from paak.io.scenes import SceneMesh
+
+WALL_MARGIN = 0.15  # metres around a wall's box that a sight line must clear
+_FIXED = {"void": (0.55, 0.55, 0.55), "wall": (0.86, 0.85, 0.82), "floor": (0.74, 0.70, 0.64),
+          "ceiling": (0.92, 0.92, 0.92)}
+
+
+def class_palette() -> np.ndarray:
+    """One fixed RGB colour per mpcat40 class [41, 3]: golden-ratio hues, neutral walls and floor."""
+    colours = np.array([colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.6, 0.88) for index in range(len(CLASS_NAMES))])
+    for name, colour in _FIXED.items():
+        colours[CLASS_INDEX[name]] = colour
+    return colours
+
+
+PALETTE = class_palette()
+
+
+@dataclass(frozen=True)
+class SceneArrays:
+    """What the view needs of a scene, as plain arrays (sent to the render process)."""
+
+    vertices: np.ndarray  # [V, 3] world
+    faces: np.ndarray  # [F, 3]
+    face_class: np.ndarray  # [F]
+    face_object: np.ndarray  # [F]
+    wall_objects: np.ndarray  # object indices of class wall
+    face_colour: np.ndarray  # [F, 3] material base colour
+
+    @classmethod
+    def of(cls, mesh: SceneMesh) -> SceneArrays:
+        """From a loaded scene mesh."""
+        materials = np.array([m.base_color[:3] for m in mesh.materials]) if mesh.materials else np.ones((1, 3))
+        return cls(mesh.vertices, mesh.faces, mesh.face_class, mesh.face_object,
+                   np.flatnonzero(np.asarray(mesh.object_classes) == WALL),
+                   materials[np.clip(mesh.face_material, 0, len(materials) - 1)])
+
+
+@dataclass(frozen=True)
+class BodyArrays:
+    """What the view needs of a body and its contacts, as plain arrays (sent to the render process)."""
+
+    vertices: np.ndarray  # [T, N, 3] clip frame
+    faces: np.ndarray  # [F, 3]
+    sample: np.ndarray  # [M]
+    contact: np.ndarray  # [T, M]
+    class_labels: np.ndarray  # [T, M]
+    anchor: np.ndarray  # [3] the clip point candidate markers stand at
+
+    @classmethod
+    def of(cls, body: BodySequence, interactions: Interactions) -> BodyArrays:
+        """From a posed body and its interaction estimate."""
+        return cls(body.vertices, body.faces, body.sample, interactions.contact, interactions.class_labels,
+                   body_anchor(body))
+
+
+def body_anchor(body: BodySequence) -> np.ndarray:
+    """The clip point a marker stands for: the mean pelvis over the clip, at the clip's lowest point."""
+    pelvis = body.joints[:, 0].mean(axis=0)
+    return np.array([pelvis[0], pelvis[1], body.vertices[..., 2].min()])
+
+
+
+def transformed(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """Points [..., 3] through a 4x4 transform."""
+    return points @ transform[:3, :3].T + transform[:3, 3]
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """What the user toggles in the View menu."""
+
+    colour_by_class: bool = False
+    show_contacts: bool = True
+    show_candidates: bool = True
+    cutaway_walls: bool = True
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One view request: camera, options and the placed body's frame."""
+
+    size: tuple[int, int]
+    camera: OrbitCamera
+    options: ViewOptions
+    frame: int = 0
+    transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+    candidates: tuple[np.ndarray, ...] = ()
+    chosen: int = -1
+
+
+def sight_blocked(box: np.ndarray, eye: np.ndarray, targets: np.ndarray, margin: float = WALL_MARGIN) -> bool:
+    """Whether any segment from ``eye`` to one of ``targets`` [K, 3] passes through the box [2, 3] grown by margin."""
+    low, high = box[0] - margin, box[1] + margin
+    direction = targets - eye
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (low - eye) / direction, (high - eye) / direction
+    inside = (eye >= low) & (eye <= high)  # axes where the segment is parallel: blocked only if eye is within
+    t_near = np.where(direction == 0, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2)).max(axis=1)
+    t_far = np.where(direction == 0, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2)).min(axis=1)
+    return bool(((t_near <= t_far) & (t_far >= 0) & (t_near <= 1)).any())
+
+
+def sight_targets(camera: OrbitCamera) -> np.ndarray:
+    """The target and points around it (a body's extent) that walls must not hide."""
+    target = np.asarray(camera.target)
+    side = np.cross([0.0, 0.0, 1.0], camera.backward)
+    side = side / max(np.linalg.norm(side), 1e-9) * 0.5
+    return np.array([target, target + side, target - side, target + [0, 0, 0.6], target - [0, 0, 0.6]])

@@ -1,0 +1,120 @@
+"""``paak-studio [SCENE] [CLIP] [--screenshot OUT.png [--place] [--frame N] [--size WxH]]``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command line."""
+    from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # here: a light module for the render process to re-import
+
+    parser = argparse.ArgumentParser(prog="paak-studio", description="PAAK Studio: place animations in 3D scenes.")
+    parser.add_argument("scene", nargs="?", default=str(DEMO_SCENE),
+                        help="scene file (.glb .gltf .ply .obj) or a project (.json); default: the demo room")
+    parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP), help="clip file (.npz); default: the demo clip")
+    parser.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the window and exit")
+    parser.add_argument("--place", action="store_true", help="with --screenshot: run the placement first")
+    parser.add_argument("--frame", type=int, help="with --screenshot: the frame to show (default: the top keyframe)")
+    parser.add_argument("--size", default="1400x900", help="with --screenshot: window size WxH (default 1400x900)")
+    args = parser.parse_args(argv)
+    try:
+        args.width, args.height = (int(v) for v in args.size.lower().split("x"))
+    except ValueError:
+        parser.error(f"--size must look like 1400x900, got {args.size!r}")
+    return args
+
+
+def configure_environment(offscreen: bool) -> None:
+    """Headless Open3D and Qt where there is no display (before either is imported)."""
+    headless = sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if headless:
+        os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+        if not offscreen and "QT_QPA_PLATFORM" not in os.environ:
+            print("paak-studio: no display ($DISPLAY and $WAYLAND_DISPLAY are unset): the window runs offscreen and "
+                  "is not visible; Ctrl+C stops it. --screenshot OUT.png saves a picture of it instead.",
+                  file=sys.stderr)
+    if headless or offscreen:
+        os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
+    """Turn the event loop until ``condition()`` holds or the time is up."""
+    from PySide6.QtCore import QCoreApplication, QEventLoop
+
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        QCoreApplication.processEvents(QEventLoop.ProcessEventsFlag.AllEvents, 50)
+        time.sleep(0.005)
+    return True
+
+
+def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: float = 600) -> int:  # noqa: ANN001
+    """Wait for the inputs, optionally place, draw the frame and save the whole window; the exit status."""
+    model, errors = window.model, []
+    model.error.connect(lambda title, message: errors.append(message))
+    loading = ("scene", "clip", "project", "weigh")
+    if not wait_until(lambda: errors or (model.scene and model.prepared and not any(map(model.busy, loading))),
+                      timeout_s) or errors:
+        return 2
+    if place:
+        model.run_placement()
+        if not wait_until(lambda: not model.placing, timeout_s) or not model.candidates:
+            return 2
+        wait_until(lambda: not model.busy("metrics"), timeout_s)
+    top = (model.used >= 0.9 * model.used.max()).nonzero()[0]
+    model.set_frame(int(top[-1]) if frame is None else frame)  # default: the end of the top keyframes
+    serial = window.view.request()
+    wait_until(lambda: window.view.shown_serial >= serial, timeout_s)
+    wait_until(lambda: False, 0.2)  # let the widgets paint
+    if not window.grab().save(out):
+        print(f"{out}: cannot write the screenshot", file=sys.stderr)
+        return 2
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Open the main window on the scene and clip (the demo by default)."""
+    args = parse_args(argv)
+    configure_environment(offscreen=args.screenshot is not None)
+    from PySide6.QtCore import QSettings
+    from PySide6.QtWidgets import QApplication
+
+    from app import dialogs
+    from app.window import MainWindow
+
+    app = QApplication.instance() or QApplication(sys.argv[:1])
+    app.setOrganizationName("PAAK")
+    app.setApplicationName("PAAK Studio")
+    settings = None
+    if args.screenshot:
+        dialogs.set_batch(True)
+        settings = QSettings(str(Path(tempfile.mkdtemp(prefix="paak-studio-")) / "settings.ini"),
+                             QSettings.Format.IniFormat)  # the defaults, not the user's choices
+    window = MainWindow(settings=settings)
+    window.resize(args.width, args.height)
+    window.show()
+    if args.scene.lower().endswith(".json"):
+        window.model.open_project(args.scene)
+    else:
+        window.model.open_scene(args.scene)
+        window.model.open_clip(args.clip)
+    if args.screenshot:
+        status = screenshot(window, args.screenshot, args.place, args.frame)
+        window.shutdown()
+        return status
+    signal.signal(signal.SIGINT, signal.SIG_DFL)  # Ctrl+C in the terminal quits, as for any command
+    return app.exec()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,422 @@
+"""The application's state (scene, clip, weights and their edits, placement) with Qt signals for the views.
+
+Heavy work (scene grids, clip preparation, weights, placement, metrics, export) runs on worker threads;
+the model applies their results in the GUI thread and reports failures through ``error``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import QObject, Signal
+from PySide6.QtGui import QUndoCommand, QUndoStack
+
+from app.project import Config, Project, read_project, write_project
+from app.workers import Task, TaskRunner
+from paak.errors import InputError
+from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+from paak.keyframes.weights import KeyframeWeights, with_overrides
+from paak.metrics import Metrics, evaluate
+from paak.pipeline import PreparedClip, prepare_clip, run_placement, weigh
+from paak.placement import Candidate, Progress
+from paak.scene import Scene, load_scene
+
+DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
+
+
+def method_weights(prepared: PreparedClip, config: Config) -> KeyframeWeights:
+    """The configured method's weights with the configured lambdas."""
+    return weigh(prepared, config.method, lambda_s=config.lambda_s, lambda_m=config.lambda_m)
+
+
+def describe(error: Exception) -> str:
+    """One line for a dialog: ``path: problem`` for bad input, the type and message otherwise."""
+    return str(error) if isinstance(error, InputError) else f"{type(error).__name__}: {error}"
+
+
+class SetWeights(QUndoCommand):
+    """Replace the weights in use; drags of one gesture merge."""
+
+    def __init__(self, model: StudioModel, before: np.ndarray, after: np.ndarray, text: str,
+                 gesture: int | None = None) -> None:
+        super().__init__(text)
+        self.model, self.before, self.after, self.gesture = model, before.copy(), after.copy(), gesture
+
+    def id(self) -> int:
+        return DRAG_COMMAND if self.gesture is not None else -1
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if not isinstance(other, SetWeights) or other.gesture != self.gesture:
+            return False
+        self.after = other.after
+        return True
+
+    def redo(self) -> None:
+        self.model._apply_used(self.after)
+
+    def undo(self) -> None:
+        self.model._apply_used(self.before)
+
+
+class StudioModel(QObject):
+    """Scene, clip, weights (method and edited), placement and the current frame."""
+
+    sceneChanged = Signal()
+    clipChanged = Signal()
+    weightsChanged = Signal()
+    frameChanged = Signal(int)
+    configChanged = Signal()
+    placementChanged = Signal()  # candidates or the chosen one
+    metricsChanged = Signal()
+    liveChanged = Signal()  # the best seed so far while a search runs
+    placementStarted = Signal()
+    placementProgress = Signal(object)  # paak.placement.Progress
+    placementEnded = Signal(bool)  # True when a result arrived, False on cancel or failure
+    taskStarted = Signal(str, str)  # task name, label
+    taskProgress = Signal(str, float, str)  # task name, fraction, message
+    taskEnded = Signal(str)
+    modifiedChanged = Signal(bool)
+    projectSaved = Signal(str)
+    exported = Signal(str)
+    error = Signal(str, str)  # title, message
+
+    def __init__(self, runner: TaskRunner | None = None) -> None:
+        super().__init__()
+        self.runner = runner if runner is not None else TaskRunner()
+        self.undo_stack = QUndoStack(self)
+        self.scene_path: str | None = None
+        self.scene: Scene | None = None
+        self.clip_path: str | None = None
+        self.prepared: PreparedClip | None = None
+        self.config = Config()
+        self.weights: KeyframeWeights | None = None  # the method's
+        self.used: np.ndarray | None = None  # the weights in use (edited)
+        self.candidates: list[Candidate] = []
+        self.chosen = -1
+        self.metrics: Metrics | None = None
+        self.live: Candidate | None = None
+        self.frame = 0
+        self.modified = False
+        self.project_path: str | None = None
+        self._placement: Task | None = None
+
+    # --- state queries ---------------------------------------------------------------------------
+
+    @property
+    def frames(self) -> int:
+        """Frames in the clip (0 without one)."""
+        return 0 if self.prepared is None else len(self.prepared.body.vertices)
+
+    @property
+    def fps(self) -> float:
+        """The clip's frame rate."""
+        return 30.0 if self.prepared is None else float(self.prepared.body.fps)
+
+    @property
+    def edited(self) -> bool:
+        """Whether the weights in use differ from the method's."""
+        return self.used is not None and self.weights is not None and not np.array_equal(self.used, self.weights.used)
+
+    @property
+    def placing(self) -> bool:
+        """Whether a placement search is running."""
+        return self._placement is not None
+
+    def busy(self, name: str) -> bool:
+        """Whether a task of that name is running."""
+        return bool(self.runner.running(name))
+
+    def display_transform(self) -> np.ndarray:
+        """Where the body is drawn: the live seed while searching, else the chosen candidate, else the clip frame."""
+        if self.live is not None:
+            return self.live.transform
+        if 0 <= self.chosen < len(self.candidates):
+            return self.candidates[self.chosen].transform
+        return np.eye(4)
+
+    # --- loading ---------------------------------------------------------------------------------
+
+    def _start(self, name: str, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:  # noqa: ANN001
+        def failed(error: Exception) -> None:
+            self.error.emit(failure_title, describe(error))
+
+        self.taskStarted.emit(name, label)
+        task = self.runner.start(name, job, succeeded=succeeded, failed=callbacks.pop("failed", failed),
+                                 ended=lambda: self.taskEnded.emit(name), **callbacks)
+        return task
+
+    def _progress(self, name: str):  # noqa: ANN202
+        return lambda payload: self.taskProgress.emit(name, *payload)
+
+    def open_scene(self, path: str | Path) -> Task:
+        """Load a scene and its grids in a worker; on success it replaces the scene and clears the placement."""
+        path = str(path)
+
+        def job(report, cancelled):  # noqa: ANN001, ANN202
+            return load_scene(path, progress=lambda fraction, message: report((fraction, message)))
+
+        return self._start("scene", f"Loading {Path(path).name}", job, lambda scene: self._set_scene(path, scene),
+                           "Cannot open scene", progressed=self._progress("scene"))
+
+    def open_clip(self, path: str | Path) -> Task:
+        """Prepare a clip and its weights in a worker; on success it replaces the clip, weights and placement."""
+        path, config = str(path), self.config
+
+        def job(report, cancelled):  # noqa: ANN001, ANN202
+            report((0.1, "posing the body"))
+            prepared = prepare_clip(path)
+            report((0.8, "keyframe weights"))
+            return prepared, method_weights(prepared, config)
+
+        return self._start("clip", f"Preparing {Path(path).name}", job, lambda result: self._set_clip(path, *result),
+                           "Cannot open clip", progressed=self._progress("clip"))
+
+    def _set_scene(self, path: str, scene: Scene) -> None:
+        self.cancel_placement()
+        self.scene_path, self.scene = path, scene
+        self._clear_placement()
+        self.sceneChanged.emit()
+        self._set_modified(self.modified or self.project_path is not None)
+
+    def _set_clip(self, path: str, prepared: PreparedClip, weights: KeyframeWeights, used: np.ndarray | None = None,
+                  frame: int = 0) -> None:
+        self.cancel_placement()
+        self.clip_path, self.prepared, self.weights = path, prepared, weights
+        self.used = (weights.used if used is None else used).astype(float).copy()
+        self.frame = min(max(frame, 0), self.frames - 1)
+        self.undo_stack.clear()
+        self._clear_placement()
+        self.clipChanged.emit()
+        self.weightsChanged.emit()
+        self.frameChanged.emit(self.frame)
+        self._set_modified(self.project_path is not None)
+
+    # --- settings and weights --------------------------------------------------------------------
+
+    def set_config(self, **changes: object) -> None:
+        """Change settings; a new method or lambda recomputes the method's weights (in use, undoably)."""
+        old, self.config = self.config, dataclasses.replace(self.config, **changes)
+        if self.config == old:
+            return
+        self.configChanged.emit()
+        self._set_modified(True)
+        if self.prepared is not None and (self.config.method, self.config.lambda_s, self.config.lambda_m) != (
+                old.method, old.lambda_s, old.lambda_m):
+            prepared, config = self.prepared, self.config
+
+            def applied(weights: KeyframeWeights) -> None:
+                if self.prepared is prepared:
+                    self.weights = weights
+                    self.undo_stack.push(SetWeights(self, self.used, weights.used, f"{config.method} weights"))
+
+            self._start("weigh", f"Weighing frames ({config.method})", lambda report, cancelled:
+                        method_weights(prepared, config), applied, "Cannot compute the weights")
+
+    def _apply_used(self, used: np.ndarray) -> None:
+        self.used = used.copy()
+        self.weightsChanged.emit()
+        self._set_modified(True)
+
+    def _edit(self, after: np.ndarray, text: str, gesture: int | None = None) -> bool:
+        if self.used is None:
+            return False
+        if after.sum() <= 0:
+            self.error.emit("Cannot edit the weights", "at least one frame must keep a weight above zero")
+            return False
+        self.undo_stack.push(SetWeights(self, self.used, after, text, gesture))
+        return True
+
+    def pin_frame(self, frame: int) -> bool:
+        """Make a frame a keyframe: its weight becomes 1 or the current maximum, whichever is larger."""
+        if self.used is None or not 0 <= frame < self.frames:
+            return False
+        after = self.used.copy()
+        after[frame] = max(1.0, float(self.used.max()))
+        return self._edit(after, f"Pin frame {frame}")
+
+    def drag_weight(self, frame: int, value: float, gesture: int) -> bool:
+        """Set one frame's weight (not below 0); calls with the same gesture are one undo step."""
+        if self.used is None or not 0 <= frame < self.frames:
+            return False
+        after = self.used.copy()
+        after[frame] = max(0.0, float(value))
+        return self._edit(after, f"Set weight of frame {frame}", gesture)
+
+    def zero_range(self, first: int, last: int) -> bool:
+        """Set the weights of frames first..last (inclusive) to zero."""
+        if self.used is None:
+            return False
+        first, last = sorted((max(first, 0), min(last, self.frames - 1)))
+        after = self.used.copy()
+        after[first:last + 1] = 0.0
+        return self._edit(after, f"Zero frames {first}-{last}")
+
+    def reset_weights(self) -> bool:
+        """Back to the method's weights."""
+        if self.weights is None or not self.edited:
+            return False
+        return self._edit(self.weights.used.copy(), "Reset weights")
+
+    def set_frame(self, frame: int) -> None:
+        """Show another frame of the clip."""
+        frame = int(min(max(frame, 0), max(self.frames - 1, 0)))
+        if frame != self.frame:
+            self.frame = frame
+            self.frameChanged.emit(frame)
+
+    # --- placement -------------------------------------------------------------------------------
+
+    def run_placement(self) -> Task | None:
+        """Start the search in a worker with the weights in use; live seeds arrive through ``liveChanged``."""
+        if self.scene is None or self.prepared is None or self.used is None:
+            self.error.emit("Cannot place", "open a scene and a clip first")
+            return None
+        if self.placing:
+            return self._placement
+        scene, prepared, settings = self.scene, self.prepared, self.config.search_settings()
+        weights = with_overrides(self.weights, self.used)
+
+        def job(report, cancelled):  # noqa: ANN001, ANN202
+            return run_placement(scene, prepared, weights, settings, progress=report, cancel=cancelled)
+
+        def failed(error: Exception) -> None:
+            self._placement_over(False)
+            self.error.emit("Placement failed", describe(error))
+
+        self._placement = self._start("place", "Placing", job, self._placed, "Placement failed",
+                                      progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
+                                      failed=failed)
+        self.placementStarted.emit()
+        return self._placement
+
+    def cancel_placement(self) -> None:
+        """Stop a running search at its next check."""
+        if self._placement is not None:
+            self._placement.cancel()
+
+    def _on_progress(self, progress: Progress) -> None:
+        if self._placement is None or self._placement.is_cancelled():
+            return
+        self.placementProgress.emit(progress)
+        if progress.best is not None and progress.best is not self.live:
+            self.live = progress.best
+            self.liveChanged.emit()
+
+    def _placed(self, outcome) -> None:  # noqa: ANN001 (PlacementOutcome)
+        self.candidates = list(outcome.result.candidates)
+        self.chosen = 0
+        self.metrics = outcome.metrics
+        self._set_modified(True)
+        self._placement_over(True)
+
+    def _placement_over(self, succeeded: bool) -> None:
+        self._placement, self.live = None, None
+        if succeeded:
+            self.placementChanged.emit()
+            self.metricsChanged.emit()
+        else:
+            self.liveChanged.emit()
+        self.placementEnded.emit(succeeded)
+
+    def _clear_placement(self) -> None:
+        self.candidates, self.chosen, self.metrics, self.live = [], -1, None, None
+        self.placementChanged.emit()
+        self.metricsChanged.emit()
+
+    def choose(self, index: int) -> None:
+        """Preview and pick a candidate; its metrics are recomputed in a worker."""
+        if not 0 <= index < len(self.candidates) or index == self.chosen:
+            return
+        self.chosen, self.metrics = index, None
+        self.placementChanged.emit()
+        self.metricsChanged.emit()
+        self._set_modified(True)
+        scene, prepared, candidate = self.scene, self.prepared, self.candidates[index]
+
+        def measured(metrics: Metrics) -> None:
+            if self.chosen == index and self.candidates and self.candidates[index] is candidate:
+                self.metrics = metrics
+                self.metricsChanged.emit()
+
+        self._start("metrics", "Measuring", lambda report, cancelled: evaluate(
+            scene, prepared.body, prepared.interactions, candidate.transform), measured, "Cannot measure")
+
+    # --- project and export ----------------------------------------------------------------------
+
+    def project(self) -> Project:
+        """The current session as a project."""
+        return Project(scene=self.scene_path or "", clip=self.clip_path or "", config=self.config,
+                       used=self.used if self.edited else None, candidates=tuple(self.candidates),
+                       chosen=self.chosen, metrics=self.metrics, frame=self.frame)
+
+    def save_project(self, path: str | Path) -> bool:
+        """Write the project file atomically (small: done in the GUI thread)."""
+        if self.scene_path is None or self.clip_path is None:
+            self.error.emit("Cannot save the project", "open a scene and a clip first")
+            return False
+        try:
+            write_project(path, self.project())
+        except OSError as error:
+            self.error.emit("Cannot save the project", f"{path}: {error.strerror or error}")
+            return False
+        self.project_path = str(path)
+        self._set_modified(False)
+        self.projectSaved.emit(str(path))
+        return True
+
+    def open_project(self, path: str | Path) -> Task | None:
+        """Read a project and load its scene and clip in a worker; the current state stays until that succeeds."""
+        path = str(path)
+        try:
+            project = read_project(path)
+        except InputError as error:
+            self.error.emit("Cannot open project", describe(error))
+            return None
+
+        def job(report, cancelled):  # noqa: ANN001, ANN202
+            scene = load_scene(project.scene, progress=lambda fraction, message: report((0.7 * fraction, message)))
+            report((0.7, "preparing the clip"))
+            prepared = prepare_clip(project.clip)
+            weights = method_weights(prepared, project.config)
+            if project.used is not None and len(project.used) != len(weights.used):
+                raise InputError(path, f"the project has {len(project.used)} weights but the clip "
+                                       f"{project.clip} has {len(weights.used)} frames")
+            return scene, prepared, weights
+
+        def loaded(result: tuple) -> None:
+            scene, prepared, weights = result
+            self._set_scene(project.scene, scene)
+            self.config = project.config
+            self.configChanged.emit()
+            self._set_clip(project.clip, prepared, weights, project.used, project.frame)
+            if project.candidates:
+                self.candidates, self.chosen, self.metrics = list(project.candidates), project.chosen, project.metrics
+                self.placementChanged.emit()
+                self.metricsChanged.emit()
+            self.project_path = path
+            self._set_modified(False)
+
+        return self._start("project", f"Opening {Path(path).name}", job, loaded, "Cannot open project",
+                           progressed=self._progress("project"))
+
+    def export_glb(self, path: str | Path) -> Task | None:
+        """Write the scene with the body at the chosen placement (or the clip frame) as GLB, in a worker."""
+        if self.scene is None or self.prepared is None:
+            self.error.emit("Cannot export", "open a scene and a clip first")
+            return None
+        path, mesh, body = str(path), self.scene.mesh, self.prepared.body
+        transform = self.display_transform()
+        name = Path(self.clip_path or "body").stem
+
+        def job(report, cancelled):  # noqa: ANN001, ANN202
+            export_glb(path, scene_export_meshes(mesh), [PlacedBody(name, body, transform)])
+            return path
+
+        return self._start("export", f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
+
+    def _set_modified(self, modified: bool) -> None:
+        if modified != self.modified:
+            self.modified = modified
+            self.modifiedChanged.emit(modified)

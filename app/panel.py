@@ -1,0 +1,145 @@
+"""The placement panel: method, lambdas and search settings, Run/Cancel with progress, candidates, metrics."""
+
+from __future__ import annotations
+
+from PySide6.QtWidgets import (
+    QComboBox,
+    QDoubleSpinBox,
+    QFormLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QListWidget,
+    QProgressBar,
+    QPushButton,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
+)
+
+from app.model import StudioModel
+from paak.keyframes.weights import METHODS
+from paak.placement import Progress
+
+METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
+                 "foot_floor": "Foot-floor"}
+
+
+def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:
+    box = QDoubleSpinBox(minimum=low, maximum=high, singleStep=step, decimals=decimals)
+    box.setKeyboardTracking(False)
+    return box
+
+
+class PlacementPanel(QWidget):
+    """Settings in, candidates and metrics out; every change goes through the model."""
+
+    def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model = model
+        self.method = QComboBox()
+        self.method.addItems(list(METHODS))
+        self.lambda_s, self.lambda_m = _spin(0, 10, 0.1, 2), _spin(0, 10, 0.05, 2)
+        self.grid_step = _spin(0.05, 1.0, 0.05, 2)
+        self.grid_step.setSuffix(" m")
+        self.seeds = QSpinBox(minimum=1, maximum=50)
+        settings = QGroupBox("Keyframes and search")
+        form = QFormLayout(settings)
+        form.addRow("Method", self.method)
+        form.addRow("λ_s (semantic)", self.lambda_s)
+        form.addRow("λ_m (motion)", self.lambda_m)
+        form.addRow("Grid step", self.grid_step)
+        form.addRow("Refined seeds", self.seeds)
+        self.run_button, self.cancel_button = QPushButton("Run placement"), QPushButton("Cancel")
+        self.progress = QProgressBar(maximum=1000, textVisible=True)
+        self.status = QLabel("Ready")
+        self.candidates = QListWidget()
+        self.metrics = QLabel("No placement yet")
+        self.metrics.setWordWrap(True)
+        buttons = QHBoxLayout()
+        buttons.addWidget(self.run_button)
+        buttons.addWidget(self.cancel_button)
+        layout = QVBoxLayout(self)
+        layout.addWidget(settings)
+        layout.addLayout(buttons)
+        layout.addWidget(self.progress)
+        layout.addWidget(self.status)
+        layout.addWidget(QLabel("Candidates (lowest energy first)"))
+        layout.addWidget(self.candidates, 1)
+        layout.addWidget(QLabel("Metrics"))
+        layout.addWidget(self.metrics)
+
+        self.method.currentTextChanged.connect(lambda text: model.set_config(method=text))
+        self.lambda_s.valueChanged.connect(lambda value: model.set_config(lambda_s=value))
+        self.lambda_m.valueChanged.connect(lambda value: model.set_config(lambda_m=value))
+        self.grid_step.valueChanged.connect(lambda value: model.set_config(grid_step=value))
+        self.seeds.valueChanged.connect(lambda value: model.set_config(seeds=value))
+        self.run_button.clicked.connect(model.run_placement)
+        self.cancel_button.clicked.connect(model.cancel_placement)
+        self.candidates.currentRowChanged.connect(model.choose)
+        model.configChanged.connect(self._show_config)
+        model.placementProgress.connect(self._show_progress)
+        model.placementEnded.connect(self._ended)
+        model.placementChanged.connect(self._show_placement)
+        model.metricsChanged.connect(self._show_metrics)
+        model.placementStarted.connect(self._enable)
+        self._show_config()
+        self._show_placement()
+        self._show_metrics()
+        self._enable()
+
+    def _enable(self) -> None:
+        placing = self.model.placing
+        self.run_button.setEnabled(not placing)
+        self.cancel_button.setEnabled(placing)
+        if placing:
+            self.status.setText("Scoring candidates...")
+            self.progress.setValue(0)
+
+    def _show_config(self) -> None:
+        config = self.model.config
+        for widget, value in ((self.method, config.method), (self.lambda_s, config.lambda_s),
+                              (self.lambda_m, config.lambda_m), (self.grid_step, config.grid_step),
+                              (self.seeds, config.seeds)):
+            widget.blockSignals(True)
+            if isinstance(widget, QComboBox):
+                widget.setCurrentText(value)
+            else:
+                widget.setValue(value)
+            widget.blockSignals(False)
+
+    def _show_progress(self, progress: Progress) -> None:
+        if progress.phase == "score":
+            fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
+            self.status.setText(f"Scoring {progress.candidates_scored} / {progress.candidates_total} candidates")
+        else:
+            seeds, iterations = self.model.config.seeds, self.model.config.iterations
+            fraction = 0.5 + 0.5 * min(progress.iteration / max(iterations, 1), 1.0)
+            self.status.setText(f"Refining {seeds} seeds: iteration {progress.iteration} / {iterations}")
+        if progress.best is not None:
+            self.status.setText(self.status.text() + f"   best E = {progress.best.energy:.2f}")
+        self.progress.setValue(round(1000 * fraction))
+
+    def _ended(self, succeeded: bool) -> None:
+        self.progress.setValue(1000 if succeeded else 0)
+        self.status.setText("Done" if succeeded else "Cancelled")
+        self._enable()
+
+    def _show_placement(self) -> None:
+        model = self.model
+        self.candidates.blockSignals(True)
+        self.candidates.clear()
+        for index, candidate in enumerate(model.candidates):
+            x, y, _ = candidate.translation
+            self.candidates.addItem(f"{index + 1}. E {candidate.energy:.0f}  at ({x:.2f}, {y:.2f})  "
+                                    f"{candidate.yaw_deg:.0f}°")
+        self.candidates.setCurrentRow(model.chosen)
+        self.candidates.blockSignals(False)
+
+    def _show_metrics(self) -> None:
+        model = self.model
+        if model.metrics is not None:
+            values = model.metrics.as_dict()
+            self.metrics.setText("\n".join(f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()))
+        else:
+            self.metrics.setText("Measuring..." if model.candidates else "No placement yet")

@@ -1,0 +1,106 @@
+"""The process that owns Open3D's offscreen renderer: it keeps the scene and body and renders view requests.
+
+Open3D's ``render_to_image`` holds Python's GIL for the whole frame (0.2-0.5 s on this CPU), so a renderer
+in the GUI process would freeze the interface however it is threaded; in its own process it cannot.
+Messages in: ``("scene", SceneArrays | None)``, ``("body", BodyArrays | None)``, ``("render", Frame)``,
+``("stop",)``; each render is answered with the RGB image [H, W, 3] uint8.
+"""
+
+from __future__ import annotations
+
+import os
+from multiprocessing.connection import Connection
+
+import numpy as np
+
+from app.geometry import Frame, sight_blocked, sight_targets
+
+BACKGROUND = (0.93, 0.94, 0.96, 1.0)
+SUN = (0.35, 0.6, -1.0)
+
+
+class _Content:
+    """The geometry in one Open3D scene, rebuilt only where a request changed it."""
+
+    def __init__(self, size: tuple[int, int]) -> None:
+        from open3d.visualization import rendering
+
+        self.size = size
+        self.renderer = rendering.OffscreenRenderer(*size)
+        self.keys: dict[str, object] = {}
+        self.walls: list[tuple[str, np.ndarray]] = []
+        self.lit = rendering.MaterialRecord()
+        self.lit.shader = "defaultLit"
+        self.points = rendering.MaterialRecord()
+        self.points.shader = "defaultUnlit"
+        self.points.point_size = 7.0
+        self.renderer.scene.set_background(list(BACKGROUND))
+        self.renderer.scene.set_lighting(rendering.Open3DScene.LightingProfile.SOFT_SHADOWS, np.array(SUN))
+
+    def _changed(self, name: str, key: tuple) -> bool:
+        if self.keys.get(name) == key:
+            return False
+        self.keys[name] = key
+        if self.renderer.scene.has_geometry(name):
+            self.renderer.scene.remove_geometry(name)
+        return True
+
+    def render(self, scene, body, versions: tuple[int, int], request: Frame) -> np.ndarray:  # noqa: ANN001
+        """Bring the geometry up to the request and draw it."""
+        from app import drawing
+
+        view = self.renderer.scene
+        options = request.options
+        if self._changed("scene", (versions[0], options.colour_by_class)):
+            for name, _ in self.walls:
+                view.remove_geometry(name)
+            self.walls = []
+            if scene is not None:
+                rest, walls = drawing.scene_parts(scene, options.colour_by_class)
+                view.add_geometry("scene", rest, self.lit)
+                for index, (box, mesh) in enumerate(walls):
+                    view.add_geometry(f"wall{index}", mesh, self.lit)
+                    self.walls.append((f"wall{index}", box))
+        placed = (versions[1], request.frame, request.transform.tobytes())
+        if self._changed("body", placed) and body is not None:
+            view.add_geometry("body", drawing.body_mesh(body, request.frame, request.transform), self.lit)
+        if self._changed("contacts", (*placed, options.show_contacts)) and options.show_contacts and body is not None:
+            cloud = drawing.contact_points(body, request.frame, request.transform)
+            if cloud is not None:
+                view.add_geometry("contacts", cloud, self.points)
+        markers = (versions[1], tuple(t.tobytes() for t in request.candidates), request.chosen, options.show_candidates)
+        if self._changed("markers", markers) and options.show_candidates and request.candidates and body is not None:
+            view.add_geometry("markers", drawing.candidate_markers(body.anchor, list(request.candidates),
+                                                                    request.chosen), self.lit)
+        camera = request.camera
+        eye, targets = camera.eye, sight_targets(camera)
+        for name, box in self.walls:
+            view.show_geometry(name, not (options.cutaway_walls and sight_blocked(box, eye, targets)))
+        self.renderer.setup_camera(camera.fov, np.asarray(camera.target, np.float32), eye.astype(np.float32),
+                                   np.array([0, 0, 1], np.float32))
+        return np.ascontiguousarray(np.asarray(self.renderer.render_to_image()))
+
+
+def serve(connection: Connection) -> None:
+    """The render process's loop (its entry point)."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
+    content, scene, body, versions = None, None, None, [0, 0]
+    while True:
+        try:
+            message = connection.recv()
+        except EOFError:
+            return
+        kind = message[0]
+        if kind == "stop":
+            return
+        if kind == "scene":
+            scene, versions[0] = message[1], versions[0] + 1
+        elif kind == "body":
+            body, versions[1] = message[1], versions[1] + 1
+        elif kind == "render":
+            request: Frame = message[1]
+            if content is None or content.size != request.size:
+                content = None  # a renderer's size is fixed: make a new one
+                content = _Content(request.size)
+            connection.send(content.render(scene, body, tuple(versions), request))

@@ -1,0 +1,69 @@
+"""Play, pause and scrub through the clip at its frame rate, with a frame counter."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QStyle, QToolButton, QWidget
+
+from app.model import StudioModel
+
+
+class Timeline(QWidget):
+    """A play button, a frame slider and ``frame / frames  time s @ fps``."""
+
+    def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model = model
+        self.play_button = QToolButton(checkable=True, toolTip="Play / pause (Space)")
+        self.slider = QSlider(Qt.Orientation.Horizontal)
+        self.label = QLabel()
+        self.label.setMinimumWidth(190)
+        self.timer = QTimer(self, timeout=self._tick)
+        layout = QHBoxLayout(self)
+        layout.setContentsMargins(4, 0, 4, 0)
+        layout.addWidget(self.play_button)
+        layout.addWidget(self.slider, 1)
+        layout.addWidget(self.label)
+        self.play_button.toggled.connect(self.set_playing)
+        self.slider.valueChanged.connect(model.set_frame)
+        model.clipChanged.connect(self._clip_changed)
+        model.frameChanged.connect(self._frame_changed)
+        self.set_playing(False)
+        self._clip_changed()
+
+    @property
+    def playing(self) -> bool:
+        """Whether the clip is playing."""
+        return self.timer.isActive()
+
+    def set_playing(self, playing: bool) -> None:
+        """Start or stop playback at the clip's frame rate."""
+        if playing and self.model.frames > 1:
+            self.timer.start(round(1000 / self.model.fps))
+        else:
+            self.timer.stop()
+        icon = QStyle.StandardPixmap.SP_MediaPause if self.playing else QStyle.StandardPixmap.SP_MediaPlay
+        self.play_button.setIcon(self.style().standardIcon(icon))
+        self.play_button.blockSignals(True)
+        self.play_button.setChecked(self.playing)
+        self.play_button.blockSignals(False)
+
+    def toggle(self) -> None:
+        """Play if paused, pause if playing."""
+        self.set_playing(not self.playing)
+
+    def _tick(self) -> None:
+        self.model.set_frame((self.model.frame + 1) % max(self.model.frames, 1))
+
+    def _clip_changed(self) -> None:
+        self.set_playing(False)
+        self.slider.setRange(0, max(self.model.frames - 1, 0))
+        self.slider.setEnabled(self.model.frames > 0)
+        self._frame_changed(self.model.frame)
+
+    def _frame_changed(self, frame: int) -> None:
+        self.slider.blockSignals(True)
+        self.slider.setValue(frame)
+        self.slider.blockSignals(False)
+        frames, fps = self.model.frames, self.model.fps
+        self.label.setText(f"frame {frame + 1 if frames else 0} / {frames}   {frame / fps:5.2f} s @ {fps:g} fps")

@@ -1,0 +1,267 @@
+"""The embedded 3D view: the Qt widget, its camera, and the render thread talking to the render process.
+
+The widget turns the model and its camera into an immutable ``RenderState`` and hands it to the render
+thread, which sends only the latest state to the one process owning Open3D's renderer (older requests
+are dropped, so dragging never queues up work) and turns the image it gets back into a QImage.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import threading
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from PySide6.QtCore import QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
+from PySide6.QtGui import QImage, QKeyEvent, QMouseEvent, QPainter, QWheelEvent
+from PySide6.QtWidgets import QWidget
+
+from app import geometry
+from app.camera import OrbitCamera
+from app.geometry import Frame, ViewOptions
+from app.model import StudioModel
+from app.render_process import serve
+from paak.body import BodySequence
+from paak.interaction import Interactions
+from paak.io.scenes import SceneMesh
+
+ORBIT_DEG_PER_PX = 0.4
+LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to the search
+
+
+@dataclass(frozen=True, eq=False)
+class RenderState:
+    """Everything one frame depends on: the request and the scene and body (compared by identity)."""
+
+    request: Frame
+    scene: SceneMesh | None = None
+    body: BodySequence | None = None
+    interactions: Interactions | None = None
+    serial: int = 0
+
+
+class RenderThread(QThread):
+    """Feeds the render process the latest state, sending scene and body only when they change."""
+
+    rendered = Signal(QImage, int, float)  # image, state serial, seconds spent
+    failed = Signal(str)
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._wake = threading.Condition()
+        self._pending: RenderState | None = None
+        self._stopping = False
+
+    def request(self, state: RenderState) -> None:
+        """Render ``state`` as soon as the renderer is free, replacing any request not yet started."""
+        with self._wake:
+            self._pending = state
+            self._wake.notify()
+
+    def stop(self) -> None:
+        """Finish the frame in progress, end the render process and the thread."""
+        with self._wake:
+            self._stopping = True
+            self._wake.notify()
+        self.wait()
+
+    def run(self) -> None:
+        context = multiprocessing.get_context("spawn")
+        ours, theirs = context.Pipe()
+        process = context.Process(target=serve, args=(theirs,), name="paak-render", daemon=True)
+        process.start()
+        sent_scene, sent_body = None, None
+        try:
+            while True:
+                with self._wake:
+                    while self._pending is None and not self._stopping:
+                        self._wake.wait()
+                    if self._stopping:
+                        break
+                    state, self._pending = self._pending, None
+                started = time.perf_counter()
+                if state.scene is not sent_scene:
+                    ours.send(("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
+                    sent_scene = state.scene
+                if state.body is not sent_body:
+                    arrays = None if state.body is None else geometry.BodyArrays.of(state.body, state.interactions)
+                    ours.send(("body", arrays))
+                    sent_body = state.body
+                ours.send(("render", state.request))
+                pixels = ours.recv()
+                height, width = pixels.shape[:2]
+                image = QImage(pixels.data, width, height, 3 * width, QImage.Format.Format_RGB888).copy()
+                self.rendered.emit(image, state.serial, time.perf_counter() - started)
+            ours.send(("stop",))
+        except (EOFError, OSError) as error:
+            print(f"paak-studio: the render process stopped ({error!r})", file=sys.stderr)
+            self.failed.emit(f"the 3D view's render process stopped ({type(error).__name__})")
+        finally:
+            process.join(5)
+            if process.is_alive():
+                process.terminate()
+
+
+class ViewWidget(QWidget):
+    """Shows the rendered scene; left drag orbits, right/middle or shift drag pans, wheel zooms, F fits."""
+
+    frameShown = Signal(int)  # serial of the state just painted
+
+    def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.model = model
+        self.camera = OrbitCamera()
+        self.options = ViewOptions()
+        self.image: QImage | None = None
+        self.shown_serial = 0
+        self.last_render_s = 0.0
+        self._serial = 0
+        self._drag: tuple[Qt.MouseButton, QPointF, bool] | None = None
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.setMinimumSize(160, 120)
+        self._resize = QTimer(self, singleShot=True, interval=150, timeout=self.request)
+        self.thread = RenderThread()
+        self.thread.rendered.connect(self._on_rendered)
+        self.thread.start()
+        self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self.request)
+        for signal in (model.sceneChanged, model.clipChanged, model.frameChanged, model.placementChanged):
+            signal.connect(self.request)
+        model.liveChanged.connect(lambda: self._live.isActive() or self._live.start())
+        model.sceneChanged.connect(self.fit_scene)
+        model.placementChanged.connect(self._on_placement)
+
+    def sizeHint(self) -> QSize:
+        return QSize(960, 600)
+
+    def shutdown(self) -> None:
+        """Stop the render thread (before the application quits)."""
+        self.thread.stop()
+
+    def render_size(self) -> tuple[int, int]:
+        """The renderer's image size: the widget's device pixels, even."""
+        ratio = self.devicePixelRatioF()
+        return max(int(self.width() * ratio) // 2 * 2, 64), max(int(self.height() * ratio) // 2 * 2, 48)
+
+    def state(self) -> RenderState:
+        """The state the view would render now."""
+        model = self.model
+        prepared = model.prepared
+        request = Frame(size=self.render_size(), camera=self.camera, options=self.options, frame=model.frame,
+                        transform=model.display_transform(), candidates=tuple(c.transform for c in model.candidates),
+                        chosen=model.chosen)
+        return RenderState(
+            request=request, scene=model.scene.mesh if model.scene is not None else None,
+            body=prepared.body if prepared is not None else None,
+            interactions=prepared.interactions if prepared is not None else None, serial=self._serial,
+        )
+
+    def request(self) -> int:
+        """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
+        self._serial += 1
+        if self.isVisible():
+            self.thread.request(self.state())
+        return self._serial
+
+    def showEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+        super().showEvent(event)
+        self._resize.start()
+
+    def set_camera(self, camera: OrbitCamera) -> None:
+        """Move the camera and redraw."""
+        self.camera = camera
+        self.request()
+
+    def set_options(self, **changes: bool) -> None:
+        """Change view options (see ViewOptions) and redraw."""
+        self.options = replace(self.options, **changes)
+        self.request()
+
+    def fit_scene(self) -> None:
+        """Frame the whole scene from a raised three-quarter view."""
+        if self.model.scene is None:
+            return
+        vertices = self.model.scene.mesh.vertices
+        camera = replace(self.camera, azimuth=-60.0, elevation=45.0)
+        self.set_camera(camera.fitted(vertices.min(axis=0), vertices.max(axis=0), self.width() / max(self.height(), 1)))
+
+    def frame_body(self) -> None:
+        """Look at the placed body over the clip from in front of it, slightly above."""
+        prepared = self.model.prepared
+        if prepared is None:
+            return
+        transform = self.model.display_transform()
+        points = geometry.transformed(prepared.body.joints.reshape(-1, 3), transform)
+        heading = np.degrees(np.arctan2(transform[1, 0], transform[0, 0]))
+        camera = replace(self.camera, azimuth=heading + 35.0, elevation=38.0)
+        lower, upper = points.min(axis=0) - 0.2, points.max(axis=0) + 0.2
+        self.set_camera(camera.fitted(lower, upper, self.width() / max(self.height(), 1)).zoomed(0.9))
+
+    def _on_placement(self) -> None:
+        if self.model.candidates:
+            self.frame_body()
+
+    def _on_rendered(self, image: QImage, serial: int, seconds: float) -> None:
+        self.image, self.shown_serial, self.last_render_s = image, serial, seconds
+        self.update()
+        self.frameShown.emit(serial)
+
+    def paintEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+        painter = QPainter(self)
+        painter.fillRect(self.rect(), Qt.GlobalColor.lightGray)
+        if self.image is not None:
+            image = self.image.scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio,
+                                      Qt.TransformationMode.FastTransformation)
+            target = QRect(0, 0, image.width(), image.height())
+            target.moveCenter(self.rect().center())
+            painter.drawImage(target, image)
+        painter.end()
+
+    def resizeEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+        self._resize.start()
+        super().resizeEvent(event)
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        pan = event.button() in (Qt.MouseButton.RightButton, Qt.MouseButton.MiddleButton) or bool(
+            event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+        self._drag = (event.button(), event.position(), pan)
+        self.setFocus()
+
+    def mouseMoveEvent(self, event: QMouseEvent) -> None:
+        if self._drag is None:
+            return
+        button, last, pan = self._drag
+        delta = event.position() - last
+        self._drag = (button, event.position(), pan)
+        if pan:
+            height = max(self.height(), 1)
+            self.set_camera(self.camera.panned(delta.x() / height, -delta.y() / height))
+        else:
+            self.set_camera(self.camera.orbited(-delta.x() * ORBIT_DEG_PER_PX, delta.y() * ORBIT_DEG_PER_PX))
+
+    def mouseReleaseEvent(self, event: QMouseEvent) -> None:
+        self._drag = None
+
+    def mouseDoubleClickEvent(self, event: QMouseEvent) -> None:
+        self.fit_scene()
+
+    def wheelEvent(self, event: QWheelEvent) -> None:
+        self.set_camera(self.camera.zoomed(0.9 ** (event.angleDelta().y() / 120)))
+
+    def keyPressEvent(self, event: QKeyEvent) -> None:
+        key, shift = event.key(), bool(event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+        steps = {Qt.Key.Key_Left: (-1, 0), Qt.Key.Key_Right: (1, 0), Qt.Key.Key_Up: (0, 1), Qt.Key.Key_Down: (0, -1)}
+        if key in steps:
+            dx, dy = steps[key]
+            self.set_camera(self.camera.panned(dx * 0.05, dy * 0.05) if shift else self.camera.orbited(dx * 10, dy * 5))
+        elif key in (Qt.Key.Key_Plus, Qt.Key.Key_Equal):
+            self.set_camera(self.camera.zoomed(0.85))
+        elif key == Qt.Key.Key_Minus:
+            self.set_camera(self.camera.zoomed(1 / 0.85))
+        elif key == Qt.Key.Key_F:
+            self.fit_scene()
+        elif key == Qt.Key.Key_B:
+            self.frame_body()
+        else:
+            super().keyPressEvent(event)

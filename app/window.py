@@ -1,0 +1,298 @@
+"""The main window: 3D view over the timeline and weight curves, the placement panel, menus and settings."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, fields
+from pathlib import Path
+
+from PySide6.QtCore import QSettings, Qt
+from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence
+from PySide6.QtWidgets import (
+    QDockWidget,
+    QLabel,
+    QMainWindow,
+    QProgressBar,
+    QSplitter,
+    QVBoxLayout,
+    QWidget,
+)
+
+from app import dialogs
+from app.curves import WeightCurves
+from app.geometry import ViewOptions
+from app.model import StudioModel
+from app.panel import PlacementPanel
+from app.project import SUFFIX, Config
+from app.timeline import Timeline
+from app.viewer import ViewWidget
+from paak.keyframes.weights import DEFAULT_METHOD, METHODS
+
+SCENE_SUFFIXES = {".glb", ".gltf", ".ply", ".obj"}
+CLIP_SUFFIXES = {".npz"}
+MAX_RECENT = 8
+OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
+                 "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
+
+
+class MainWindow(QMainWindow):
+    """PAAK Studio's window; it owns the model and the views observing it."""
+
+    def __init__(self, model: StudioModel | None = None, settings: QSettings | None = None) -> None:
+        super().__init__()
+        self.model = model if model is not None else StudioModel()
+        self.settings = settings if settings is not None else QSettings()
+        self.setAcceptDrops(True)
+        self.view = ViewWidget(self.model)
+        self.timeline = Timeline(self.model)
+        self.curves = WeightCurves(self.model)
+        self.panel = PlacementPanel(self.model)
+        lower = QWidget()
+        lower_layout = QVBoxLayout(lower)
+        lower_layout.setContentsMargins(0, 0, 0, 0)
+        lower_layout.addWidget(self.timeline)
+        lower_layout.addWidget(self.curves, 1)
+        self.splitter = QSplitter(Qt.Orientation.Vertical)
+        self.splitter.addWidget(self.view)
+        self.splitter.addWidget(lower)
+        self.splitter.setStretchFactor(0, 3)
+        self.splitter.setStretchFactor(1, 1)
+        self.setCentralWidget(self.splitter)
+        dock = QDockWidget("Placement", self, objectName="placement")
+        features = QDockWidget.DockWidgetFeature
+        dock.setFeatures(features.DockWidgetMovable | features.DockWidgetFloatable)
+        dock.setWidget(self.panel)
+        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+        self.task_label, self.task_bar = QLabel(), QProgressBar(maximum=1000, maximumWidth=220)
+        self.statusBar().addPermanentWidget(self.task_label)
+        self.statusBar().addPermanentWidget(self.task_bar)
+        self.task_bar.hide()
+        self._build_menus()
+        self._restore_settings()
+
+        model = self.model
+        model.error.connect(lambda title, message: dialogs.show_error(self, title, message))
+        model.modifiedChanged.connect(lambda _: self._update_title())
+        model.sceneChanged.connect(self._update_title)
+        model.clipChanged.connect(self._update_title)
+        model.projectSaved.connect(lambda path: (self._add_recent(path), self._update_title()))
+        model.exported.connect(lambda path: self.statusBar().showMessage(f"Exported {path}", 8000))
+        model.taskStarted.connect(self._task_started)
+        model.taskProgress.connect(self._task_progress)
+        model.taskEnded.connect(self._task_ended)
+        self._update_title()
+
+    # --- menus -----------------------------------------------------------------------------------
+
+    def _action(self, menu, text: str, slot, shortcut: QKeySequence | str | None = None) -> QAction:  # noqa: ANN001
+        action = QAction(text, self)
+        if shortcut is not None:
+            action.setShortcut(QKeySequence(shortcut))
+        action.triggered.connect(slot)
+        menu.addAction(action)
+        return action
+
+    def _build_menus(self) -> None:
+        bar = self.menuBar()
+        file = bar.addMenu("&File")
+        self._action(file, "Open &Scene...", self.choose_scene, "Ctrl+Shift+O")
+        self._action(file, "Open &Clip...", self.choose_clip, "Ctrl+L")
+        self._action(file, "&Open Project...", self.choose_project, QKeySequence.StandardKey.Open)
+        self.recent_menu = file.addMenu("&Recent Files")
+        file.addSeparator()
+        self._action(file, "&Save Project", self.save, QKeySequence.StandardKey.Save)
+        self._action(file, "Save Project &As...", self.save_as, QKeySequence.StandardKey.SaveAs)
+        self._action(file, "&Export GLB...", self.choose_export, "Ctrl+E")
+        file.addSeparator()
+        self._action(file, "&Quit", self.close, QKeySequence.StandardKey.Quit)
+
+        edit = bar.addMenu("&Edit")
+        undo = self.model.undo_stack.createUndoAction(self, "&Undo")
+        undo.setShortcut(QKeySequence("Ctrl+Z"))
+        redo = self.model.undo_stack.createRedoAction(self, "&Redo")
+        redo.setShortcuts([QKeySequence("Ctrl+Shift+Z"), QKeySequence("Ctrl+Y")])
+        edit.addActions([undo, redo])
+        edit.addSeparator()
+        self._action(edit, "&Pin Current Frame", lambda: self.model.pin_frame(self.model.frame), "K")
+        self._action(edit, "&Zero Selected Frames", self.curves.zero_selection, QKeySequence.StandardKey.Delete)
+        self._action(edit, "&Reset Weights to Method", self.model.reset_weights, "Ctrl+R")
+
+        view = bar.addMenu("&View")
+        self.option_actions: dict[str, QAction] = {}
+        toolbar = self.addToolBar("View")
+        toolbar.setObjectName("view_toolbar")
+        for name, label in OPTION_LABELS.items():
+            action = QAction(label, self, checkable=True)
+            action.toggled.connect(lambda on, name=name: self.view.set_options(**{name: on}))
+            view.addAction(action)
+            toolbar.addAction(action)
+            self.option_actions[name] = action
+        view.addSeparator()
+        toolbar.addSeparator()
+        toolbar.addAction(self._action(view, "&Fit Scene", self.view.fit_scene, "F"))
+        toolbar.addAction(self._action(view, "Frame &Body", self.view.frame_body, "B"))
+        toolbar.addAction(self._action(view, "&Play / Pause", self.timeline.toggle, "Space"))
+
+        placement = bar.addMenu("&Placement")
+        self._action(placement, "&Run", self.model.run_placement, "Ctrl+Return")
+        self._action(placement, "&Cancel", self.model.cancel_placement, "Escape")
+
+    # --- files -----------------------------------------------------------------------------------
+
+    def _folder(self) -> str:
+        return str(self.settings.value("last_folder", str(Path.home())))
+
+    def _remember(self, path: str) -> None:
+        self.settings.setValue("last_folder", str(Path(path).parent))
+        self._add_recent(path)
+
+    def _add_recent(self, path: str) -> None:
+        recent = [p for p in self.recent_files() if p != str(path)]
+        self.settings.setValue("recent_files", [str(path), *recent][:MAX_RECENT])
+        self._fill_recent()
+
+    def recent_files(self) -> list[str]:
+        """Recently opened files, newest first."""
+        value = self.settings.value("recent_files", [])
+        return [value] if isinstance(value, str) else list(value or [])
+
+    def _fill_recent(self) -> None:
+        self.recent_menu.clear()
+        for path in self.recent_files():
+            self.recent_menu.addAction(Path(path).name, lambda path=path: self.open_path(path)).setToolTip(path)
+        self.recent_menu.setEnabled(bool(self.recent_files()))
+
+    def _may_discard(self, action: str) -> bool:
+        """True when nothing unsaved would be lost (after asking and maybe saving)."""
+        if not self.model.modified:
+            return True
+        answer = dialogs.ask_save_changes(self, action)
+        return answer == "discard" or (answer == "save" and self.save())
+
+    def open_path(self, path: str) -> None:
+        """Open a scene, clip or project by its file type."""
+        name = Path(path).name.lower()
+        if name.endswith(".json"):
+            if self._may_discard("opening another project"):
+                self.model.open_project(path)
+        elif Path(name).suffix in SCENE_SUFFIXES:
+            if not self.model.candidates or self._may_discard("replacing the scene"):
+                self.model.open_scene(path)
+        elif Path(name).suffix in CLIP_SUFFIXES:
+            if self._may_discard("replacing the clip"):
+                self.model.open_clip(path)
+        else:
+            dialogs.show_error(self, "Cannot open file", f"{path}: not a scene (.glb .gltf .ply .obj), clip (.npz) "
+                                                         "or project (.json)")
+            return
+        self._remember(path)
+
+    def choose_scene(self) -> None:
+        """Ask for a scene file and open it."""
+        path = dialogs.open_path(self, "Open scene", self._folder(), dialogs.SCENE_FILTER)
+        if path:
+            self.open_path(path)
+
+    def choose_clip(self) -> None:
+        """Ask for a clip file and open it."""
+        path = dialogs.open_path(self, "Open clip", self._folder(), dialogs.CLIP_FILTER)
+        if path:
+            self.open_path(path)
+
+    def choose_project(self) -> None:
+        """Ask for a project file and open it."""
+        path = dialogs.open_path(self, "Open project", self._folder(), dialogs.PROJECT_FILTER)
+        if path:
+            self.open_path(path)
+
+    def save(self) -> bool:
+        """Save to the project's file, asking for one the first time."""
+        if self.model.project_path is None:
+            return self.save_as()
+        return self.model.save_project(self.model.project_path)
+
+    def save_as(self) -> bool:
+        """Ask for a project file and save to it."""
+        default = str(Path(self._folder()) / f"{Path(self.model.clip_path or 'untitled').stem}{SUFFIX}")
+        path = dialogs.save_path(self, "Save project", default, dialogs.PROJECT_FILTER)
+        if not path:
+            return False
+        self.settings.setValue("last_folder", str(Path(path).parent))
+        return self.model.save_project(path)
+
+    def choose_export(self) -> None:
+        """Ask for a GLB file and export the scene with the placed body to it."""
+        default = str(Path(self._folder()) / f"{Path(self.model.clip_path or 'scene').stem}.glb")
+        path = dialogs.save_path(self, "Export GLB", default, dialogs.GLB_FILTER)
+        if path:
+            self.model.export_glb(path)
+
+    def dragEnterEvent(self, event: QDragEnterEvent) -> None:
+        if event.mimeData().hasUrls():
+            event.acceptProposedAction()
+
+    def dropEvent(self, event: QDropEvent) -> None:
+        for url in event.mimeData().urls():
+            if url.isLocalFile():
+                self.open_path(url.toLocalFile())
+        event.acceptProposedAction()
+
+    # --- status and settings ---------------------------------------------------------------------
+
+    def _task_started(self, name: str, label: str) -> None:
+        if name != "place":
+            self.task_label.setText(label)
+            self.task_bar.setValue(0)
+            self.task_bar.show()
+
+    def _task_progress(self, name: str, fraction: float, message: str) -> None:
+        self.task_bar.setValue(round(1000 * fraction))
+        self.task_label.setText(message)
+
+    def _task_ended(self, name: str) -> None:
+        if not any(self.model.busy(other) for other in ("scene", "clip", "project", "export", "weigh", "metrics")):
+            self.task_bar.hide()
+            self.task_label.clear()
+
+    def _update_title(self) -> None:
+        model = self.model
+        parts = [Path(p).name for p in (model.project_path, model.scene_path, model.clip_path) if p]
+        self.setWindowTitle(f"{' - '.join(parts) or 'untitled'}{' *' if model.modified else ''} - PAAK Studio")
+
+    def _restore_settings(self) -> None:
+        geometry = self.settings.value("window/geometry")
+        if geometry is not None:
+            self.restoreGeometry(geometry)
+        for name, action in self.option_actions.items():
+            default = getattr(ViewOptions(), name)
+            action.setChecked(str(self.settings.value(f"view/{name}", default)).lower() == "true")
+        saved = {f.name: self.settings.value(f"config/{f.name}") for f in fields(Config)}
+        try:
+            config = {f.name: type(getattr(Config(), f.name))(saved[f.name]) for f in fields(Config)
+                      if saved[f.name] is not None}
+            if config.get("method", DEFAULT_METHOD) in METHODS:
+                self.model.set_config(**config)
+        except (TypeError, ValueError):
+            pass  # settings from another version: keep the defaults
+        self._fill_recent()
+
+    def _save_settings(self) -> None:
+        self.settings.setValue("window/geometry", self.saveGeometry())
+        for name, action in self.option_actions.items():
+            self.settings.setValue(f"view/{name}", action.isChecked())
+        for name, value in asdict(self.model.config).items():
+            self.settings.setValue(f"config/{name}", value)
+        self.settings.sync()
+
+    def closeEvent(self, event: QCloseEvent) -> None:
+        if not self._may_discard("closing"):
+            event.ignore()
+            return
+        self._save_settings()
+        self.shutdown()
+        event.accept()
+
+    def shutdown(self) -> None:
+        """Stop the workers and the render thread."""
+        self.model.cancel_placement()
+        self.model.runner.wait(30_000)
+        self.view.shutdown()

@@ -1,0 +1,92 @@
+"""Background tasks on a thread pool: progress, result, error and cancellation delivered as Qt signals."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import Any
+
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+
+from paak.placement import Cancelled
+
+# A job receives report(payload) and cancelled() -> bool, and returns its result.
+Job = Callable[[Callable[[Any], None], Callable[[], bool]], Any]
+
+
+class Task(QObject):
+    """One job's handle in the GUI thread: its signals arrive queued from the worker."""
+
+    progressed = Signal(object)
+    succeeded = Signal(object)
+    failed = Signal(object)  # the exception
+    cancelled = Signal()
+    ended = Signal()  # after any of the three above
+
+    def __init__(self, name: str) -> None:
+        super().__init__()
+        self.name = name
+        self._cancel = threading.Event()
+
+    def cancel(self) -> None:
+        """Ask the job to stop at its next check."""
+        self._cancel.set()
+
+    def is_cancelled(self) -> bool:
+        """Whether cancellation was asked for."""
+        return self._cancel.is_set()
+
+
+class _Runnable(QRunnable):
+    def __init__(self, task: Task, job: Job) -> None:
+        super().__init__()
+        self.task, self.job = task, job
+
+    def run(self) -> None:
+        task = self.task
+        try:
+            result = self.job(task.progressed.emit, task.is_cancelled)
+        except Cancelled:
+            task.cancelled.emit()
+        except Exception as error:  # noqa: BLE001 (every failure becomes a dialog, never a crash)
+            task.failed.emit(error)
+        else:
+            if task.is_cancelled():
+                task.cancelled.emit()
+            else:
+                task.succeeded.emit(result)
+        task.ended.emit()
+
+
+class TaskRunner(QObject):
+    """Starts jobs on its own pool and keeps their handles alive until they end."""
+
+    def __init__(self, threads: int = 2) -> None:
+        super().__init__()
+        self.pool = QThreadPool()
+        self.pool.setMaxThreadCount(threads)
+        self._running: set[Task] = set()
+
+    def start(self, name: str, job: Job, succeeded: Callable[[Any], None] | None = None,
+              failed: Callable[[Exception], None] | None = None, progressed: Callable[[Any], None] | None = None,
+              cancelled: Callable[[], None] | None = None, ended: Callable[[], None] | None = None) -> Task:
+        """Run ``job`` in the pool with the callbacks (called in the GUI thread) connected first."""
+        task = Task(name)
+        for signal, slot in ((task.succeeded, succeeded), (task.failed, failed), (task.progressed, progressed),
+                             (task.cancelled, cancelled), (task.ended, ended)):
+            if slot is not None:
+                signal.connect(slot)
+        self._running.add(task)
+        task.ended.connect(lambda: self._running.discard(task))
+        self.pool.start(_Runnable(task, job))
+        return task
+
+    def running(self, name: str) -> list[Task]:
+        """The tasks of that name still running."""
+        return [task for task in self._running if task.name == name]
+
+    def wait(self, timeout_ms: int = -1) -> bool:
+        """Block until every job has finished (for shutdown)."""
+        for task in self._running:
+            task.cancel()
+        return self.pool.waitForDone(timeout_ms)

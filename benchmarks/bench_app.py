@@ -1,0 +1,120 @@
+"""Responsiveness of the desktop application on the demo: view frame rate while orbiting, Run to first live seed.
+
+Run: .venv/bin/python benchmarks/bench_app.py [--size 1400x900] [--seconds 6]
+Offscreen (QT_QPA_PLATFORM=offscreen, EGL_PLATFORM=surfaceless). Also reports the longest stall of the
+GUI event loop (a 10 ms QTimer's largest gap) during each phase, and the cost of one weight edit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from PySide6.QtCore import QSettings, QTimer  # noqa: E402
+from PySide6.QtWidgets import QApplication  # noqa: E402
+
+from app.main import wait_until  # noqa: E402
+
+
+class StallMeter:
+    """The largest gap between ticks of a 10 ms timer: how long the GUI thread was busy at most."""
+
+    def __init__(self) -> None:
+        self.timer = QTimer(interval=10, timeout=self._tick)
+        self.worst = 0.0
+        self.last = time.perf_counter()
+
+    def _tick(self) -> None:
+        now = time.perf_counter()
+        self.worst = max(self.worst, now - self.last)
+        self.last = now
+
+    def start(self) -> StallMeter:
+        self.worst, self.last = 0.0, time.perf_counter()
+        self.timer.start()
+        return self
+
+    def stop(self) -> float:
+        self.timer.stop()
+        return self.worst * 1000
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--size", default="1400x900")
+    parser.add_argument("--seconds", type=float, default=6.0)
+    args = parser.parse_args()
+    from app.window import MainWindow  # here, not above: the render process re-imports this script
+    from paak.pipeline import DEMO_CLIP, DEMO_SCENE
+
+    width, height = (int(v) for v in args.size.split("x"))
+    app = QApplication.instance() or QApplication([])
+    settings = QSettings(str(Path(tempfile.mkdtemp()) / "bench.ini"), QSettings.Format.IniFormat)
+    window = MainWindow(settings=settings)
+    window.resize(width, height)
+    window.show()
+    model, view, meter = window.model, window.view, StallMeter()
+    print(f"{os.cpu_count()} cores; window {width}x{height}")
+
+    started = time.perf_counter()
+    meter.start()
+    model.open_scene(DEMO_SCENE)
+    model.open_clip(DEMO_CLIP)
+    wait_until(lambda: model.scene is not None and model.prepared is not None, 300)
+    loaded = time.perf_counter() - started
+    shown = view.request()
+    wait_until(lambda: view.shown_serial >= shown, 60)
+    first = time.perf_counter() - started
+    print(f"scene + clip loaded in workers: {loaded:.2f} s; first frame shown after {first:.2f} s; "
+          f"longest GUI stall {meter.stop():.0f} ms")
+
+    size = view.render_size()
+    frames: list[float] = []
+    view.frameShown.connect(lambda serial: frames.append(time.perf_counter()))
+    orbit = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
+    meter.start()
+    orbit.start()
+    wait_until(lambda: False, args.seconds)
+    orbit.stop()
+    stall = meter.stop()
+    count = len(frames)
+    fps = (count - 1) / (frames[-1] - frames[0]) if count > 1 else 0.0
+    print(f"orbiting (a camera move every 16 ms) at {size[0]}x{size[1]} render size: {fps:.1f} frames/s "
+          f"({count} frames in {args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
+          f"longest GUI stall {stall:.0f} ms")
+
+    meter.start()
+    edits = 40
+    edit_started = time.perf_counter()
+    for index in range(edits):
+        model.drag_weight(index % model.frames, 0.5 + 0.01 * index, gesture=1)
+        app.processEvents()
+    per_edit = (time.perf_counter() - edit_started) / edits * 1000
+    model.undo_stack.undo()
+    app.processEvents()
+    print(f"one weight drag step (model, undo stack, curves redraw): {per_edit:.1f} ms; longest GUI stall "
+          f"{meter.stop():.0f} ms")
+
+    first_seed: list[float] = []
+    model.liveChanged.connect(lambda: first_seed or first_seed.append(time.perf_counter()))
+    meter.start()
+    run_started = time.perf_counter()
+    model.run_placement()
+    wait_until(lambda: not model.placing, 300)
+    total = time.perf_counter() - run_started
+    seed = first_seed[0] - run_started if first_seed else float("nan")
+    print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s; longest GUI stall "
+          f"{meter.stop():.0f} ms; metrics {model.metrics}")
+    window.shutdown()
+
+
+if __name__ == "__main__":
+    main()

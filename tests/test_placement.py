@@ -109,3 +109,21 @@ def test_progress_reports_scoring_then_refinement(scene):
     scored = [event.candidates_scored for event in scoring]
     assert scored == sorted(scored) and scored[-1] == scoring[-1].candidates_total
     assert all(event.best is not None and np.isfinite(event.best.energy) for event in events)
+
+
+def test_adam_follows_torch_adam():
+    import torch
+
+    from paak.placement.adam import Adam
+
+    target = torch.tensor([[1.0, -2.0, 0.5], [0.0, 3.0, -1.0]])
+    ours = torch.zeros(2, 3, requires_grad=True)
+    theirs = torch.zeros(2, 3, requires_grad=True)
+    mine, reference = Adam([ours], lr=0.05), torch.optim.Adam([theirs], lr=0.05)
+    for _ in range(40):
+        for optimiser, parameter in ((mine, ours), (reference, theirs)):
+            optimiser.zero_grad()
+            ((parameter - target) ** 4).sum().backward()
+            optimiser.step()
+    assert torch.allclose(ours, theirs, atol=1e-5)
+    assert not torch.allclose(ours, torch.zeros(2, 3))

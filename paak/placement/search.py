@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from paak.placement.adam import Adam
 from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
 from paak.scene import Scene
 
@@ -268,7 +269,7 @@ def refine(
     subset = terms.select(frames, frame_weights, settings.refine_vertices, settings.refine_contacts)
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
-    optimiser = torch.optim.Adam([translation, yaw], lr=settings.learning_rate)
+    optimiser = Adam([translation, yaw], lr=settings.learning_rate)
     for iteration in range(settings.iterations):
         if cancelled():
             raise Cancelled

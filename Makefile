@@ -26,3 +26,22 @@ bench: setup
 
 clean:
 	rm -rf $(VENV) build dist out
+
+# The PyInstaller bundle (issue 7, docs/packaging.md): dist/paak-studio/ with the executables paak-studio and paak,
+# packed as dist/paak-studio-VERSION-linux-x86_64.tar.gz; `make bundle-test` smoke-tests it in a clean environment.
+BUNDLE_VERSION := $(shell sed -n 's/^version = "\(.*\)"/\1/p' pyproject.toml)
+BUNDLE_TARBALL := dist/paak-studio-$(BUNDLE_VERSION)-linux-x86_64.tar.gz
+
+.PHONY: bundle bundle-test
+
+bundle: setup
+	$(VENV)/bin/python -m pip install --quiet -e ".[bundle]"
+	rm -rf dist/paak-studio $(BUNDLE_TARBALL)
+	$(VENV)/bin/pyinstaller --noconfirm --clean --log-level WARN --distpath dist --workpath build/pyinstaller \
+		packaging/paak-studio.spec
+	cp packaging/paak-studio.desktop packaging/paak-studio.png packaging/install.sh dist/paak-studio/
+	tar -C dist -czf $(BUNDLE_TARBALL) paak-studio
+	du -sh dist/paak-studio $(BUNDLE_TARBALL)
+
+bundle-test:
+	bash packaging/smoke_test.sh

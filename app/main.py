@@ -14,9 +14,11 @@ from pathlib import Path
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
+    from paak import __version__
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # here: a light module for the render process to re-import
 
     parser = argparse.ArgumentParser(prog="paak-studio", description="PAAK Studio: place animations in 3D scenes.")
+    parser.add_argument("--version", action="version", version=f"paak-studio {__version__}")
     parser.add_argument("scene", nargs="?", default=str(DEMO_SCENE),
                         help="scene file (.glb .gltf .ply .obj) or a project (.json); default: the demo room")
     parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP), help="clip file (.npz); default: the demo clip")

@@ -283,3 +283,11 @@ def test_screenshot_command(tmp_path):
 
     image = QImage(str(out))
     assert (image.width(), image.height()) == (960, 640)
+
+
+def test_version_option():
+    done = subprocess.run([sys.executable, "-m", "app.main", "--version"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+    from paak import __version__
+
+    assert done.returncode == 0 and done.stdout.strip() == f"paak-studio {__version__}"

@@ -10,6 +10,11 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+
+# Imported here, in the GUI thread before any window shows, rather than lazily by torch's autograd on the first
+# gradient with given grad outputs (the active method's W_d): that import pulls sympy, about 0.4 s of which
+# 0.15-0.3 s holds the GIL in one piece, which froze the event loop while a worker weighed a clip.
+import torch.fx.experimental.symbolic_shapes  # noqa: F401
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 

@@ -80,7 +80,7 @@ class SceneField:
         self.cell = float(scene.cell)
         self.shape = torch.as_tensor(scene.sdf.shape)
         self.sdf = torch.as_tensor(scene.sdf, dtype=torch.float32).reshape(-1)
-        self.classes = torch.as_tensor(scene.classes.astype(np.int64)).reshape(-1)
+        self.classes = torch.as_tensor(scene.classes).reshape(-1)  # uint8, no copy: widened after lookup
         nx, ny, nz = scene.sdf.shape
         self.strides = torch.tensor([ny * nz, nz, 1])
         self.far = float(np.abs(scene.sdf).max())
@@ -111,7 +111,7 @@ class SceneField:
         indices, weights, inside = self._corners(points)
         sdf = (self.sdf[indices] * weights).sum(dim=-1)
         sdf = torch.where(inside, sdf, torch.full_like(sdf, self.far))
-        return sdf, self.classes[indices], weights
+        return sdf, self.classes[indices].long(), weights
 
     def sdf_nearest(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest-cell sdf and class at points [..., 3]: the cheap lookup of the coarse pass."""
@@ -120,7 +120,7 @@ class SceneField:
         u = torch.minimum(torch.clamp(u, min=0), self.shape - 1)
         index = (u * self.strides).sum(dim=-1)
         sdf = torch.where(inside, self.sdf[index], torch.full(index.shape, self.far))
-        return sdf, self.classes[index]
+        return sdf, self.classes[index].long()
 
 
 def rotation_z(theta: torch.Tensor) -> torch.Tensor:

@@ -18,13 +18,14 @@ import torch.fx.experimental.symbolic_shapes  # noqa: F401
 from PySide6.QtCore import QObject, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
+from app.placement_process import PlacementProcess
 from app.project import Config, Project, read_project, write_project
 from app.workers import Task, TaskRunner
 from paak.errors import InputError
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics, evaluate
-from paak.pipeline import PreparedClip, prepare_clip, run_placement, weigh
+from paak.pipeline import PreparedClip, prepare_clip, weigh
 from paak.placement import Candidate, Progress
 from paak.scene import Scene, load_scene
 
@@ -90,6 +91,8 @@ class StudioModel(QObject):
     def __init__(self, runner: TaskRunner | None = None) -> None:
         super().__init__()
         self.runner = runner if runner is not None else TaskRunner()
+        self.placer = PlacementProcess()
+        self.placer.start()
         self.undo_stack = QUndoStack(self)
         self.scene_path: str | None = None
         self.scene: Scene | None = None
@@ -182,6 +185,7 @@ class StudioModel(QObject):
         self.cancel_placement()
         self.scene_path, self.scene = path, scene
         self._clear_placement()
+        self._send_to_placer()
         self.sceneChanged.emit()
         self._set_modified(self.modified or self.project_path is not None)
 
@@ -193,10 +197,18 @@ class StudioModel(QObject):
         self.frame = min(max(frame, 0), self.frames - 1)
         self.undo_stack.clear()
         self._clear_placement()
+        self._send_to_placer()
         self.clipChanged.emit()
         self.weightsChanged.emit()
         self.frameChanged.emit(self.frame)
         self._set_modified(self.project_path is not None)
+
+    def _send_to_placer(self) -> None:
+        """Hand new inputs to the placement process now rather than when Run is pressed."""
+        scene, prepared = self.scene, self.prepared
+        # A failure here is not the user's concern: the next run starts the process afresh and reports.
+        self.runner.start("send", lambda report, cancelled: self.placer.load(scene, prepared),
+                          failed=lambda error: None)
 
     # --- settings and weights --------------------------------------------------------------------
 
@@ -284,7 +296,7 @@ class StudioModel(QObject):
         weights = with_overrides(self.weights, self.used)
 
         def job(report, cancelled):  # noqa: ANN001, ANN202
-            return run_placement(scene, prepared, weights, settings, progress=report, cancel=cancelled)
+            return self.placer.place(scene, prepared, weights, settings, report, cancelled)
 
         def failed(error: Exception) -> None:
             self._placement_over(False)

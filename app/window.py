@@ -295,4 +295,5 @@ class MainWindow(QMainWindow):
         """Stop the workers and the render thread."""
         self.model.cancel_placement()
         self.model.runner.wait(30_000)
+        self.model.placer.stop()
         self.view.shutdown()

@@ -106,13 +106,14 @@ def main() -> None:
     first_seed: list[float] = []
     model.liveChanged.connect(lambda: first_seed or first_seed.append(time.perf_counter()))
     meter.start()
+    frames.clear()
     run_started = time.perf_counter()
     model.run_placement()
     wait_until(lambda: not model.placing, 300)
     total = time.perf_counter() - run_started
     seed = first_seed[0] - run_started if first_seed else float("nan")
-    print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s; longest GUI stall "
-          f"{meter.stop():.0f} ms; metrics {model.metrics}")
+    print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({len(frames)} live frames "
+          f"drawn); longest GUI stall {meter.stop():.0f} ms; metrics {model.metrics}")
     window.shutdown()
 
 

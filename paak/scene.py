@@ -56,13 +56,16 @@ class Scene:
         inside = np.clip(points, lo, hi)
         u = (inside - self.origin) / self.cell
         base = np.minimum(np.floor(u).astype(np.int64), np.asarray(self.shape) - 2)
-        f = u - base
+        f = (u - base).T
+        strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1])
+        linear = base @ strides
+        flat = self.sdf.reshape(-1)
         value = np.zeros(len(points))
-        for corner in np.ndindex(2, 2, 2):
-            c = np.asarray(corner)
-            weight = np.prod(np.where(c, f, 1.0 - f), axis=1)
-            idx = base + c
-            value += weight * self.sdf[idx[:, 0], idx[:, 1], idx[:, 2]]
+        for corner in np.ndindex(2, 2, 2):  # flat takes: far cheaper than three-array fancy indexing
+            weight = np.ones(len(points))
+            for axis, side in enumerate(corner):
+                weight *= f[axis] if side else 1.0 - f[axis]
+            value += weight * flat.take(linear + int(np.dot(corner, strides)))
         return value + np.linalg.norm(points - inside, axis=1)
 
     def class_at(self, points: np.ndarray) -> np.ndarray:

@@ -146,6 +146,21 @@ def test_cancel_stops_the_search(qtbot, window):
     assert model.candidates == before
 
 
+def test_placement_process_reports_a_failure_and_serves_the_next_run(window):
+    from app.project import Config
+    from paak.keyframes.weights import with_overrides
+
+    model = window.model
+    settings = Config(**QUICK).search_settings()
+    wrong = with_overrides(model.weights, np.ones(model.frames + 5))  # one weight per frame is required
+    with pytest.raises(Exception, match="5|frame|shape|size"):
+        model.placer.place(model.scene, model.prepared, wrong, settings, lambda progress: None, lambda: False)
+    reports = []
+    outcome = model.placer.place(model.scene, model.prepared, model.weights, settings, reports.append, lambda: False)
+    assert reports and len(outcome.result.candidates) == settings.seeds
+    assert np.allclose(outcome.result.best.transform[3], [0, 0, 0, 1])
+
+
 def test_choosing_a_candidate_updates_metrics(qtbot, window):
     _placed(qtbot, window)
     model = window.model

@@ -123,6 +123,16 @@ def test_sdf_sign_on_non_watertight_assets(demo_scene: paak.scene.Scene) -> None
     assert sdf[5] < 0  # inside a dining chair's seat
 
 
+def test_sdf_at_is_trilinear_interpolation_of_the_grid(demo_scene: paak.scene.Scene) -> None:
+    from scipy import ndimage
+
+    lo, hi = demo_scene.bounds
+    points = np.random.default_rng(0).uniform(lo, hi, (20_000, 3))
+    cells = ((points - demo_scene.origin) / demo_scene.cell).T
+    expected = ndimage.map_coordinates(demo_scene.sdf.astype(np.float64), cells, order=1)
+    assert np.allclose(demo_scene.sdf_at(points), expected, atol=1e-9)
+
+
 def test_sdf_in_free_space_is_the_distance(demo_scene: paak.scene.Scene) -> None:
     point = np.array([[3.0, 2.5, 1.0]])
     raycaster = o3d.t.geometry.RaycastingScene()

@@ -238,16 +238,18 @@ def _score(
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * terms.vertices.shape[1]
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
+    # The first chunk is small: its best is the first candidate the application can show.
+    bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
     best_index = -1
     with torch.no_grad():
-        for start in range(0, len(yaws), chunk):
+        for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
             if cancelled():
                 raise Cancelled
-            rotation = rotation_z(torch.as_tensor(yaws[start : start + chunk], dtype=torch.float32))
-            shift = torch.as_tensor(translations[start : start + chunk], dtype=torch.float32)
+            rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
+            shift = torch.as_tensor(translations[start:stop], dtype=torch.float32)
             points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + shift[:, None, None, :]
-            energies[start : start + chunk] = energy_nearest(field_, terms, points).numpy()
-            done = start + len(rotation)
+            energies[start:stop] = energy_nearest(field_, terms, points).numpy()
+            done = stop
             best_index = int(np.argmin(energies[:done]))
             best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
                              float(energies[best_index]))

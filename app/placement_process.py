@@ -1,0 +1,191 @@
+"""Placement searches in a child process, driven from a worker thread of the GUI process.
+
+Two measurements put the search out of the GUI process. Torch's parallel CPU kernels run about twice
+as slowly from a Python worker thread as from a process's main thread (the demo search: 4.8-5.2 s in a
+thread, 2.3-2.5 s in a main thread, this 2-core machine); and the search's Python and numpy parts hold
+the GIL, which the GUI thread needs. The child keeps the last scene and clip it was sent, so a new run
+on the same inputs only sends the weights and settings.
+
+Messages to the child: ``("scene", Scene)``, ``("clip", PreparedClip)``, ``("place", KeyframeWeights,
+SearchSettings)``, ``("stop",)``; it answers a placement with ``("progress", Progress)`` messages and then
+one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed", Exception)``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import pickle
+import threading
+from collections.abc import Callable
+from multiprocessing.connection import Connection
+
+from paak.keyframes.weights import KeyframeWeights
+from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
+from paak.placement import Cancelled, Progress, SearchSettings
+from paak.scene import Scene
+
+POLL_S = 0.05  # how often the driving thread looks for messages and for a cancel request
+
+
+def serve(connection: Connection, cancel: threading.Event) -> None:
+    """The placement process's loop (its entry point)."""
+    import torch
+
+    # One core stays with the GUI and the render process: torch's threads wait for each other at every
+    # parallel step, so one of them losing its core to the view's redraws stalls all of them.
+    torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
+    scene, prepared = None, None
+    while True:
+        try:
+            message = _receive(connection)
+        except EOFError:
+            return
+        kind = message[0]
+        if kind == "stop":
+            return
+        if kind == "scene":
+            scene = message[1]
+        elif kind == "clip":
+            prepared = message[1]
+        elif kind == "place":
+            weights, settings = message[1], message[2]
+            try:
+                outcome = run_placement(scene, prepared, weights, settings,
+                                        progress=lambda progress: connection.send(("progress", progress)),
+                                        cancel=cancel.is_set)
+            except Cancelled:
+                connection.send(("cancelled", None))
+            except Exception as error:  # noqa: BLE001 (reported to the GUI as a dialog)
+                connection.send(("failed", _picklable(error)))
+            else:
+                connection.send(("done", outcome))
+
+
+def _send_large(connection: Connection, message: tuple) -> None:
+    """Send a message holding big arrays without copying them under the GIL.
+
+    Pickle protocol 5 leaves the arrays' memory out of the pickle; each buffer is then written straight
+    from the array (the writes release the GIL), so the GUI thread keeps running while a scene goes over.
+    """
+    buffers: list[pickle.PickleBuffer] = []
+    header = pickle.dumps(message, protocol=5, buffer_callback=buffers.append)
+    connection.send(("buffers", len(buffers)))
+    connection.send_bytes(header)
+    for buffer in buffers:
+        connection.send_bytes(buffer.raw())
+
+
+def _receive(connection: Connection) -> tuple:
+    """The next message, reassembling one sent by ``_send_large``."""
+    message = connection.recv()
+    if message[0] != "buffers":
+        return message
+    header = connection.recv_bytes()
+    buffers = [connection.recv_bytes() for _ in range(message[1])]
+    return pickle.loads(header, buffers=buffers)
+
+
+def _picklable(error: Exception) -> Exception:
+    """The error itself if it survives pickling, else a RuntimeError with its text."""
+    try:
+        pickle.loads(pickle.dumps(error))
+    except Exception:  # noqa: BLE001 (any failure to round-trip means: send the text)
+        return RuntimeError(f"{type(error).__name__}: {error}")
+    return error
+
+
+class PlacementProcess:
+    """One child process running one search at a time; ``place`` is called from a worker thread."""
+
+    def __init__(self) -> None:
+        self._context = multiprocessing.get_context("spawn")
+        self._lock = threading.Lock()
+        self._process = None
+        self._connection: Connection | None = None
+        self._cancel = self._context.Event()
+        self._sent: tuple[Scene | None, PreparedClip | None] = (None, None)
+
+    def start(self) -> None:
+        """Start the child now (it imports torch and the core: a few seconds best spent before the first Run)."""
+        with self._lock:
+            self._ensure_started()
+
+    def _ensure_started(self) -> None:
+        if self._process is not None and self._process.is_alive():
+            return
+        ours, theirs = self._context.Pipe()
+        self._process = self._context.Process(target=serve, args=(theirs, self._cancel), name="paak-placement",
+                                              daemon=True)
+        self._process.start()
+        self._connection, self._sent = ours, (None, None)
+
+    def load(self, scene: Scene | None, prepared: PreparedClip | None) -> None:
+        """Send new inputs ahead of a run (from a worker thread), so that Run only sends the weights."""
+        with self._lock:
+            self._send_inputs(scene, prepared)
+
+    def _send_inputs(self, scene: Scene | None, prepared: PreparedClip | None) -> Connection:
+        """Start the child if needed and send it the scene and clip it does not have yet; its connection."""
+        self._ensure_started()
+        connection = self._connection
+        try:
+            if scene is not None and scene is not self._sent[0]:
+                _send_large(connection, ("scene", scene))
+                self._sent = (scene, self._sent[1])
+            if prepared is not None and prepared is not self._sent[1]:
+                _send_large(connection, ("clip", prepared))
+                self._sent = (self._sent[0], prepared)
+        except (EOFError, OSError) as error:
+            raise self._lost(error) from error
+        return connection
+
+    def _lost(self, error: Exception) -> RuntimeError:
+        self._process = None  # started afresh on the next run
+        return RuntimeError(f"the placement process stopped ({type(error).__name__})")
+
+    def place(
+        self,
+        scene: Scene,
+        prepared: PreparedClip,
+        weights: KeyframeWeights,
+        settings: SearchSettings,
+        report: Callable[[Progress], None],
+        cancelled: Callable[[], bool],
+    ) -> PlacementOutcome:
+        """``paak.pipeline.run_placement`` in the child: progress through ``report``, ``cancelled`` polled."""
+        with self._lock:
+            connection = self._send_inputs(scene, prepared)
+            try:
+                self._cancel.clear()
+                connection.send(("place", weights, settings))
+                while True:
+                    if cancelled():
+                        self._cancel.set()
+                    if not connection.poll(POLL_S):
+                        continue
+                    kind, payload = connection.recv()
+                    if kind == "progress":
+                        report(payload)
+                    elif kind == "done":
+                        return payload
+                    elif kind == "cancelled":
+                        raise Cancelled
+                    else:
+                        raise payload
+            except (EOFError, OSError) as error:
+                raise self._lost(error) from error
+
+    def stop(self) -> None:
+        """Cancel a running search and end the child."""
+        self._cancel.set()
+        with self._lock:
+            if self._process is None:
+                return
+            with contextlib.suppress(OSError, ValueError):  # already gone
+                self._connection.send(("stop",))
+            self._process.join(5)
+            if self._process.is_alive():
+                self._process.terminate()
+            self._process = None

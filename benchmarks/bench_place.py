@@ -1,6 +1,9 @@
 """Time and measure the placement of every demo clip in the demo scene, per method.
 
-Run: .venv/bin/python benchmarks/bench_place.py [--methods uniform geometric]
+Run: .venv/bin/python benchmarks/bench_place.py [--methods uniform geometric active]
+
+Columns in seconds: prepare (load, pose, interactions), weights, first (Run to the first candidate a
+progress callback receives), search (grid and local scoring), refine, metrics, total (all of them).
 The scene grids are built (or read from the cache) once before timing, as the targets assume.
 """
 
@@ -29,29 +32,39 @@ def machine() -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--methods", nargs="+", default=["uniform", "geometric"])
+    parser.add_argument("--methods", nargs="+", default=["uniform", "geometric", "active"])
     args = parser.parse_args()
     print(machine())
     started = time.perf_counter()
     scene = load_scene(DEMO_SCENE)
     print(f"scene grids {scene.sdf.shape} ready in {time.perf_counter() - started:.2f} s")
-    header = (f"{'clip':<12} {'method':<10} {'frames':>6} {'prepare':>8} {'search':>7} {'refine':>7} "
-              f"{'total':>6} {'non-coll':>8} {'contact':>7} {'semantic':>8} {'foot':>5}  where")
+    header = (f"{'clip':<12} {'method':<10} {'frames':>6} {'prepare':>8} {'weights':>7} {'first':>6} {'search':>7} "
+              f"{'refine':>7} {'metrics':>7} {'total':>6} {'non-coll':>8} {'contact':>7} {'semantic':>8} {'foot':>5}  "
+              f"where")
     print(header)
     for name in CLIPS:
         for method in args.methods:
             begin = time.perf_counter()
             prepared = prepare_clip(RESOURCES / "clips" / f"{name}.npz")
+            weighed = time.perf_counter()
             weights = weigh(prepared, method)
-            outcome = run_placement(scene, prepared, weights)
-            total = time.perf_counter() - begin
+            placing, first = time.perf_counter(), []
+
+            def note_first(_, placing=placing, first=first) -> None:  # noqa: ANN001
+                first or first.append(time.perf_counter() - placing)
+
+            outcome = run_placement(scene, prepared, weights, progress=note_first)
+            done = time.perf_counter()
+            total = done - begin
+            metrics = done - placing - outcome.timings_s["search"] - outcome.timings_s["refine"]
             m = outcome.metrics
             prepare = sum(prepared.timings_s.values())
             best = outcome.result.best
             pelvis = (best.transform[:3, :3] @ prepared.body.joints[:, 0].T).T + best.transform[:3, 3]
             where = scene.mesh.object_names[_nearest_object(scene, pelvis[weights.used.argmax()])]
-            print(f"{name:<12} {method:<10} {prepared.clip.num_frames:>6} {prepare:>8.2f} "
-                  f"{outcome.timings_s['search']:>7.2f} {outcome.timings_s['refine']:>7.2f} {total:>6.2f} "
+            print(f"{name:<12} {method:<10} {prepared.clip.num_frames:>6} {prepare:>8.2f} {placing - weighed:>7.2f} "
+                  f"{first[0]:>6.2f} {outcome.timings_s['search']:>7.2f} {outcome.timings_s['refine']:>7.2f} "
+                  f"{metrics:>7.2f} {total:>6.2f} "
                   f"{m.non_collision:>8.3f} {m.contact:>7.3f} {m.semantic_match:>8.3f} {m.foot_floor:>5.2f}  "
                   f"{where}")
 

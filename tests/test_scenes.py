@@ -11,6 +11,7 @@ import open3d as o3d
 import pytest
 import trimesh
 
+import paak.grids
 import paak.scene
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR, MISC
 from paak.errors import InputError
@@ -163,7 +164,7 @@ def test_cache_is_used_and_identical(tmp_path: Path, monkeypatch: pytest.MonkeyP
     def no_rebuild(*args: object) -> None:
         raise AssertionError("grids rebuilt although cached")
 
-    monkeypatch.setattr(paak.scene, "compute_grids", no_rebuild)
+    monkeypatch.setattr(paak.grids, "compute_grids", no_rebuild)
     second = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
     for name in ("sdf", "classes", "floor_height", "origin"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import numpy as np
 
 from paak.errors import InputError
 from paak.io.atomic import write_json
+from paak.io.json_file import read_json
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import DEFAULT_METHOD
 from paak.metrics import Metrics
@@ -70,12 +70,7 @@ def write_project(path: str | Path, project: Project) -> None:
 
 def read_project(path: str | Path) -> Project:
     """Read a project file; relative paths are taken from the file's folder. Raises InputError."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(path, f"not a readable JSON file ({error})") from None
+    data = read_json(path)
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise InputError(path, f'not a PAAK Studio project (expected "format": "{FORMAT}")')
     if data.get("version") != VERSION:

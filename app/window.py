@@ -94,9 +94,11 @@ class MainWindow(QMainWindow):
     def _build_menus(self) -> None:
         bar = self.menuBar()
         file = bar.addMenu("&File")
-        self._action(file, "Open &Scene...", self.choose_scene, "Ctrl+Shift+O")
-        self._action(file, "Open &Clip...", self.choose_clip, "Ctrl+L")
-        self._action(file, "&Open Project...", self.choose_project, QKeySequence.StandardKey.Open)
+        self._action(file, "Open &Scene...", lambda: self.choose_and_open("Open scene", dialogs.SCENE_FILTER),
+                     "Ctrl+Shift+O")
+        self._action(file, "Open &Clip...", lambda: self.choose_and_open("Open clip", dialogs.CLIP_FILTER), "Ctrl+L")
+        self._action(file, "&Open Project...", lambda: self.choose_and_open("Open project", dialogs.PROJECT_FILTER),
+                     QKeySequence.StandardKey.Open)
         self.recent_menu = file.addMenu("&Recent Files")
         file.addSeparator()
         self._action(file, "&Save Project", self.save, QKeySequence.StandardKey.Save)
@@ -186,21 +188,9 @@ class MainWindow(QMainWindow):
             return
         self._remember(path)
 
-    def choose_scene(self) -> None:
-        """Ask for a scene file and open it."""
-        path = dialogs.open_path(self, "Open scene", self._folder(), dialogs.SCENE_FILTER)
-        if path:
-            self.open_path(path)
-
-    def choose_clip(self) -> None:
-        """Ask for a clip file and open it."""
-        path = dialogs.open_path(self, "Open clip", self._folder(), dialogs.CLIP_FILTER)
-        if path:
-            self.open_path(path)
-
-    def choose_project(self) -> None:
-        """Ask for a project file and open it."""
-        path = dialogs.open_path(self, "Open project", self._folder(), dialogs.PROJECT_FILTER)
+    def choose_and_open(self, title: str, file_filter: str) -> None:
+        """Ask for a file (scene, clip or project, by ``file_filter``) and open it."""
+        path = dialogs.open_path(self, title, self._folder(), file_filter)
         if path:
             self.open_path(path)
 

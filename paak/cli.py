@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections import Counter
@@ -15,6 +14,7 @@ from paak import __version__
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.atomic import write_json, write_npz
+from paak.io.json_file import read_json
 
 SCENE_SUFFIXES = (".glb", ".gltf", ".ply", ".obj")
 PROGRESS_DELAY_S = 1.0
@@ -249,13 +249,9 @@ def _place(args: argparse.Namespace) -> int:
 
 
 def _read_placement(path: str) -> np.ndarray:
+    data = read_json(path)
     try:
-        data = json.loads(Path(path).read_text())
         transform = np.asarray(data["transform"], dtype=float)
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(path, f"not a readable JSON file ({error})") from None
     except (KeyError, TypeError, ValueError):
         raise InputError(path, 'expected a placement JSON with a 4x4 "transform"') from None
     if transform.shape != (4, 4) or not np.isfinite(transform).all():

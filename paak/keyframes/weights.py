@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 from paak.body import BodySequence
 from paak.errors import InputError
 from paak.interaction import Interactions
+from paak.io.json_file import read_json
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S, GeometricWeights, geometric_weights
 
 METHODS = ("active", "geometric", "uniform")
@@ -68,12 +68,7 @@ def with_overrides(weights: KeyframeWeights, used: np.ndarray) -> KeyframeWeight
 
 def read_keyframes(path: str | Path, base: np.ndarray) -> np.ndarray:
     """Weights from ``{"weights": [...]}`` (one per frame) or ``{"pins": {"frame": w}}`` over ``base``."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise InputError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise InputError(path, f"not a readable JSON file ({error})") from None
+    data = read_json(path)
     frames = len(base)
     if not isinstance(data, dict) or not ({"weights", "pins"} & set(data)):
         raise InputError(path, 'expected an object with "weights" (a list) or "pins" (frame -> weight)')

@@ -32,9 +32,14 @@ from paak.scene import Scene, load_scene
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
 
 
-def method_weights(prepared: PreparedClip, config: Config) -> KeyframeWeights:
+def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
     """The configured method's weights with the configured lambdas."""
     return weigh(prepared, config.method, lambda_s=config.lambda_s, lambda_m=config.lambda_m)
+
+
+def _weighing(config: Config) -> tuple[str, float, float]:
+    """The settings the method's weights depend on."""
+    return config.method, config.lambda_s, config.lambda_m
 
 
 def describe(error: Exception) -> str:
@@ -43,12 +48,17 @@ def describe(error: Exception) -> str:
 
 
 class SetWeights(QUndoCommand):
-    """Replace the weights in use; drags of one gesture merge."""
+    """Replace the weights in use; drags of one gesture merge.
+
+    A change of method or lambda also carries the (config, method weights) pairs before and after, so
+    that undo brings back the method that the restored weights came from."""
 
     def __init__(self, model: StudioModel, before: np.ndarray, after: np.ndarray, text: str,
-                 gesture: int | None = None) -> None:
+                 gesture: int | None = None,
+                 methods: tuple[tuple[Config, KeyframeWeights], tuple[Config, KeyframeWeights]] | None = None) -> None:
         super().__init__(text)
         self.model, self.before, self.after, self.gesture = model, before.copy(), after.copy(), gesture
+        self.methods = methods
 
     def id(self) -> int:
         return DRAG_COMMAND if self.gesture is not None else -1
@@ -60,9 +70,13 @@ class SetWeights(QUndoCommand):
         return True
 
     def redo(self) -> None:
+        if self.methods is not None:
+            self.model._apply_method(*self.methods[1])
         self.model._apply_used(self.after)
 
     def undo(self) -> None:
+        if self.methods is not None:
+            self.model._apply_method(*self.methods[0])
         self.model._apply_used(self.before)
 
 
@@ -109,6 +123,7 @@ class StudioModel(QObject):
         self.modified = False
         self.project_path: str | None = None
         self._placement: Task | None = None
+        self._latest: dict[str, Task] = {}  # the last started task of each name
 
     # --- state queries ---------------------------------------------------------------------------
 
@@ -147,12 +162,18 @@ class StudioModel(QObject):
     # --- loading ---------------------------------------------------------------------------------
 
     def _start(self, name: str, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:  # noqa: ANN001
+        """Run ``job`` in a worker; of several tasks of one name, only the last started one's result counts."""
         def failed(error: Exception) -> None:
             self.error.emit(failure_title, describe(error))
 
+        def latest_succeeded(result: object) -> None:
+            if self._latest.get(name) is task:
+                succeeded(result)
+
         self.taskStarted.emit(name, label)
-        task = self.runner.start(name, job, succeeded=succeeded, failed=callbacks.pop("failed", failed),
+        task = self.runner.start(name, job, succeeded=latest_succeeded, failed=callbacks.pop("failed", failed),
                                  ended=lambda: self.taskEnded.emit(name), **callbacks)
+        self._latest[name] = task
         return task
 
     def _progress(self, name: str):  # noqa: ANN202
@@ -176,10 +197,15 @@ class StudioModel(QObject):
             report((0.1, "posing the body"))
             prepared = prepare_clip(path)
             report((0.8, "keyframe weights"))
-            return prepared, method_weights(prepared, config)
+            return prepared, weights_for(prepared, config)
 
-        return self._start("clip", f"Preparing {Path(path).name}", job, lambda result: self._set_clip(path, *result),
-                           "Cannot open clip", progressed=self._progress("clip"))
+        def apply(result: tuple[PreparedClip, KeyframeWeights]) -> None:
+            self._set_clip(path, *result)
+            if self.config != config:  # the method or a lambda changed while the clip was being prepared
+                self._reweigh(config)
+
+        return self._start("clip", f"Preparing {Path(path).name}", job, apply, "Cannot open clip",
+                           progressed=self._progress("clip"))
 
     def _set_scene(self, path: str, scene: Scene) -> None:
         self.cancel_placement()
@@ -219,17 +245,30 @@ class StudioModel(QObject):
             return
         self.configChanged.emit()
         self._set_modified(True)
-        if self.prepared is not None and (self.config.method, self.config.lambda_s, self.config.lambda_m) != (
-                old.method, old.lambda_s, old.lambda_m):
-            prepared, config = self.prepared, self.config
+        self._reweigh(old)
 
-            def applied(weights: KeyframeWeights) -> None:
-                if self.prepared is prepared:
-                    self.weights = weights
-                    self.undo_stack.push(SetWeights(self, self.used, weights.used, f"{config.method} weights"))
+    def _reweigh(self, old: Config) -> None:
+        """Recompute the method's weights in a worker if the method or a lambda differs from ``old``'s."""
+        if self.prepared is None or _weighing(self.config) == _weighing(old):
+            return
+        prepared, config, before = self.prepared, self.config, (old, self.weights)
 
-            self._start("weigh", f"Weighing frames ({config.method})", lambda report, cancelled:
-                        method_weights(prepared, config), applied, "Cannot compute the weights")
+        def applied(weights: KeyframeWeights) -> None:
+            if self.prepared is prepared and _weighing(self.config) == _weighing(config):
+                self.undo_stack.push(SetWeights(self, self.used, weights.used, f"{config.method} weights",
+                                                methods=(before, (config, weights))))
+
+        self._start("weigh", f"Weighing frames ({config.method})", lambda report, cancelled:
+                    weights_for(prepared, config), applied, "Cannot compute the weights")
+
+    def _apply_method(self, config: Config, weights: KeyframeWeights) -> None:
+        """Put back a method's settings and weights (undo and redo of a method change)."""
+        changed = _weighing(config) != _weighing(self.config)
+        self.config = dataclasses.replace(self.config, method=config.method, lambda_s=config.lambda_s,
+                                          lambda_m=config.lambda_m)
+        self.weights = weights
+        if changed:
+            self.configChanged.emit()
 
     def _apply_used(self, used: np.ndarray) -> None:
         self.used = used.copy()
@@ -302,7 +341,13 @@ class StudioModel(QObject):
             self._placement_over(False)
             self.error.emit("Placement failed", describe(error))
 
-        self._placement = self._start("place", "Placing", job, self._placed, "Placement failed",
+        def placed(outcome) -> None:  # noqa: ANN001 (PlacementOutcome)
+            if self.scene is scene and self.prepared is prepared:
+                self._placed(outcome)
+            else:  # finished just as another scene or clip came in: it belongs to the old ones
+                self._placement_over(False)
+
+        self._placement = self._start("place", "Placing", job, placed, "Placement failed",
                                       progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
                                       failed=failed)
         self.placementStarted.emit()
@@ -346,11 +391,17 @@ class StudioModel(QObject):
         """Preview and pick a candidate; its metrics are recomputed in a worker."""
         if not 0 <= index < len(self.candidates) or index == self.chosen:
             return
-        self.chosen, self.metrics = index, None
+        self.chosen = index
         self.placementChanged.emit()
-        self.metricsChanged.emit()
         self._set_modified(True)
-        scene, prepared, candidate = self.scene, self.prepared, self.candidates[index]
+        self._measure()
+
+    def _measure(self) -> None:
+        """Recompute the chosen candidate's metrics in a worker."""
+        self.metrics = None
+        self.metricsChanged.emit()
+        scene, prepared, index = self.scene, self.prepared, self.chosen
+        candidate = self.candidates[index]
 
         def measured(metrics: Metrics) -> None:
             if self.chosen == index and self.candidates and self.candidates[index] is candidate:
@@ -396,7 +447,7 @@ class StudioModel(QObject):
             scene = load_scene(project.scene, progress=lambda fraction, message: report((0.7 * fraction, message)))
             report((0.7, "preparing the clip"))
             prepared = prepare_clip(project.clip)
-            weights = method_weights(prepared, project.config)
+            weights = weights_for(prepared, project.config)
             if project.used is not None and len(project.used) != len(weights.used):
                 raise InputError(path, f"the project has {len(project.used)} weights but the clip "
                                        f"{project.clip} has {len(weights.used)} frames")
@@ -412,6 +463,8 @@ class StudioModel(QObject):
                 self.candidates, self.chosen, self.metrics = list(project.candidates), project.chosen, project.metrics
                 self.placementChanged.emit()
                 self.metricsChanged.emit()
+                if self.metrics is None:  # saved while they were being measured
+                    self._measure()
             self.project_path = path
             self._set_modified(False)
 

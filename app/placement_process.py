@@ -119,6 +119,7 @@ class PlacementProcess:
         self._process = self._context.Process(target=serve, args=(theirs, self._cancel), name="paak-placement",
                                               daemon=True)
         self._process.start()
+        theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
         self._connection, self._sent = ours, (None, None)
 
     def load(self, scene: Scene | None, prepared: PreparedClip | None) -> None:
@@ -164,6 +165,8 @@ class PlacementProcess:
                     if cancelled():
                         self._cancel.set()
                     if not connection.poll(POLL_S):
+                        if not self._process.is_alive():
+                            raise EOFError
                         continue
                     kind, payload = connection.recv()
                     if kind == "progress":

@@ -11,7 +11,7 @@ from paak.errors import InputError
 from paak.io.atomic import write_json
 from paak.io.json_file import read_json
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
-from paak.keyframes.weights import DEFAULT_METHOD
+from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 from paak.metrics import Metrics
 from paak.placement import Candidate, SearchSettings
 
@@ -77,8 +77,9 @@ def read_project(path: str | Path) -> Project:
         raise InputError(path, f"project version {data.get('version')!r} is not supported (expected {VERSION})")
     try:
         folder = Path(path).resolve().parent
-        known = {f.name for f in fields(Config)}
-        config = Config(**{k: v for k, v in data.get("settings", {}).items() if k in known})
+        defaults = Config()
+        config = Config(**{k: type(getattr(defaults, k))(v) for k, v in (data.get("settings") or {}).items()
+                           if k in {f.name for f in fields(Config)}})
         used = None if data.get("weights") is None else np.asarray(data["weights"], float)
         placement = data.get("placement") or {}
         candidates = tuple(Candidate(np.asarray(c["translation"], float), float(c["yaw"]), float(c["energy"]))
@@ -87,8 +88,10 @@ def read_project(path: str | Path) -> Project:
         project = Project(scene=str(folder / data["scene"]), clip=str(folder / data["clip"]), config=config,
                           used=used, candidates=candidates, chosen=int(placement.get("chosen", -1)),
                           metrics=metrics, frame=int(data.get("frame", 0)))
-    except (KeyError, TypeError, ValueError) as error:
+    except (AttributeError, KeyError, TypeError, ValueError) as error:
         raise InputError(path, f"malformed project ({type(error).__name__}: {error})") from None
+    if config.method not in METHODS:
+        raise InputError(path, f"unknown method {config.method!r}; expected one of {', '.join(METHODS)}")
     if used is not None and (used.ndim != 1 or not np.isfinite(used).all() or (used < 0).any()):
         raise InputError(path, '"weights" must be a list of finite, non-negative numbers')
     if candidates and not 0 <= project.chosen < len(candidates):

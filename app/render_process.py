@@ -3,7 +3,7 @@
 Open3D's ``render_to_image`` holds Python's GIL for the whole frame (0.2-0.5 s on this CPU), so a renderer
 in the GUI process would freeze the interface however it is threaded; in its own process it cannot.
 Messages in: ``("scene", SceneArrays | None)``, ``("body", BodyArrays | None)``, ``("render", Frame)``,
-``("stop",)``; each render is answered with the RGB image [H, W, 3] uint8.
+``("stop",)``; each render is answered with the RGB image [H, W, 3] uint8, or a message if it failed.
 """
 
 from __future__ import annotations
@@ -103,4 +103,7 @@ def serve(connection: Connection) -> None:
             if content is None or content.size != request.size:
                 content = None  # a renderer's size is fixed: make a new one
                 content = _Content(request.size)
-            connection.send(content.render(scene, body, tuple(versions), request))
+            try:
+                connection.send(content.render(scene, body, tuple(versions), request))
+            except Exception as error:  # noqa: BLE001 (reported in the GUI; the next request may succeed)
+                connection.send(f"cannot draw the view ({type(error).__name__}: {error})")

@@ -72,6 +72,7 @@ class RenderThread(QThread):
         ours, theirs = context.Pipe()
         process = context.Process(target=serve, args=(theirs,), name="paak-render", daemon=True)
         process.start()
+        theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
         sent_scene, sent_body = None, None
         try:
             while True:
@@ -91,6 +92,9 @@ class RenderThread(QThread):
                     sent_body = state.body
                 ours.send(("render", state.request))
                 pixels = ours.recv()
+                if isinstance(pixels, str):  # the renderer failed on this frame; it keeps serving
+                    self.failed.emit(pixels)
+                    continue
                 height, width = pixels.shape[:2]
                 image = QImage(pixels.data, width, height, 3 * width, QImage.Format.Format_RGB888).copy()
                 self.rendered.emit(image, state.serial, time.perf_counter() - started)
@@ -118,13 +122,15 @@ class ViewWidget(QWidget):
         self.shown_serial = 0
         self.last_render_s = 0.0
         self._serial = 0
-        self._drag: tuple[Qt.MouseButton, QPointF, bool] | None = None
+        self._drag: tuple[QPointF, bool] | None = None  # last position, panning
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.setMinimumSize(160, 120)
         self._resize = QTimer(self, singleShot=True, interval=150, timeout=self.request)
-        self.thread = RenderThread()
-        self.thread.rendered.connect(self._on_rendered)
-        self.thread.start()
+        self.render_thread = RenderThread()
+        self.render_thread.rendered.connect(self._on_rendered)
+        self.render_thread.failed.connect(self._on_failed)
+        self._failure = ""
+        self.render_thread.start()
         self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self.request)
         for signal in (model.sceneChanged, model.clipChanged, model.frameChanged, model.placementChanged):
             signal.connect(self.request)
@@ -137,7 +143,7 @@ class ViewWidget(QWidget):
 
     def shutdown(self) -> None:
         """Stop the render thread (before the application quits)."""
-        self.thread.stop()
+        self.render_thread.stop()
 
     def render_size(self) -> tuple[int, int]:
         """The renderer's image size: the widget's device pixels, even."""
@@ -161,7 +167,7 @@ class ViewWidget(QWidget):
         """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
         self._serial += 1
         if self.isVisible():
-            self.thread.request(self.state())
+            self.render_thread.request(self.state())
         return self._serial
 
     def showEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
@@ -202,6 +208,11 @@ class ViewWidget(QWidget):
         if self.model.candidates:
             self.frame_body()
 
+    def _on_failed(self, message: str) -> None:
+        if message != self._failure:  # once per kind of failure, not once per frame
+            self._failure = message
+            self.model.error.emit("3D view", message)
+
     def _on_rendered(self, image: QImage, serial: int, seconds: float) -> None:
         self.image, self.shown_serial, self.last_render_s = image, serial, seconds
         self.update()
@@ -225,15 +236,15 @@ class ViewWidget(QWidget):
     def mousePressEvent(self, event: QMouseEvent) -> None:
         pan = event.button() in (Qt.MouseButton.RightButton, Qt.MouseButton.MiddleButton) or bool(
             event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
-        self._drag = (event.button(), event.position(), pan)
+        self._drag = (event.position(), pan)
         self.setFocus()
 
     def mouseMoveEvent(self, event: QMouseEvent) -> None:
         if self._drag is None:
             return
-        button, last, pan = self._drag
+        last, pan = self._drag
         delta = event.position() - last
-        self._drag = (button, event.position(), pan)
+        self._drag = (event.position(), pan)
         if pan:
             height = max(self.height(), 1)
             self.set_camera(self.camera.panned(delta.x() / height, -delta.y() / height))
@@ -259,9 +270,5 @@ class ViewWidget(QWidget):
             self.set_camera(self.camera.zoomed(0.85))
         elif key == Qt.Key.Key_Minus:
             self.set_camera(self.camera.zoomed(1 / 0.85))
-        elif key == Qt.Key.Key_F:
-            self.fit_scene()
-        elif key == Qt.Key.Key_B:
-            self.frame_body()
-        else:
+        else:  # F and B are the window's shortcuts (View menu)
             super().keyPressEvent(event)

@@ -206,6 +206,8 @@ class MainWindow(QMainWindow):
         path = dialogs.save_path(self, "Save project", default, dialogs.PROJECT_FILTER)
         if not path:
             return False
+        if not path.lower().endswith(".json"):
+            path += SUFFIX  # what File > Open and the recent files recognise as a project
         self.settings.setValue("last_folder", str(Path(path).parent))
         return self.model.save_project(path)
 

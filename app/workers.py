@@ -72,12 +72,12 @@ class TaskRunner(QObject):
               cancelled: Callable[[], None] | None = None, ended: Callable[[], None] | None = None) -> Task:
         """Run ``job`` in the pool with the callbacks (called in the GUI thread) connected first."""
         task = Task(name)
+        self._running.add(task)
+        task.ended.connect(lambda: self._running.discard(task))  # first: an ``ended`` callback sees it gone
         for signal, slot in ((task.succeeded, succeeded), (task.failed, failed), (task.progressed, progressed),
                              (task.cancelled, cancelled), (task.ended, ended)):
             if slot is not None:
                 signal.connect(slot)
-        self._running.add(task)
-        task.ended.connect(lambda: self._running.discard(task))
         self.pool.start(_Runnable(task, job))
         return task
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -25,6 +26,7 @@ from app.camera import OrbitCamera  # noqa: E402
 from app.geometry import sight_blocked  # noqa: E402
 from app.project import read_project  # noqa: E402
 from app.window import MainWindow  # noqa: E402
+from paak.errors import InputError  # noqa: E402
 from paak.keyframes import geometric_weights  # noqa: E402
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # noqa: E402
 
@@ -213,11 +215,36 @@ def test_method_and_lambdas_change_weights_undoably(qtbot, window):
     with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
         model.set_config(method="geometric")
     assert np.allclose(model.used, expected.K_g)
+    model.undo_stack.undo()  # back to active weights with lambda_m 0: the method and its curves come back too
+    assert model.config.method == "active" and model.weights.method == "active"
+    assert window.panel.method.currentText() == "active"
     model.undo_stack.undo()
-    model.undo_stack.undo()
-    assert np.array_equal(model.used, original)
+    assert np.array_equal(model.used, original) and model.config.lambda_m == 0.2
+    assert np.allclose(model.weights.K_g, original_K_g) and not model.edited
+    model.undo_stack.redo()
+    assert model.config.lambda_m == 0.0 and np.allclose(model.weights.K_g, expected.K_g)
     with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
-        model.set_config(method="active", lambda_m=0.2)
+        model.set_config(lambda_m=0.2)
+
+
+def test_only_the_latest_weighing_counts(qtbot, window):
+    model = window.model
+    model.set_config(lambda_m=0.0)
+    with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
+        model.set_config(lambda_m=0.2)  # started last: its result is the one kept, whatever finishes first
+    qtbot.waitUntil(lambda: not model.busy("weigh"), timeout=30_000)
+    expected = geometric_weights(model.prepared.interactions.class_labels, model.prepared.body.joints[:, 0])
+    assert np.allclose(model.weights.K_g, expected.K_g)
+    assert not window.task_bar.isVisible()  # the status bar's progress hides once nothing runs
+
+
+def test_a_result_for_replaced_inputs_is_dropped(qtbot, window):
+    model = window.model
+    before = list(model.candidates)
+    with qtbot.waitSignal(model.placementEnded, timeout=120_000) as ended:
+        model.run_placement()
+        model.prepared = dataclasses.replace(model.prepared)  # another clip came in meanwhile
+    assert ended.args == [False] and model.candidates == before
 
 
 def test_project_saves_and_reopens_to_the_same_state(qtbot, window, tmp_path):
@@ -239,6 +266,7 @@ def test_project_saves_and_reopens_to_the_same_state(qtbot, window, tmp_path):
     assert np.allclose(model.used, saved[0]) and model.chosen == saved[2] and model.config == saved[3]
     assert all(np.allclose(a.translation, b) for a, b in zip(model.candidates, saved[1], strict=True))
     assert model.frame == 40 and not model.modified and model.project_path == str(path)
+    qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)  # measured again if saved without them
 
 
 @pytest.mark.skipif(shutil.which("node") is None or not (ROOT / "tools/gltf/node_modules").exists(),
@@ -262,6 +290,19 @@ def test_corrupt_clip_gives_a_dialog_not_a_crash(qtbot, window, errors, tmp_path
         model.open_clip(bad)
     assert errors and str(bad) in errors[-1][1]
     assert model.prepared is clip and np.array_equal(model.used, used)
+
+
+@pytest.mark.parametrize("settings, problem", [(None, None), ({"method": "magic"}, "unknown method"),
+                                               ({"grid_step": "wide"}, "malformed")])
+def test_project_settings_are_checked(tmp_path, settings, problem):
+    path = tmp_path / "p.paak.json"
+    path.write_text(json.dumps({"format": "paak-studio-project", "version": 1, "scene": "s.glb", "clip": "c.npz",
+                                "settings": settings, "weights": None, "placement": None, "frame": 0}))
+    if problem is None:
+        assert read_project(path).config.method == "active"
+    else:
+        with pytest.raises(InputError, match=problem):
+            read_project(path)
 
 
 def test_corrupt_project_and_scene_give_dialogs(qtbot, window, errors, tmp_path):

@@ -21,6 +21,7 @@ import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 
+from app.pipes import receive, send_large
 from paak.keyframes.weights import KeyframeWeights
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
 from paak.placement import Cancelled, Progress, SearchSettings
@@ -39,7 +40,7 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     scene, prepared = None, None
     while True:
         try:
-            message = _receive(connection)
+            message = receive(connection)
         except EOFError:
             return
         kind = message[0]
@@ -61,30 +62,6 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
                 connection.send(("failed", _picklable(error)))
             else:
                 connection.send(("done", outcome))
-
-
-def _send_large(connection: Connection, message: tuple) -> None:
-    """Send a message holding big arrays without copying them under the GIL.
-
-    Pickle protocol 5 leaves the arrays' memory out of the pickle; each buffer is then written straight
-    from the array (the writes release the GIL), so the GUI thread keeps running while a scene goes over.
-    """
-    buffers: list[pickle.PickleBuffer] = []
-    header = pickle.dumps(message, protocol=5, buffer_callback=buffers.append)
-    connection.send(("buffers", len(buffers)))
-    connection.send_bytes(header)
-    for buffer in buffers:
-        connection.send_bytes(buffer.raw())
-
-
-def _receive(connection: Connection) -> tuple:
-    """The next message, reassembling one sent by ``_send_large``."""
-    message = connection.recv()
-    if message[0] != "buffers":
-        return message
-    header = connection.recv_bytes()
-    buffers = [connection.recv_bytes() for _ in range(message[1])]
-    return pickle.loads(header, buffers=buffers)
 
 
 def _picklable(error: Exception) -> Exception:
@@ -133,10 +110,10 @@ class PlacementProcess:
         connection = self._connection
         try:
             if scene is not None and scene is not self._sent[0]:
-                _send_large(connection, ("scene", scene))
+                send_large(connection, ("scene", scene))
                 self._sent = (scene, self._sent[1])
             if prepared is not None and prepared is not self._sent[1]:
-                _send_large(connection, ("clip", prepared))
+                send_large(connection, ("clip", prepared))
                 self._sent = (self._sent[0], prepared)
         except (EOFError, OSError) as error:
             raise self._lost(error) from error

@@ -14,6 +14,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from app.geometry import Frame, sight_blocked, sight_targets
+from app.pipes import receive
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
@@ -88,7 +89,7 @@ def serve(connection: Connection) -> None:
     content, scene, body, versions = None, None, None, [0, 0]
     while True:
         try:
-            message = connection.recv()
+            message = receive(connection)
         except EOFError:
             return
         kind = message[0]

@@ -22,6 +22,7 @@ from app import geometry
 from app.camera import OrbitCamera
 from app.geometry import Frame, ViewOptions
 from app.model import StudioModel
+from app.pipes import send_large
 from app.render_process import serve
 from paak.body import BodySequence
 from paak.interaction import Interactions
@@ -84,11 +85,11 @@ class RenderThread(QThread):
                     state, self._pending = self._pending, None
                 started = time.perf_counter()
                 if state.scene is not sent_scene:
-                    ours.send(("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
+                    send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
                     sent_scene = state.scene
                 if state.body is not sent_body:
                     arrays = None if state.body is None else geometry.BodyArrays.of(state.body, state.interactions)
-                    ours.send(("body", arrays))
+                    send_large(ours, ("body", arrays))
                     sent_body = state.body
                 ours.send(("render", state.request))
                 pixels = ours.recv()

@@ -12,6 +12,7 @@ from PySide6.QtWidgets import (
     QListWidget,
     QProgressBar,
     QPushButton,
+    QSizePolicy,
     QSpinBox,
     QVBoxLayout,
     QWidget,
@@ -53,6 +54,10 @@ class PlacementPanel(QWidget):
         self.run_button, self.cancel_button = QPushButton("Run placement"), QPushButton("Cancel")
         self.progress = QProgressBar(maximum=1000, textVisible=True)
         self.status = QLabel("Ready")
+        # Wrapped, not widening the panel: a wider panel would shrink the 3D view, and a new view size
+        # means a new render process.
+        self.status.setWordWrap(True)
+        self.status.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self.candidates = QListWidget()
         self.metrics = QLabel("No placement yet")
         self.metrics.setWordWrap(True)

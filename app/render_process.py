@@ -101,8 +101,7 @@ def serve(connection: Connection) -> None:
             body, versions[1] = message[1], versions[1] + 1
         elif kind == "render":
             request: Frame = message[1]
-            if content is None or content.size != request.size:
-                content = None  # a renderer's size is fixed: make a new one
+            if content is None:  # one size per process: the render thread starts another for a new size
                 content = _Content(request.size)
             try:
                 connection.send(content.render(scene, body, tuple(versions), request))

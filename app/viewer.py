@@ -7,11 +7,14 @@ are dropped, so dragging never queues up work) and turns the image it gets back 
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import multiprocessing.process
 import sys
 import threading
 import time
 from dataclasses import dataclass, replace
+from multiprocessing.connection import Connection
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
@@ -69,12 +72,7 @@ class RenderThread(QThread):
         self.wait()
 
     def run(self) -> None:
-        context = multiprocessing.get_context("spawn")
-        ours, theirs = context.Pipe()
-        process = context.Process(target=serve, args=(theirs,), name="paak-render", daemon=True)
-        process.start()
-        theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
-        sent_scene, sent_body = None, None
+        process, ours, size = None, None, None
         try:
             while True:
                 with self._wake:
@@ -84,6 +82,12 @@ class RenderThread(QThread):
                         break
                     state, self._pending = self._pending, None
                 started = time.perf_counter()
+                if state.request.size != size:
+                    # An Open3D renderer's size is fixed, and one it has let go of keeps its memory (about
+                    # 75 MB at this size): a new size gets a new process rather than a new renderer.
+                    _stop(process, ours)
+                    process, ours = _start_render_process()
+                    size, sent_scene, sent_body = state.request.size, None, None
                 if state.scene is not sent_scene:
                     send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
                     sent_scene = state.scene
@@ -99,14 +103,33 @@ class RenderThread(QThread):
                 height, width = pixels.shape[:2]
                 image = QImage(pixels.data, width, height, 3 * width, QImage.Format.Format_RGB888).copy()
                 self.rendered.emit(image, state.serial, time.perf_counter() - started)
-            ours.send(("stop",))
         except (EOFError, OSError) as error:
             print(f"paak-studio: the render process stopped ({error!r})", file=sys.stderr)
             self.failed.emit(f"the 3D view's render process stopped ({type(error).__name__})")
         finally:
-            process.join(5)
-            if process.is_alive():
-                process.terminate()
+            _stop(process, ours)
+
+
+def _start_render_process() -> tuple[multiprocessing.process.BaseProcess, Connection]:
+    """A spawned render process and this side's end of its pipe."""
+    context = multiprocessing.get_context("spawn")
+    ours, theirs = context.Pipe()
+    process = context.Process(target=serve, args=(theirs,), name="paak-render", daemon=True)
+    process.start()
+    theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
+    return process, ours
+
+
+def _stop(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:
+    """Ask a render process to end, and make sure it does."""
+    if process is None:
+        return
+    with contextlib.suppress(OSError, ValueError):  # already gone
+        connection.send(("stop",))
+    process.join(5)
+    if process.is_alive():
+        process.terminate()
+    connection.close()
 
 
 class ViewWidget(QWidget):

@@ -65,6 +65,11 @@ class MainWindow(QMainWindow):
         self.task_label, self.task_bar = QLabel(), QProgressBar(maximum=1000, maximumWidth=220)
         self.statusBar().addPermanentWidget(self.task_label)
         self.statusBar().addPermanentWidget(self.task_bar)
+        # Its room is kept while hidden: a status bar that grew when it showed would resize the 3D view,
+        # and a new view size means a new render process.
+        policy = self.task_bar.sizePolicy()
+        policy.setRetainSizeWhenHidden(True)
+        self.task_bar.setSizePolicy(policy)
         self.task_bar.hide()
         self._build_menus()
         self._restore_settings()

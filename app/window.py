@@ -179,19 +179,22 @@ class MainWindow(QMainWindow):
         """Open a scene, clip or project by its file type."""
         name = Path(path).name.lower()
         if name.endswith(".json"):
-            if self._may_discard("opening another project"):
-                self.model.open_project(path)
+            if not self._may_discard("opening another project"):
+                return
+            self.model.open_project(path)
         elif Path(name).suffix in SCENE_SUFFIXES:
-            if not self.model.candidates or self._may_discard("replacing the scene"):
-                self.model.open_scene(path)
+            if self.model.candidates and not self._may_discard("replacing the scene"):
+                return
+            self.model.open_scene(path)
         elif Path(name).suffix in CLIP_SUFFIXES:
-            if self._may_discard("replacing the clip"):
-                self.model.open_clip(path)
+            if not self._may_discard("replacing the clip"):
+                return
+            self.model.open_clip(path)
         else:
             dialogs.show_error(self, "Cannot open file", f"{path}: not a scene (.glb .gltf .ply .obj), clip (.npz) "
                                                          "or project (.json)")
             return
-        self._remember(path)
+        self._remember(path)  # asked for, not yet loaded: a file that fails to load stays listed, as in most editors
 
     def choose_and_open(self, title: str, file_filter: str) -> None:
         """Ask for a file (scene, clip or project, by ``file_filter``) and open it."""

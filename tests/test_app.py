@@ -322,9 +322,10 @@ def test_unsaved_work_is_not_replaced_without_asking(window, monkeypatch):
     model.pin_frame(7)
     asked = []
     monkeypatch.setattr(dialogs, "ask_save_changes", lambda parent, action: asked.append(action) or "cancel")
-    clip = model.prepared
+    clip, recent = model.prepared, window.recent_files()
     window.open_path(str(DEMO_CLIP))
     assert asked and model.prepared is clip and model.used[7] >= 1
+    assert window.recent_files() == recent  # declined: not a recent file either
     assert not model.busy("clip")
     model.undo_stack.undo()
 

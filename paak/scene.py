@@ -13,6 +13,7 @@ import numpy as np
 
 from paak.io.scenes import SceneMesh, load_scene_mesh
 
+SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 GRID_VERSION = 1  # bump whenever the grid computation changes: it is part of the cache key
 
 Progress = Callable[[float, str], None]
@@ -42,6 +43,12 @@ class Scene:
     def sdf_at(self, points: np.ndarray) -> np.ndarray:
         """Signed distance [N] at world points [N, 3] by trilinear interpolation (grows outside the grid)."""
         points = np.asarray(points, np.float64).reshape(-1, 3)
+        # In chunks: the temporaries of a whole clip's body (a million points) are fresh pages every call,
+        # which made it five times slower than the same work in cache-sized pieces (measured).
+        return np.concatenate([self._sdf_chunk(points[start : start + SDF_CHUNK])
+                               for start in range(0, len(points), SDF_CHUNK)] or [np.zeros(0)])
+
+    def _sdf_chunk(self, points: np.ndarray) -> np.ndarray:
         lo, hi = self.bounds
         inside = np.clip(points, lo, hi)
         u = (inside - self.origin) / self.cell

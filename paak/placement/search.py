@@ -19,7 +19,7 @@ from paak.placement.adam import Adam
 from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
 from paak.scene import Scene
 
-CHUNK_POINTS = 2_000_000  # points scored per chunk: well under 0.1 s, so cancelling is quick
+CHUNK_POINTS = 250_000  # points scored per chunk: cache-sized temporaries (2 M ran twice as slowly), quick cancel
 FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
 
 
@@ -137,18 +137,17 @@ def candidate_positions(scene: Scene, step: float, rng: np.random.Generator) -> 
 
 
 def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: SearchSettings, count: int) -> list[int]:
-    chosen: list[int] = []
+    """The first ``count`` candidates of ``order`` none of which is a duplicate of an earlier one (closer than
+    ``duplicate_distance`` with a yaw within ``duplicate_yaw_deg``): each pick removes its duplicates."""
+    xy, yaw = xy[order], yaw[order]
     limit = np.radians(settings.duplicate_yaw_deg)
-    for index in order:
-        close = [
-            np.linalg.norm(xy[index] - xy[other]) < settings.duplicate_distance
-            and abs((yaw[index] - yaw[other] + np.pi) % (2 * np.pi) - np.pi) < limit
-            for other in chosen
-        ]
-        if not any(close):
-            chosen.append(int(index))
-            if len(chosen) == count:
-                break
+    alive = np.ones(len(order), bool)
+    chosen: list[int] = []
+    while len(chosen) < count and alive.any():
+        first = int(np.argmax(alive))
+        chosen.append(int(order[first]))
+        turn = np.abs((yaw - yaw[first] + np.pi) % (2 * np.pi) - np.pi)
+        alive &= ~((np.linalg.norm(xy - xy[first], axis=1) < settings.duplicate_distance) & (turn < limit))
     return chosen
 
 

@@ -247,6 +247,13 @@ class StudioModel(QObject):
         self._set_modified(True)
         self._reweigh(old)
 
+    def restore_config(self, config: Config) -> None:
+        """Settings remembered from an earlier run: applied like ``set_config`` but not an unsaved change."""
+        old, self.config = self.config, config
+        if config != old:
+            self.configChanged.emit()
+            self._reweigh(old)
+
     def _reweigh(self, old: Config) -> None:
         """Recompute the method's weights in a worker if the method or a lambda differs from ``old``'s."""
         if self.prepared is None or _weighing(self.config) == _weighing(old):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 
@@ -270,7 +271,7 @@ class MainWindow(QMainWindow):
             config = {f.name: type(getattr(Config(), f.name))(saved[f.name]) for f in fields(Config)
                       if saved[f.name] is not None}
             if config.get("method", DEFAULT_METHOD) in METHODS:
-                self.model.set_config(**config)
+                self.model.restore_config(Config(**config))
         except (TypeError, ValueError):
             pass  # settings from another version: keep the defaults
         self._fill_recent()
@@ -294,6 +295,7 @@ class MainWindow(QMainWindow):
     def shutdown(self) -> None:
         """Stop the workers and the render thread."""
         self.model.cancel_placement()
-        self.model.runner.wait(30_000)
+        if not self.model.runner.wait(30_000):
+            print("paak-studio: a background task did not finish within 30 s of closing", file=sys.stderr)
         self.model.placer.stop()
         self.view.shutdown()

@@ -348,3 +348,16 @@ def test_version_option():
     from paak import __version__
 
     assert done.returncode == 0 and done.stdout.strip() == f"paak-studio {__version__}"
+
+
+def test_remembered_settings_are_not_unsaved_changes(qapp, tmp_path):
+    settings = QSettings(str(tmp_path / "studio.ini"), QSettings.Format.IniFormat)
+    settings.setValue("config/method", "geometric")
+    settings.setValue("config/grid_step", 0.3)
+    other = MainWindow(settings=settings)
+    try:
+        assert other.model.config.method == "geometric" and other.model.config.grid_step == 0.3
+        assert other.panel.method.currentText() == "geometric" and not other.model.modified
+    finally:
+        other.shutdown()
+        other.deleteLater()

@@ -44,6 +44,9 @@ def main() -> None:
     args = parser.parse_args()
     bundle = Path(args.bundle).resolve()
     internal = bundle / "_internal"
+    if not internal.is_dir():
+        print(f"no bundle at {bundle}: run `make bundle` first")
+        return
     print(f"{platform.node()}: {os.cpu_count()} cores, {platform.platform()}")
 
     sizes = folder_sizes(internal)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+from collections.abc import Iterator
 from multiprocessing.connection import Connection
 
 
@@ -28,3 +29,15 @@ def receive(connection: Connection) -> tuple:
     header = connection.recv_bytes()
     buffers = [bytearray(connection.recv_bytes()) for _ in range(message[1])]  # writable arrays, as sent
     return pickle.loads(header, buffers=buffers)
+
+
+def messages(connection: Connection) -> Iterator[tuple]:
+    """A child process's incoming messages, until ``("stop",)`` or the parent's end closing."""
+    while True:
+        try:
+            message = receive(connection)
+        except EOFError:
+            return
+        if message[0] == "stop":
+            return
+        yield message

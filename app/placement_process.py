@@ -21,7 +21,7 @@ import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 
-from app.pipes import receive, send_large
+from app.pipes import messages, send_large
 from paak.keyframes.weights import KeyframeWeights
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
 from paak.placement import Cancelled, Progress, SearchSettings
@@ -38,14 +38,8 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     # parallel step, so one of them losing its core to the view's redraws stalls all of them.
     torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
     scene, prepared = None, None
-    while True:
-        try:
-            message = receive(connection)
-        except EOFError:
-            return
+    for message in messages(connection):
         kind = message[0]
-        if kind == "stop":
-            return
         if kind == "scene":
             scene = message[1]
         elif kind == "clip":

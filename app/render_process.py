@@ -14,7 +14,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from app.geometry import Frame, sight_blocked, sight_targets
-from app.pipes import receive
+from app.pipes import messages
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
@@ -87,14 +87,8 @@ def serve(connection: Connection) -> None:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
     content, scene, body, versions = None, None, None, [0, 0]
-    while True:
-        try:
-            message = receive(connection)
-        except EOFError:
-            return
+    for message in messages(connection):
         kind = message[0]
-        if kind == "stop":
-            return
         if kind == "scene":
             scene, versions[0] = message[1], versions[0] + 1
         elif kind == "body":

@@ -19,10 +19,11 @@ from paak.corpus import recipe_named
 from paak.interaction import Interactions
 from paak.keyframes import geometric_weights
 from paak.keyframes.active import active_weights
-from paak.metrics import evaluate, transform_points
+from paak.metrics import evaluate
 from paak.pipeline import DEMO_SCENE, RESOURCES, PreparedClip, prepare_clip
 from paak.placement import place
 from paak.scene import Scene, load_scene
+from paak.transforms import transform_points
 
 METHODS = ("uniform", "geometric", "active")
 SPLIT = RESOURCES / "keyframes" / "split.json"

@@ -28,9 +28,7 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
                   report: Progress) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(sdf, classes, floor_height) of a mesh on a grid; see docs/architecture.md, section Scene."""
     start = time.perf_counter()
-    raycaster = o3d.t.geometry.RaycastingScene()
-    raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
-                            o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    raycaster = _raycaster(mesh.vertices, mesh.faces)
     report(0.05, "coarse distances")
     udf, nearest_face = _unsigned_distance(raycaster, origin, cell, shape, report)
     classes = mesh.face_class[nearest_face].astype(np.uint8)
@@ -48,6 +46,13 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf.astype(np.float32), classes, floor
+
+
+def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
+    """Open3D's ray and closest-point queries over these triangles."""
+    raycaster = o3d.t.geometry.RaycastingScene()
+    raycaster.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(faces.astype(np.uint32)))
+    return raycaster
 
 
 def _cell_centres(origin: np.ndarray, cell: float, index: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -171,9 +176,7 @@ def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[in
     top = np.full(shape[:2], np.nan, np.float32)
     if not up.any():
         return top
-    raycaster = o3d.t.geometry.RaycastingScene()
-    raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
-                            o3d.core.Tensor(mesh.faces[up].astype(np.uint32)))
+    raycaster = _raycaster(mesh.vertices, mesh.faces[up])
     start_z = origin[2] + cell * shape[2]
     ix, iy = np.indices(shape[:2]).reshape(2, -1)
     rays = np.zeros((len(ix), 6), np.float32)

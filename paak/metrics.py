@@ -10,6 +10,7 @@ from paak.body import BodySequence
 from paak.body.parts import PART_NAMES
 from paak.interaction import Interactions
 from paak.scene import Scene
+from paak.transforms import transform_points
 
 CONTACT_DISTANCE = 0.02
 SEMANTIC_DISTANCE = 0.05
@@ -25,11 +26,6 @@ class Metrics:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
-
-
-def transform_points(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
-    """Apply a 4x4 transform to points [..., 3]."""
-    return points @ transform[:3, :3].T + transform[:3, 3]
 
 
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:

@@ -15,9 +15,10 @@ from paak.interaction import Interactions, estimate_interactions
 from paak.io.clips import Clip, load_clip
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
-from paak.metrics import Metrics, evaluate, transform_points
+from paak.metrics import Metrics, evaluate
 from paak.placement import DEFAULT_SETTINGS, Progress, SearchResult, SearchSettings, place
 from paak.scene import Scene
+from paak.transforms import transform_points
 
 RESOURCES = Path(__file__).resolve().parent.parent / "resources"
 DEMO_SCENE = RESOURCES / "demo" / "living_room.glb"

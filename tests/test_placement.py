@@ -8,10 +8,10 @@ import pytest
 from paak.body.parts import PART_NAMES
 from paak.classes import CLASS_INDEX, LIE_CLASSES, SEAT_CLASSES
 from paak.interaction import POSTURE_INDEX
-from paak.metrics import transform_points
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
 from paak.placement import Cancelled, SearchSettings, place
 from paak.scene import load_scene
+from paak.transforms import transform_points
 
 pytestmark = pytest.mark.slow
 

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-from app.geometry import PALETTE, BodyArrays, SceneArrays, transformed
+from app.geometry import PALETTE, BodyArrays, SceneArrays
 from paak.classes import WALL
+from paak.transforms import transform_points
 
 BODY_COLOUR = (0.93, 0.72, 0.52)
 CHOSEN_COLOUR = (0.95, 0.35, 0.1)
@@ -39,7 +40,7 @@ def scene_parts(mesh: SceneArrays, by_class: bool) -> tuple[o3d.geometry.Triangl
 
 def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray) -> o3d.geometry.TriangleMesh:
     """The body at one frame, placed in the world, smooth shaded."""
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(transformed(body.vertices[frame], transform)),
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(transform_points(body.vertices[frame], transform)),
                                      o3d.utility.Vector3iVector(body.faces))
     mesh.compute_vertex_normals()
     mesh.paint_uniform_color(BODY_COLOUR)
@@ -51,7 +52,7 @@ def contact_points(body: BodyArrays, frame: int, transform: np.ndarray) -> o3d.g
     touching = body.contact[frame] > 0.5
     if not touching.any():
         return None
-    points = transformed(body.vertices[frame, body.sample[touching]], transform)
+    points = transform_points(body.vertices[frame, body.sample[touching]], transform)
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points.astype(np.float64)))
     cloud.colors = o3d.utility.Vector3dVector(PALETTE[body.class_labels[frame, touching]])
     return cloud
@@ -69,7 +70,7 @@ def candidate_markers(anchor: np.ndarray, transforms: list[np.ndarray], chosen: 
         arrow.translate((0.0, 0.0, 0.03))
         marker = disc + arrow
         marker.rotate(transform[:3, :3], center=(0, 0, 0))
-        marker.translate(transformed(anchor, transform) + np.array([0.0, 0.0, 0.02]))
+        marker.translate(transform_points(anchor, transform) + np.array([0.0, 0.0, 0.02]))
         marker.paint_uniform_color(CHOSEN_COLOUR if index == chosen else CANDIDATE_COLOUR)
         markers += marker
     markers.compute_vertex_normals()

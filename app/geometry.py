@@ -77,11 +77,6 @@ def body_anchor(body: BodySequence) -> np.ndarray:
 
 
 
-def transformed(points: np.ndarray, transform: np.ndarray) -> np.ndarray:
-    """Points [..., 3] through a 4x4 transform."""
-    return points @ transform[:3, :3].T + transform[:3, 3]
-
-
 @dataclass(frozen=True)
 class ViewOptions:
     """What the user toggles in the View menu."""

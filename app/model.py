@@ -240,19 +240,21 @@ class StudioModel(QObject):
 
     def set_config(self, **changes: object) -> None:
         """Change settings; a new method or lambda recomputes the method's weights (in use, undoably)."""
-        old, self.config = self.config, dataclasses.replace(self.config, **changes)
-        if self.config == old:
-            return
-        self.configChanged.emit()
-        self._set_modified(True)
-        self._reweigh(old)
+        if self._replace_config(dataclasses.replace(self.config, **changes)):
+            self._set_modified(True)
 
     def restore_config(self, config: Config) -> None:
         """Settings remembered from an earlier run: applied like ``set_config`` but not an unsaved change."""
+        self._replace_config(config)
+
+    def _replace_config(self, config: Config) -> bool:
+        """Take ``config``, reweighing if the method or a lambda changed; whether anything changed."""
         old, self.config = self.config, config
-        if config != old:
-            self.configChanged.emit()
-            self._reweigh(old)
+        if config == old:
+            return False
+        self.configChanged.emit()
+        self._reweigh(old)
+        return True
 
     def _reweigh(self, old: Config) -> None:
         """Recompute the method's weights in a worker if the method or a lambda differs from ``old``'s."""

@@ -1,10 +1,38 @@
-"""Messages with big arrays over a multiprocessing pipe, shared by the render and placement processes."""
+"""Child processes and their pipes, shared by the render and placement processes: start, stop, messages
+(big arrays sent out of band)."""
 
 from __future__ import annotations
 
+import contextlib
+import multiprocessing
+import multiprocessing.process
 import pickle
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
+
+SPAWN = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the GUI's threads and Qt state
+
+
+def start_child(target: Callable[..., None], name: str, *args: object) -> tuple[multiprocessing.process.BaseProcess,
+                                                                               Connection]:
+    """A spawned daemon process running ``target(connection, *args)``, and this side's end of the pipe."""
+    ours, theirs = SPAWN.Pipe()
+    process = SPAWN.Process(target=target, args=(theirs, *args), name=name, daemon=True)
+    process.start()
+    theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
+    return process, ours
+
+
+def stop_child(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:
+    """Ask a child to end (``("stop",)``), and make sure it does."""
+    if process is None:
+        return
+    with contextlib.suppress(OSError, ValueError):  # already gone
+        connection.send(("stop",))
+    process.join(5)
+    if process.is_alive():
+        process.terminate()
+    connection.close()
 
 
 def send_large(connection: Connection, message: tuple) -> None:

@@ -13,15 +13,13 @@ one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed", E
 
 from __future__ import annotations
 
-import contextlib
-import multiprocessing
 import os
 import pickle
 import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 
-from app.pipes import messages, send_large
+from app.pipes import SPAWN, messages, send_large, start_child, stop_child
 from paak.keyframes.weights import KeyframeWeights
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
 from paak.placement import Cancelled, Progress, SearchSettings
@@ -71,11 +69,10 @@ class PlacementProcess:
     """One child process running one search at a time; ``place`` is called from a worker thread."""
 
     def __init__(self) -> None:
-        self._context = multiprocessing.get_context("spawn")
         self._lock = threading.Lock()
         self._process = None
         self._connection: Connection | None = None
-        self._cancel = self._context.Event()
+        self._cancel = SPAWN.Event()
         self._sent: tuple[Scene | None, PreparedClip | None] = (None, None)
 
     def start(self) -> None:
@@ -86,12 +83,8 @@ class PlacementProcess:
     def _ensure_started(self) -> None:
         if self._process is not None and self._process.is_alive():
             return
-        ours, theirs = self._context.Pipe()
-        self._process = self._context.Process(target=serve, args=(theirs, self._cancel), name="paak-placement",
-                                              daemon=True)
-        self._process.start()
-        theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
-        self._connection, self._sent = ours, (None, None)
+        self._process, self._connection = start_child(serve, "paak-placement", self._cancel)
+        self._sent = (None, None)
 
     def load(self, scene: Scene | None, prepared: PreparedClip | None) -> None:
         """Send new inputs ahead of a run (from a worker thread), so that Run only sends the weights."""
@@ -155,11 +148,5 @@ class PlacementProcess:
         """Cancel a running search and end the child."""
         self._cancel.set()
         with self._lock:
-            if self._process is None:
-                return
-            with contextlib.suppress(OSError, ValueError):  # already gone
-                self._connection.send(("stop",))
-            self._process.join(5)
-            if self._process.is_alive():
-                self._process.terminate()
+            stop_child(self._process, self._connection)
             self._process = None

@@ -7,14 +7,10 @@ are dropped, so dragging never queues up work) and turns the image it gets back 
 
 from __future__ import annotations
 
-import contextlib
-import multiprocessing
-import multiprocessing.process
 import sys
 import threading
 import time
 from dataclasses import dataclass, replace
-from multiprocessing.connection import Connection
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
@@ -25,11 +21,12 @@ from app import geometry
 from app.camera import OrbitCamera
 from app.geometry import Frame, ViewOptions
 from app.model import StudioModel
-from app.pipes import send_large
+from app.pipes import send_large, start_child, stop_child
 from app.render_process import serve
 from paak.body import BodySequence
 from paak.interaction import Interactions
 from paak.io.scenes import SceneMesh
+from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
 LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to the search
@@ -85,8 +82,8 @@ class RenderThread(QThread):
                 if state.request.size != size:
                     # An Open3D renderer's size is fixed, and one it has let go of keeps its memory (about
                     # 75 MB at this size): a new size gets a new process rather than a new renderer.
-                    _stop(process, ours)
-                    process, ours = _start_render_process()
+                    stop_child(process, ours)
+                    process, ours = start_child(serve, "paak-render")
                     size, sent_scene, sent_body = state.request.size, None, None
                 if state.scene is not sent_scene:
                     send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
@@ -107,29 +104,7 @@ class RenderThread(QThread):
             print(f"paak-studio: the render process stopped ({error!r})", file=sys.stderr)
             self.failed.emit(f"the 3D view's render process stopped ({type(error).__name__})")
         finally:
-            _stop(process, ours)
-
-
-def _start_render_process() -> tuple[multiprocessing.process.BaseProcess, Connection]:
-    """A spawned render process and this side's end of its pipe."""
-    context = multiprocessing.get_context("spawn")
-    ours, theirs = context.Pipe()
-    process = context.Process(target=serve, args=(theirs,), name="paak-render", daemon=True)
-    process.start()
-    theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
-    return process, ours
-
-
-def _stop(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:
-    """Ask a render process to end, and make sure it does."""
-    if process is None:
-        return
-    with contextlib.suppress(OSError, ValueError):  # already gone
-        connection.send(("stop",))
-    process.join(5)
-    if process.is_alive():
-        process.terminate()
-    connection.close()
+            stop_child(process, ours)
 
 
 class ViewWidget(QWidget):
@@ -222,7 +197,7 @@ class ViewWidget(QWidget):
         if prepared is None:
             return
         transform = self.model.display_transform()
-        points = geometry.transformed(prepared.body.joints.reshape(-1, 3), transform)
+        points = transform_points(prepared.body.joints.reshape(-1, 3), transform)
         heading = np.degrees(np.arctan2(transform[1, 0], transform[0, 0]))
         camera = replace(self.camera, azimuth=heading + 35.0, elevation=38.0)
         lower, upper = points.min(axis=0) - 0.2, points.max(axis=0) + 0.2

@@ -24,7 +24,7 @@ from app.workers import Task, TaskRunner
 from paak.errors import InputError
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.keyframes.weights import KeyframeWeights, with_overrides
-from paak.metrics import Metrics, evaluate
+from paak.metrics import Metrics
 from paak.pipeline import PreparedClip, prepare_clip, weigh
 from paak.placement import Candidate, Progress
 from paak.scene import Scene, load_scene
@@ -417,8 +417,8 @@ class StudioModel(QObject):
                 self.metrics = metrics
                 self.metricsChanged.emit()
 
-        self._start("metrics", "Measuring", lambda report, cancelled: evaluate(
-            scene, prepared.body, prepared.interactions, candidate.transform), measured, "Cannot measure")
+        self._start("metrics", "Measuring", lambda report, cancelled: self.placer.measure(
+            scene, prepared, candidate.transform), measured, "Cannot measure")
 
     # --- project and export ----------------------------------------------------------------------
 

@@ -23,7 +23,10 @@ from paak.keyframes.weights import METHODS
 from paak.placement import Progress
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
-                 "foot_floor": "Foot-floor"}
+                 "foot_floor": "Foot-floor", "pass_through": "Pass-through"}
+PASS_THROUGH_WARNING = ("<b style='color:#c0392b'>⚠ Body passes through furniture in {share:.0%} of the "
+                        "frames</b> (a bone crosses a surface). Pick another candidate, pin the frames that "
+                        "matter, or Run again.")
 
 
 def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:
@@ -145,6 +148,9 @@ class PlacementPanel(QWidget):
         model = self.model
         if model.metrics is not None:
             values = model.metrics.as_dict()
-            self.metrics.setText("\n".join(f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()))
+            lines = [f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()]
+            if model.metrics.pass_through > 0:
+                lines.append(PASS_THROUGH_WARNING.format(share=model.metrics.pass_through))
+            self.metrics.setText("<br>".join(lines))
         else:
             self.metrics.setText("Measuring..." if model.candidates else "No placement yet")

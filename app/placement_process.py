@@ -7,8 +7,11 @@ the GIL, which the GUI thread needs. The child keeps the last scene and clip it 
 on the same inputs only sends the weights and settings.
 
 Messages to the child: ``("scene", Scene)``, ``("clip", PreparedClip)``, ``("place", KeyframeWeights,
-SearchSettings)``, ``("stop",)``; it answers a placement with ``("progress", Progress)`` messages and then
-one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed", Exception)``.
+SearchSettings)``, ``("measure", transform)``, ``("stop",)``; it answers a placement with ``("progress",
+Progress)`` messages and then one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed",
+Exception)``, and a measurement with ``("measured", Metrics)`` or ``("failed", Exception)``. Metrics are
+measured here too: their pass-through test needs Open3D, whose import (about 1.5 s, mostly holding the GIL)
+the GUI process is spared; the child imports it when it starts, before the first Run.
 """
 
 from __future__ import annotations
@@ -19,8 +22,11 @@ import threading
 from collections.abc import Callable
 from multiprocessing.connection import Connection
 
+import numpy as np
+
 from app.pipes import SPAWN, messages, send_large, start_child, stop_child
 from paak.keyframes.weights import KeyframeWeights
+from paak.metrics import Metrics, evaluate
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
 from paak.placement import Cancelled, Progress, SearchSettings
 from paak.scene import Scene
@@ -35,6 +41,8 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     # One core stays with the GUI and the render process: torch's threads wait for each other at every
     # parallel step, so one of them losing its core to the view's redraws stalls all of them.
     torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
+    import open3d  # noqa: F401 (the metrics' pass-through test needs it: imported now, not after the first Run)
+
     scene, prepared = None, None
     for message in messages(connection):
         kind = message[0]
@@ -54,6 +62,11 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
                 connection.send(("failed", _picklable(error)))
             else:
                 connection.send(("done", outcome))
+        elif kind == "measure":
+            try:
+                connection.send(("measured", evaluate(scene, prepared.body, prepared.interactions, message[1])))
+            except Exception as error:  # noqa: BLE001 (reported to the GUI as a dialog)
+                connection.send(("failed", _picklable(error)))
 
 
 def _picklable(error: Exception) -> Exception:
@@ -143,6 +156,22 @@ class PlacementProcess:
                         raise payload
             except (EOFError, OSError) as error:
                 raise self._lost(error) from error
+
+    def measure(self, scene: Scene, prepared: PreparedClip, transform: np.ndarray) -> Metrics:
+        """``paak.metrics.evaluate`` of a placement in the child (called from a worker thread)."""
+        with self._lock:
+            connection = self._send_inputs(scene, prepared)
+            try:
+                connection.send(("measure", transform))
+                while not connection.poll(POLL_S):
+                    if not self._process.is_alive():
+                        raise EOFError
+                kind, payload = connection.recv()
+            except (EOFError, OSError) as error:
+                raise self._lost(error) from error
+            if kind != "measured":
+                raise payload
+            return payload
 
     def stop(self) -> None:
         """Cancel a running search and end the child."""

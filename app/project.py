@@ -84,7 +84,7 @@ def read_project(path: str | Path) -> Project:
         placement = data.get("placement") or {}
         candidates = tuple(Candidate(np.asarray(c["translation"], float), float(c["yaw"]), float(c["energy"]))
                            for c in placement.get("candidates", []))
-        metrics = Metrics(**placement["metrics"]) if placement.get("metrics") else None
+        metrics = _metrics(placement.get("metrics"))
         project = Project(scene=str(folder / data["scene"]), clip=str(folder / data["clip"]), config=config,
                           used=used, candidates=candidates, chosen=int(placement.get("chosen", -1)),
                           metrics=metrics, frame=int(data.get("frame", 0)))
@@ -97,3 +97,11 @@ def read_project(path: str | Path) -> Project:
     if candidates and not 0 <= project.chosen < len(candidates):
         raise InputError(path, f"chosen placement {project.chosen} is not one of the {len(candidates)} candidates")
     return project
+
+
+def _metrics(saved: dict | None) -> Metrics | None:
+    """Saved metrics, or None (measured again on opening) when absent or from a version with other metrics."""
+    names = {f.name for f in fields(Metrics)}
+    if not saved or set(saved) != names:
+        return None
+    return Metrics(**{name: float(saved[name]) for name in names})

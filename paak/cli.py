@@ -244,7 +244,10 @@ def _place(args: argparse.Namespace) -> int:
           f"energy {best.energy:.4g}")
     print(f"metrics: non-collision {metrics.non_collision:.3f}  contact {metrics.contact:.3f}  "
           f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
-          f"({timings['total']:.2f} s)")
+          f"pass-through {metrics.pass_through:.3f}  ({timings['total']:.2f} s)")
+    if metrics.pass_through > 0:
+        sys.stderr.write(f"paak: warning: a bone passes through a scene surface in {metrics.pass_through:.0%} of "
+                         "the frames; try --seed, or --keyframes to pin the frames that matter\n")
     return 0
 
 

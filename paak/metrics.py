@@ -9,6 +9,7 @@ import numpy as np
 from paak.body import BodySequence
 from paak.body.parts import PART_NAMES
 from paak.interaction import Interactions
+from paak.passthrough import pass_through_frames
 from paak.scene import Scene
 from paak.transforms import transform_points
 
@@ -23,13 +24,14 @@ class Metrics:
     contact: float  # fraction of frames with some vertex within 2 cm of a surface
     semantic_match: float  # fraction of contact vertices near a surface of a compatible class
     foot_floor: float  # fraction of floor-contact frames with the lowest sole within 3 cm of the floor
+    pass_through: float  # fraction of frames with a bone through a scene surface (2.5 cm past it on both sides)
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 
 
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
-    """All four metrics for the body placed by ``transform`` (clip -> world)."""
+    """All metrics for the body placed by ``transform`` (clip -> world)."""
     placed = transform_points(body.vertices, transform).astype(np.float32)  # [T, N, 3]
     frames, count = placed.shape[:2]
     sdf = scene.sdf_at(placed.reshape(-1, 3)).reshape(frames, count)
@@ -58,4 +60,5 @@ def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, trans
         foot_floor = float((gap <= FOOT_FLOOR_DISTANCE).mean())  # no floor below counts as a miss
     else:
         foot_floor = 1.0
-    return Metrics(non_collision, contact, semantic_match, foot_floor)
+    pass_through = float(pass_through_frames(scene.mesh, transform_points(body.joints, transform)).mean())
+    return Metrics(non_collision, contact, semantic_match, foot_floor, pass_through)

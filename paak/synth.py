@@ -22,6 +22,9 @@ from paak.io.clips import save_clip_npz
 # Indices into the 21-joint SMPL-X body pose (pelvis excluded).
 L_HIP, R_HIP, SPINE1, L_KNEE, R_KNEE, SPINE2, L_ANKLE, R_ANKLE, SPINE3 = range(9)
 NECK, L_COLLAR, R_COLLAR, HEAD, L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW, L_WRIST, R_WRIST = range(11, 21)
+REACH_HOVER = 0.08  # metres above the table top the palms pass on their way onto it and off it
+PERCH_SHIFT = 0.15  # metres the body shifts back onto a high seat once perched
+PERCH_HOP = 0.1  # metres the body rises while it perches, over the seat's edge
 # SMPL-X's rest frame is y up facing +z; AMASS data is z up: a +90 degree turn about x gets there.
 Y_UP_TO_Z_UP = Rotation.from_euler("x", 90, degrees=True)
 
@@ -44,17 +47,20 @@ class MotionParams:
 
 @dataclass(frozen=True)
 class Motion:
-    """SMPL-X parameters in AMASS layout."""
+    """SMPL-X parameters in AMASS layout, with the authored posture of every frame (the truth an
+    interaction estimate is checked against: names from ``paak.interaction.POSTURES``)."""
 
     poses: np.ndarray
     trans: np.ndarray
     betas: np.ndarray
     fps: float
     gender: str = "neutral"
+    postures: tuple[str, ...] = ()
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the motion as an AMASS-layout .npz (atomically)."""
-        save_clip_npz(path, self.poses, self.trans, self.betas, self.fps, self.gender)
+        """Write the motion as an AMASS-layout .npz (atomically), its postures as the extra key ``postures``."""
+        save_clip_npz(path, self.poses, self.trans, self.betas, self.fps, self.gender,
+                      extra={"postures": np.asarray(self.postures, dtype=str)} if self.postures else None)
 
 
 @dataclass(frozen=True)
@@ -65,11 +71,12 @@ class Key:
     pitch: float = 0.0
     yaw: float = 0.0
     support: str = "feet"
+    posture: str = "standing"  # what the pose is, for the authored truth: a key's frames take the nearer key's
 
 
 @dataclass
 class Track:
-    """Per-frame body rotations, pelvis pitch/yaw and support, before the root is solved.
+    """Per-frame body rotations, pelvis pitch/yaw, support and authored posture, before the root is solved.
 
     ``support[t]`` is (region before, region after, cross-fade weight) so a change of support eases in.
     """
@@ -78,6 +85,7 @@ class Track:
     pitch: np.ndarray
     yaw: np.ndarray
     support: list[tuple[str, str, float]] = field(default_factory=list)
+    posture: list[str] = field(default_factory=list)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -183,7 +191,7 @@ def seated(
         set_legs_flat(pose, hip=90 - drop + lean, knee=90 - drop - shin_tilt, pitch=lean, abduct=knee_spread)
     body[[R_HIP, R_KNEE, R_ANKLE]] = right[[R_HIP, R_KNEE, R_ANKLE]]
     set_spine(body, flex=4.0)
-    return Key(body, pitch=lean, support="feet")
+    return Key(body, pitch=lean, support="feet", posture="sitting")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -207,7 +215,7 @@ def blend_rotations(first: np.ndarray, second: np.ndarray, weight: np.ndarray) -
 
 def key_track(keys: list[Key], durations: list[float], fps: float) -> Track:
     """Frames from key poses joined by minimum-jerk phases of the given durations (seconds)."""
-    bodies, pitches, yaws, supports = [], [], [], []
+    bodies, pitches, yaws, supports, postures = [], [], [], [], []
     for first, second, duration in zip(keys[:-1], keys[1:], durations, strict=True):
         count = max(int(round(duration * fps)), 1)
         weight = minimum_jerk(np.arange(count) / count)
@@ -221,11 +229,13 @@ def key_track(keys: list[Key], durations: list[float], fps: float) -> Track:
         pitches.append(first.pitch + (second.pitch - first.pitch) * weight)
         yaws.append(first.yaw + (second.yaw - first.yaw) * weight)
         supports += [(first.support, second.support, float(w)) for w in weight]
+        postures += [first.posture if w < 0.5 else second.posture for w in weight]
     bodies.append(keys[-1].body[None])
     pitches.append([keys[-1].pitch])
     yaws.append([keys[-1].yaw])
     supports.append((keys[-1].support, keys[-1].support, 0.0))
-    return Track(np.concatenate(bodies), np.concatenate(pitches), np.concatenate(yaws), supports)
+    postures.append(keys[-1].posture)
+    return Track(np.concatenate(bodies), np.concatenate(pitches), np.concatenate(yaws), supports, postures)
 
 
 def jittered(durations: list[float], params: MotionParams, rng: np.random.Generator) -> list[float]:
@@ -358,8 +368,22 @@ def _setup(params: MotionParams) -> tuple[MannequinBody, Regions, np.random.Gene
     return body, Regions(body), np.random.default_rng(params.seed)
 
 
-def _motion(poses: np.ndarray, trans: np.ndarray, params: MotionParams) -> Motion:
-    return Motion(poses=poses, trans=trans, betas=np.asarray(params.betas, np.float32), fps=params.fps)
+def _touching(body: MannequinBody, region: np.ndarray, poses: np.ndarray, trans: np.ndarray, height: float,
+              tolerance: float = 0.02) -> np.ndarray:
+    """[T] whether the region's lowest vertex is within ``tolerance`` of a surface at ``height``."""
+    return body.vertices(body.transforms(poses, trans), region)[..., 2].min(axis=1) <= height + tolerance
+
+
+def _contact_postures(postures: list[str], touching: np.ndarray, posture: str, otherwise: str) -> list[str]:
+    """The authored postures with ``posture`` kept only where its support is touched (``otherwise`` elsewhere):
+    the truth of a contact posture is the contact, not the half-way point of the key transition into it."""
+    return [otherwise if name == posture and not touch else name for name, touch in zip(postures, touching,
+                                                                                            strict=True)]
+
+
+def _motion(poses: np.ndarray, trans: np.ndarray, params: MotionParams, postures: list[str]) -> Motion:
+    return Motion(poses=poses, trans=trans, betas=np.asarray(params.betas, np.float32), fps=params.fps,
+                  postures=tuple(postures))
 
 
 def sit_down(params: MotionParams = MotionParams()) -> Motion:
@@ -371,7 +395,9 @@ def sit_down(params: MotionParams = MotionParams()) -> Motion:
     durations = jittered([0.4, 0.7, 0.6, 0.25, 0.85], params, rng)
     track = key_track(keys, durations, params.fps)
     heights = {"feet": 0.0, "seat": params.seat_height}
-    return _motion(*solve_root(body, regions, track, heights, params), params)
+    poses, trans = solve_root(body, regions, track, heights, params)
+    seated = _touching(body, regions.seat, poses, trans, params.seat_height)
+    return _motion(poses, trans, params, _contact_postures(track.posture, seated, "sitting", "crouching"))
 
 
 def _lowering_key(seat: Key) -> Key:
@@ -381,7 +407,7 @@ def _lowering_key(seat: Key) -> Key:
     set_legs_flat(body, hip=60 + lean, knee=70, pitch=lean)
     set_spine(body, flex=10.0, head=-10.0)
     set_arms_rest(body, swing_l=35, swing_r=35, elbow=30)
-    return Key(body, pitch=lean)
+    return Key(body, pitch=lean, posture="crouching")
 
 
 def lie_back(params: MotionParams = MotionParams()) -> Motion:
@@ -397,7 +423,7 @@ def lie_back(params: MotionParams = MotionParams()) -> Motion:
     backward = -np.array([np.cos(heading), np.sin(heading)])
     progress = minimum_jerk(np.linspace(-0.5, 1.3, len(track.body)))
     drift = 0.35 * progress[:, None] * backward[None]
-    return _motion(*solve_root(body, regions, track, heights, params, drift), params)
+    return _motion(*solve_root(body, regions, track, heights, params, drift), params, track.posture)
 
 
 def _reclining_key() -> Key:
@@ -407,17 +433,17 @@ def _reclining_key() -> Key:
     for side in "lr":
         set_leg(body, side, hip=50, knee=80, ankle=-10, abduct=6)
     set_spine(body, flex=8.0, head=15.0)
-    return Key(body, pitch=-45, yaw=20, support="seat")
+    return Key(body, pitch=-45, yaw=20, support="seat", posture="sitting")
 
 
 def _legs_up_key() -> Key:
-    """Nearly lying, legs lifted and swinging round onto the bed."""
+    """Nearly lying, knees drawn up so the feet clear the bed's edge as the legs swing round onto it."""
     body = np.zeros((21, 3))
     set_arms_rest(body, swing_l=5, swing_r=5, elbow=20)
     for side in "lr":
-        set_leg(body, side, hip=55, knee=60, ankle=-15, abduct=4)
+        set_leg(body, side, hip=80, knee=100, ankle=-15, abduct=4)
     set_spine(body, flex=4.0, head=15.0)
-    return Key(body, pitch=-80, yaw=65, support="lying")
+    return Key(body, pitch=-80, yaw=65, support="lying", posture="lying")
 
 
 def _supine_key() -> Key:
@@ -427,17 +453,33 @@ def _supine_key() -> Key:
     for side in "lr":
         set_leg(body, side, hip=2, knee=4, ankle=-20, abduct=3)
     set_spine(body, flex=0.0, head=8.0)
-    return Key(body, pitch=-90, yaw=90, support="lying")
+    return Key(body, pitch=-90, yaw=90, support="lying", posture="lying")
 
 
 def reach(params: MotionParams = MotionParams()) -> Motion:
     """Stand, lean forward and rest both palms on a table top of ``table_height``, hold, stand back up."""
     body, regions, rng = _setup(params)
     lean = _leaning_key(body, regions, params.table_height)
-    keys = [standing(), standing(), lean, lean, standing(), standing()]
-    durations = jittered([0.4, 1.0, 0.8, 0.9, 0.3], params, rng)
+    # The hands rise close to the body, reach out above the top, come down onto it, and leave it the same way:
+    # a hand swung straight from hanging onto a counter would sweep through its edge from below.
+    hover = _leaning_key(body, regions, params.table_height + REACH_HOVER)
+    raised = _hands_raised_key()
+    keys = [standing(), standing(), raised, hover, lean, lean, hover, raised, standing(), standing()]
+    durations = jittered([0.4, 0.5, 0.5, 0.3, 0.8, 0.3, 0.5, 0.5, 0.3], params, rng)
     track = key_track(keys, durations, params.fps)
-    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+    poses, trans = solve_root(body, regions, track, {"feet": 0.0}, params)
+    hands = np.flatnonzero(np.isin(regions.parts, [PART_INDEX["hand_l"], PART_INDEX["hand_r"]]))
+    resting = _touching(body, hands, poses, trans, params.table_height, tolerance=0.015)
+    return _motion(poses, trans, params, _contact_postures(track.posture, resting, "reaching", "standing"))
+
+
+def _hands_raised_key() -> Key:
+    """Standing with the hands raised in front of the chest, elbows bent: on the way to and from a reach."""
+    body = np.zeros((21, 3))
+    set_legs_flat(body, hip=1.5, knee=3.0, pitch=0.0)
+    for side in "lr":
+        set_arm_forward(body, side, down=40.0, lean=0.0, elbow=90.0)
+    return Key(body)
 
 
 def palm_height(body: MannequinBody, regions: Regions, key: Key) -> float:
@@ -458,7 +500,7 @@ def _leaning_key(body: MannequinBody, regions: Regions, table_height: float) -> 
         set_spine(pose, flex=flex, head=-20.0)
         for side in "lr":
             set_arm_forward(pose, side, down=down, lean=pitch + flex)
-        return Key(pose, pitch=pitch)
+        return Key(pose, pitch=pitch, posture="reaching")
 
     low, high = -30.0, 50.0
     for _ in range(16):
@@ -516,8 +558,9 @@ def walk(params: MotionParams = MotionParams(), steps: float = 4.0, turn: float 
         track_body[t, SPINE2] = rotvec(x=2.0, y=-twist)
     pitch = 3.0 * amplitude
     yaw = turn * minimum_jerk(times / times[-1])
-    track = Track(track_body, pitch, yaw, [("feet", "feet", 0.0)] * frames)
-    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+    postures = np.where(amplitude > 0.5, "walking", "standing").tolist()
+    track = Track(track_body, pitch, yaw, [("feet", "feet", 0.0)] * frames, postures)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params, track.posture)
 
 
 def stand_up(params: MotionParams = MotionParams()) -> Motion:
@@ -528,7 +571,9 @@ def stand_up(params: MotionParams = MotionParams()) -> Motion:
     durations = jittered([0.6, 0.25, 0.6, 0.7, 0.5], params, rng)
     track = key_track(keys, durations, params.fps)
     heights = {"feet": 0.0, "seat": params.seat_height}
-    return _motion(*solve_root(body, regions, track, heights, params), params)
+    poses, trans = solve_root(body, regions, track, heights, params)
+    seated = _touching(body, regions.seat, poses, trans, params.seat_height)
+    return _motion(poses, trans, params, _contact_postures(track.posture, seated, "sitting", "crouching"))
 
 
 def get_up(params: MotionParams = MotionParams()) -> Motion:
@@ -546,7 +591,7 @@ def get_up(params: MotionParams = MotionParams()) -> Motion:
     progress[:on_bed] = minimum_jerk(np.linspace(-0.3, 1.5, on_bed))
     forward = np.array([np.cos(params.heading), np.sin(params.heading)])
     drift = 0.35 * progress[:, None] * forward[None]
-    return _motion(*solve_root(body, regions, track, heights, params, drift), params)
+    return _motion(*solve_root(body, regions, track, heights, params, drift), params, track.posture)
 
 
 def _squat_key(pitch: float, hip: float, knee: float, arms: float = 20.0) -> Key:
@@ -555,7 +600,7 @@ def _squat_key(pitch: float, hip: float, knee: float, arms: float = 20.0) -> Key
     set_legs_flat(body, hip=hip, knee=knee, pitch=pitch)
     set_spine(body, flex=8.0, head=-8.0)
     set_arms_rest(body, swing_l=arms, swing_r=arms, elbow=25)
-    return Key(body, pitch=pitch)
+    return Key(body, pitch=pitch, posture="crouching")
 
 
 def crouch(params: MotionParams = MotionParams()) -> Motion:
@@ -565,7 +610,7 @@ def crouch(params: MotionParams = MotionParams()) -> Motion:
     keys = [standing(), standing(), _squat_key(25.0, 70.0, 70.0), low, low, standing(), standing()]
     durations = jittered([0.4, 0.5, 0.5, 0.8, 0.8, 0.4], params, rng)
     track = key_track(keys, durations, params.fps)
-    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params, track.posture)
 
 
 def jump(params: MotionParams = MotionParams(), height: float = 0.22) -> Motion:
@@ -587,7 +632,9 @@ def jump(params: MotionParams = MotionParams(), height: float = 0.22) -> Motion:
     takeoff = sum(counts[:3])
     s = np.arange(counts[3]) / counts[3]
     trans[takeoff : takeoff + counts[3], 2] += (4.0 * height * s * (1.0 - s)).astype(np.float32)
-    return _motion(poses, trans, params)
+    postures = list(track.posture)
+    postures[takeoff : takeoff + counts[3]] = ["airborne"] * counts[3]
+    return _motion(poses, trans, params, postures)
 
 
 def idle(params: MotionParams = MotionParams()) -> Motion:
@@ -601,7 +648,7 @@ def idle(params: MotionParams = MotionParams()) -> Motion:
         keys.append(replace(key, yaw=rng.uniform(-10.0, 10.0)))
     durations = jittered([0.8, 0.7, 0.9, 0.6], params, rng)
     track = key_track(keys, durations, params.fps)
-    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params)
+    return _motion(*solve_root(body, regions, track, {"feet": 0.0}, params), params, track.posture)
 
 
 def sequence(first: Motion, second: Motion) -> Motion:
@@ -611,6 +658,7 @@ def sequence(first: Motion, second: Motion) -> Motion:
     return replace(
         first, poses=np.concatenate((first.poses, second.poses[1:])),
         trans=np.concatenate((first.trans, second.trans[1:] + shift)),
+        postures=first.postures + second.postures[1:],
     )
 
 
@@ -631,6 +679,68 @@ def walk_then_reach(params: MotionParams = MotionParams(), turn: float = 20.0) -
     return sequence(walked, reach(replace(params, heading=params.heading + np.radians(turn))))
 
 
+def sit_high(params: MotionParams = MotionParams(), tuck: float = 20.0) -> Motion:
+    """Perch on a high seat of ``seat_height`` (a bar stool) from standing: thighs level on the seat, shins
+    hanging, then the feet drawn back by ``tuck`` degrees onto a footrest, and stay seated."""
+    body, regions, rng = _setup(params)
+    dangling = replace(seated(shin_tilt=0.0), support="seat")
+    on_footrest = replace(seated(shin_tilt=-tuck), support="seat")
+    keys = [standing(), standing(), dangling, on_footrest, on_footrest]
+    durations = jittered([0.4, 0.8, 0.6, 1.2], params, rng)
+    track = key_track(keys, durations, params.fps)
+    heights = {"feet": 0.0, "seat": params.seat_height}
+    # Perched, the body shifts back onto the seat, so that it stood clear of the seat's edge before.
+    counts = [max(int(round(d * params.fps)), 1) for d in durations]
+    progress = np.zeros(len(track.body))
+    progress[sum(counts[:2]):] = minimum_jerk(np.linspace(0.0, 1.0, len(track.body) - sum(counts[:2])) * 2.0)
+    backward = -np.array([np.cos(params.heading), np.sin(params.heading)])
+    poses, trans = solve_root(body, regions, track, heights, params, PERCH_SHIFT * progress[:, None] * backward)
+    # A small hop up onto the seat: the thighs pass over its front edge instead of through it.
+    perch = np.arange(counts[0], counts[0] + counts[1])
+    trans[perch, 2] += (PERCH_HOP * np.sin(np.pi * (perch - counts[0]) / counts[1])).astype(np.float32)
+    perched = _touching(body, regions.seat, poses, trans, params.seat_height)
+    soles = np.concatenate((regions.soles["l"], regions.soles["r"]))
+    grounded = _touching(body, soles, poses, trans, 0.0)
+    postures = _contact_postures(track.posture, perched, "sitting", "standing")
+    return _motion(poses, trans, params, _contact_postures(postures, grounded, "standing", "airborne"))
+
+
+def sit_still(params: MotionParams = MotionParams(), seconds: float = 5.0) -> Motion:
+    """Seated from the first frame to the last with the feet on the floor, shifting a little: looking around,
+    moving the arms, leaning (as a seated mocap take)."""
+    body, regions, rng = _setup(params)
+    base = seated_for_height(body, regions, params.seat_height)
+    keys = []
+    for _ in range(6):
+        key = base.body.copy()
+        set_arms_rest(key, swing_l=rng.uniform(10, 45), swing_r=rng.uniform(10, 45), elbow=rng.uniform(30, 70))
+        set_spine(key, flex=rng.uniform(0.0, 12.0))
+        key[HEAD] = rotvec(x=rng.uniform(-10, 15), y=rng.uniform(-35, 35))
+        keys.append(replace(base, body=key))
+    durations = jittered([seconds / 5] * 5, params, rng)
+    track = key_track(keys, durations, params.fps)
+    return _motion(*solve_root(body, regions, track, {"seat": params.seat_height}, params), params, track.posture)
+
+
+def lie_still(params: MotionParams = MotionParams(), seconds: float = 4.0) -> Motion:
+    """Lying on the back on a bed of ``bed_height`` from the first frame to the last, moving a little."""
+    body, regions, rng = _setup(params)
+    keys = []
+    for _ in range(5):
+        key = _supine_key()
+        set_arms_rest(key.body, swing_l=rng.uniform(-5, 30), swing_r=rng.uniform(-5, 30), elbow=rng.uniform(5, 40))
+        key.body[HEAD] = rotvec(x=rng.uniform(0, 20), y=rng.uniform(-30, 30))
+        keys.append(key)
+    durations = jittered([seconds / 4] * 4, params, rng)
+    track = key_track(keys, durations, params.fps)
+    return _motion(*solve_root(body, regions, track, {"lying": params.bed_height}, params), params, track.posture)
+
+
+def sit_stand_walk(params: MotionParams = MotionParams(), steps: float = 4.0) -> Motion:
+    """Sit down on a seat, stand up again and walk away from it, straight ahead."""
+    return sequence(sit_then_stand(params), walk(params, steps=steps, turn=0.0))
+
+
 MOTIONS: dict[str, Callable[[MotionParams], Motion]] = {
     "walk": walk,
     "sit_down": sit_down,
@@ -644,4 +754,8 @@ MOTIONS: dict[str, Callable[[MotionParams], Motion]] = {
     "walk_then_sit": walk_then_sit,
     "sit_then_stand": sit_then_stand,
     "walk_then_reach": walk_then_reach,
+    "sit_high": sit_high,
+    "sit_still": sit_still,
+    "lie_still": lie_still,
+    "sit_stand_walk": sit_stand_walk,
 }

@@ -72,7 +72,7 @@ def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):
     assert set(record["candidates"][0]) == {"translation", "yaw_deg", "energy"}
     assert record["candidates"][0]["energy"] == record["energy"]
     assert set(record["weights"]) == {"K_g", "K_a", "used"} and len(record["weights"]["used"]) == frames
-    assert set(record["metrics"]) == {"non_collision", "contact", "semantic_match", "foot_floor"}
+    assert set(record["metrics"]) == {"non_collision", "contact", "semantic_match", "foot_floor", "pass_through"}
     assert set(record["timings_s"]) == {"load", "interactions", "keyframes", "search", "refine", "total"}
     placed = np.load(out_npz)
     assert set(placed.files) == {"vertices", "faces", "frames"}

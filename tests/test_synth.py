@@ -112,4 +112,4 @@ def test_demo_clips_match_the_generator(tmp_path: Path) -> None:
     motion.save(tmp_path / "reach.npz")
     committed = np.load(CLIPS / "reach_table.npz")
     assert np.allclose(np.load(tmp_path / "reach.npz")["poses"], committed["poses"], atol=1e-5)
-    assert float(committed["mocap_frame_rate"]) == 30.0 and 60 <= len(committed["poses"]) <= 120
+    assert float(committed["mocap_frame_rate"]) == 30.0 and 60 <= len(committed["poses"]) <= 150

@@ -64,14 +64,17 @@ def save_clip_npz(
     betas: np.ndarray,
     fps: float,
     gender: str = "neutral",
+    extra: dict[str, np.ndarray] | None = None,
 ) -> None:
-    """Write an AMASS-layout SMPL-X .npz atomically (a temporary file renamed into place)."""
+    """Write an AMASS-layout SMPL-X .npz atomically (a temporary file renamed into place); ``extra`` arrays
+    are stored beside the AMASS keys (readers ignore keys they do not know)."""
     arrays = {
         "poses": np.asarray(poses, np.float32),
         "trans": np.asarray(trans, np.float32),
         "betas": np.asarray(betas, np.float32),
         "mocap_frame_rate": np.float64(fps),
         "gender": np.array(gender),
+        **(extra or {}),
     }
     _write_atomically(path, arrays)
 

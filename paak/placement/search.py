@@ -16,6 +16,7 @@ import torch
 from scipy import ndimage
 
 from paak.placement.adam import Adam
+from paak.placement.anchors import ContactTarget, support_points
 from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
 from paak.scene import Scene
 
@@ -36,10 +37,13 @@ class SearchSettings:
     coarse_frames: int = 8
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
     coarse_contacts: int = 96  # contact vertices kept in the coarse pass
+    coarse_bone_stride: int = 2  # every second point along the bones in the coarse pass (5 cm apart)
     refine_frames: int = 16
     refine_vertices: int = 256
     refine_contacts: int = 256
-    local_leaders: int = 40  # grid candidates whose neighbourhood is scored at half steps
+    local_leaders: int = 40  # candidates whose neighbourhood is scored at half steps
+    anchored_leaders: int = 10  # object-anchored candidates among them, at least
+    anchored_seeds: int = 4  # object-anchored candidates among the seeds, at least (when there are any)
     learning_rate: float = 0.02
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
@@ -105,6 +109,19 @@ def systematic_frames(weights: np.ndarray, count: int) -> tuple[np.ndarray, np.n
     return unique, repeats * cumulative[-1] / count
 
 
+def frame_subset(terms: ObjectiveTerms, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames [F] for a cheaper pass with the affordance and collision weights [F] they carry.
+
+    The frames are drawn systematically from the sum of both weights (every frame has at least the collision
+    floor, keyframes more), and each term's weight is divided by that mixture (importance sampling), so both
+    weighted sums are estimated from one set of ``count`` frames."""
+    afford, collide = terms.weights.numpy().astype(np.float64), terms.collision_weights.numpy().astype(np.float64)
+    mixture = afford + collide
+    frames, carried = systematic_frames(mixture, count)
+    share = carried / mixture[frames]
+    return frames, afford[frames] * share, collide[frames] * share
+
+
 def floor_under_furniture(floor_height: np.ndarray, cell: float) -> np.ndarray:
     """Floor heights with columns under furniture (NaN there) filled from the nearest free floor.
 
@@ -116,11 +133,9 @@ def floor_under_furniture(floor_height: np.ndarray, cell: float) -> np.ndarray:
     return np.where(distance * cell <= FURNITURE_REACH, filled, np.nan)
 
 
-def candidate_positions(scene: Scene, step: float, rng: np.random.Generator) -> np.ndarray:
-    """[P, 3] positions over the floor (x, y, floor height) on a grid with a seeded phase."""
-    if not np.isfinite(scene.floor_height).any():
-        raise ValueError("the scene has no floor to place a clip on")
-    heights = floor_under_furniture(scene.floor_height, scene.cell)
+def candidate_positions(heights: np.ndarray, scene: Scene, step: float, rng: np.random.Generator) -> np.ndarray:
+    """[P, 3] positions over the floor (x, y, floor height) on a grid with a seeded phase; ``heights`` is
+    ``floor_under_furniture`` of the scene."""
     valid = np.isfinite(heights)
     ix, iy = np.nonzero(valid)
     xy = scene.origin[:2] + np.stack([ix, iy], axis=-1) * scene.cell
@@ -129,11 +144,37 @@ def candidate_positions(scene: Scene, step: float, rng: np.random.Generator) -> 
     gx = np.arange(lo[0] + phase[0], hi[0], step)
     gy = np.arange(lo[1] + phase[1], hi[1], step)
     grid = np.stack(np.meshgrid(gx, gy, indexing="ij"), axis=-1).reshape(-1, 2)
-    cells = np.round((grid - scene.origin[:2]) / scene.cell).astype(int)
-    cells = np.clip(cells, 0, np.array(heights.shape) - 1)
-    z = heights[cells[:, 0], cells[:, 1]]
+    z = _height_at(heights, scene, grid)
     keep = np.isfinite(z)
     return np.concatenate([grid[keep], z[keep, None]], axis=-1)
+
+
+def _height_at(heights: np.ndarray, scene: Scene, xy: np.ndarray) -> np.ndarray:
+    """Nearest-column value [N] of a per-column map [X, Y] at world xy [N, 2] (NaN off the grid)."""
+    cells = np.round((xy - scene.origin[:2]) / scene.cell).astype(int)
+    off = ((cells < 0) | (cells >= np.array(heights.shape))).any(axis=1)
+    cells = np.clip(cells, 0, np.array(heights.shape) - 1)
+    return np.where(off, np.nan, heights[cells[:, 0], cells[:, 1]])
+
+
+def anchored_candidates(scene: Scene, heights: np.ndarray, targets: list[ContactTarget], yaws: np.ndarray,
+                        clip_floor: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Translations [A, 3] and yaws [A] that put each contact target's centroid on the support points of the
+    objects that can carry it, at every yaw, with the clip floor on the floor those objects stand on."""
+    translations, turns = [], []
+    for target in targets:
+        points = support_points(scene.mesh, target, lambda xy: _height_at(heights, scene, xy), rng)
+        floor = _height_at(heights, scene, points[:, :2])
+        points = points[np.isfinite(floor)]
+        floor = floor[np.isfinite(floor)]
+        yaw = np.tile(yaws, len(points))
+        at = np.repeat(points[:, :2], len(yaws), axis=0)
+        z = np.repeat(floor, len(yaws)) - clip_floor
+        translations.append(np.concatenate([at - _rotate_xy(target.centroid, yaw), z[:, None]], axis=1))
+        turns.append(yaw)
+    if not translations:
+        return np.zeros((0, 3)), np.zeros(0)
+    return np.concatenate(translations), np.concatenate(turns)
 
 
 def _distinct(order: np.ndarray, xy: np.ndarray, yaw: np.ndarray, settings: SearchSettings, count: int) -> list[int]:
@@ -156,11 +197,13 @@ def search(
     terms: ObjectiveTerms,
     anchor: np.ndarray,
     clip_floor: float,
+    targets: list[ContactTarget] | None = None,
     settings: SearchSettings | None = None,
     progress: Callable[[Progress], None] | None = None,
     cancel: Callable[[], bool] | None = None,
 ) -> SearchResult:
-    """Place the body: ``anchor`` (clip xy) lands on candidate positions, ``clip_floor`` on the floor."""
+    """Place the body: ``anchor`` (clip xy) lands on grid positions, each contact target's centroid on the
+    objects that can carry it, ``clip_floor`` on the floor; the best distinct candidates are refined."""
     settings = settings or SearchSettings()
     started = time.perf_counter()
     torch.manual_seed(settings.seed)
@@ -169,17 +212,29 @@ def search(
     report = progress or (lambda _: None)
     cancelled = cancel or (lambda: False)
 
-    positions = candidate_positions(scene, settings.grid_step, rng)
+    if not np.isfinite(scene.floor_height).any():
+        raise ValueError("the scene has no floor to place a clip on")
+    heights = floor_under_furniture(scene.floor_height, scene.cell)
+    positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
-    frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.coarse_frames)
-    coarse = terms.select(frames, frame_weights, settings.coarse_vertices, settings.coarse_contacts)
+    frames, afford, collide = frame_subset(terms, settings.coarse_frames)
+    coarse = terms.select(frames, afford, collide, settings.coarse_vertices, settings.coarse_contacts,
+                          settings.coarse_bone_stride)
     grid_yaws = np.tile(yaws, len(positions))
     grid_positions = np.repeat(positions, len(yaws), axis=0)
     grid_translations = np.concatenate([grid_positions[:, :2] - _rotate_xy(anchor, grid_yaws),
                                         grid_positions[:, 2:] - clip_floor], axis=1)
-    energies = _score(field_, coarse, grid_translations, grid_yaws, report, cancelled, 0)
+    object_translations, object_yaws = anchored_candidates(scene, heights, targets or [], yaws, clip_floor, rng)
+    first_translations = np.concatenate([grid_translations, object_translations])
+    first_yaws = np.concatenate([grid_yaws, object_yaws])
+    anchored = np.arange(len(first_yaws)) >= len(grid_yaws)
+    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0)
     order = np.argsort(energies, kind="stable")
-    leaders = _distinct(order, grid_positions[:, :2], grid_yaws, settings, settings.local_leaders)
+    pelvis_xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
+    leaders = _distinct(order, pelvis_xy, first_yaws, settings, settings.local_leaders)
+    anchored_order = order[anchored[order]]
+    leaders = list(dict.fromkeys(leaders + _distinct(anchored_order, pelvis_xy, first_yaws, settings,
+                                                      settings.anchored_leaders)))
 
     # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
     # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
@@ -187,18 +242,18 @@ def search(
     offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
                        axis=-1).reshape(-1, 3)
     moves = np.pad(offsets[:, :2], ((0, 0), (0, 1)))
-    local_translations = (grid_translations[leaders][:, None, :] + moves[None]).reshape(-1, 3)
-    local_yaws = (grid_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
-    # A yaw change turns the anchor too: keep the anchor where the grid put it.
-    local_translations += _anchor_shift(anchor, np.repeat(grid_yaws[leaders], len(offsets)), local_yaws)
-    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(grid_yaws))
-    total = len(grid_yaws) + len(local_yaws)
-    all_translations = np.concatenate([grid_translations, local_translations])
-    all_yaws = np.concatenate([grid_yaws, local_yaws])
+    local_translations = (first_translations[leaders][:, None, :] + moves[None]).reshape(-1, 3)
+    local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
+    # A yaw change turns the anchor too: keep the anchor where the first pass put it.
+    local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
+    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws))
+    total = len(first_yaws) + len(local_yaws)
+    all_translations = np.concatenate([first_translations, local_translations])
+    all_yaws = np.concatenate([first_yaws, local_yaws])
     all_energies = np.concatenate([energies, local_energies])
-    anchors_xy = all_translations[:, :2] + _rotate_xy(anchor, all_yaws)
-    order = np.argsort(all_energies, kind="stable")
-    seeds = _distinct(order, anchors_xy, all_yaws, settings, settings.seeds)
+    all_anchored = np.concatenate([anchored, np.repeat(anchored[leaders], len(offsets))])
+    seeds = _seeds(all_translations[:, :2] + _rotate_xy(anchor, all_yaws), all_yaws, all_energies, all_anchored,
+                   settings)
     initial = [(all_translations[i], float(all_yaws[i])) for i in seeds]
     scored = time.perf_counter()
     refined = refine(field_, terms, initial, settings, report, cancelled, total)
@@ -208,6 +263,17 @@ def search(
         candidates=refined,
         timings_s={"search": scored - started, "refine": finished - scored},
     )
+
+
+def _seeds(xy: np.ndarray, yaws: np.ndarray, energies: np.ndarray, anchored: np.ndarray,
+           settings: SearchSettings) -> list[int]:
+    """The candidates to refine: the best distinct object-anchored ones (up to ``anchored_seeds``), then the
+    best distinct of all. An anchored candidate may start worse than a grid one and refine better: a seat
+    10 cm off costs more than an open floor before the refinement slides it onto the seat."""
+    order = np.argsort(energies, kind="stable")
+    reserved = _distinct(order[anchored[order]], xy, yaws, settings, settings.anchored_seeds)
+    chosen = _distinct(np.concatenate([reserved, order]).astype(np.int64), xy, yaws, settings, settings.seeds)
+    return chosen
 
 
 def _rotate_xy(anchor: np.ndarray, yaws: np.ndarray) -> np.ndarray:
@@ -266,8 +332,8 @@ def refine(
     total: int,
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
-    frames, frame_weights = systematic_frames(terms.weights.numpy(), settings.refine_frames)
-    subset = terms.select(frames, frame_weights, settings.refine_vertices, settings.refine_contacts)
+    frames, afford, collide = frame_subset(terms, settings.refine_frames)
+    subset = terms.select(frames, afford, collide, settings.refine_vertices, settings.refine_contacts)
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
     optimiser = Adam([translation, yaw], lr=settings.learning_rate)

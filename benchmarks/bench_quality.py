@@ -1,0 +1,88 @@
+"""Placement quality on the validation set (rooms and clips nobody tuned on), judged apart from the objective.
+
+Run: .venv/bin/python benchmarks/bench_quality.py [--methods uniform geometric active] [--cases PATTERN]
+     [--json OUT.json]
+
+Every case of resources/validation/cases.json (a clip of resources/validation/clips/ in a room of
+resources/rooms/) is placed with each method and judged by ``paak.validation`` on the meshes (Open3D
+closest points and ray casts, libigl winding numbers): success (every part of the case's rule holds),
+the metrics' non-collision and pass-through, the judge's touch share (the worst required touch), its
+collision-free share of frames, the placement time (search, refinement and metrics; grids cached), and
+what failed. Then the totals per method and the interaction estimate's posture confusion on the clips
+against their authored postures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from paak.interaction import POSTURE_INDEX, POSTURES
+from paak.io.scenes import load_scene_mesh
+from paak.pipeline import prepare_clip, run_placement, weigh
+from paak.posture_training import confusion_markdown
+from paak.scene import load_scene
+from paak.validation import MeshJudge, authored_postures, judge, load_cases
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", nargs="+", default=["uniform", "geometric", "active"])
+    parser.add_argument("--cases", default="*", help="fnmatch pattern over room/clip names")
+    parser.add_argument("--json", help="write every row here")
+    args = parser.parse_args()
+    cases = [case for case in load_cases() if fnmatch.fnmatch(case.name, args.cases)]
+    scenes, judges, clips, rows = {}, {}, {}, []
+    print(f"{'case':<28} {'method':<10} {'success':>7} {'non-coll':>8} {'pass-thr':>8} {'touch':>6} "
+          f"{'coll-free':>9} {'time':>6}  failed")
+    for case in cases:
+        if case.room not in scenes:
+            scenes[case.room] = load_scene(case.room)
+            judges[case.room] = MeshJudge(load_scene_mesh(case.room))
+        if case.clip not in clips:
+            clips[case.clip] = prepare_clip(case.clip)
+        scene, prepared = scenes[case.room], clips[case.clip]
+        postures = authored_postures(case.clip, prepared.clip.source_frames)
+        for method in args.methods:
+            started = time.perf_counter()
+            outcome = run_placement(scene, prepared, weigh(prepared, method))
+            seconds = time.perf_counter() - started
+            verdict = judge(judges[case.room], prepared.body, outcome.transform, postures, case.rule)
+            m = outcome.metrics
+            row = {"case": case.name, "method": method, "success": verdict.success,
+                   "non_collision": m.non_collision, "pass_through": m.pass_through, "touch": verdict.touch,
+                   "collision_free": verdict.collision_free, "judge_pass_through_frames": verdict.pass_through_frames,
+                   "worst_depth_m": verdict.worst_depth, "time_s": seconds, "failed": list(verdict.reasons),
+                   "transform": outcome.transform.tolist()}
+            rows.append(row)
+            print(f"{case.name:<28} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
+                  f"{m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} {seconds:>6.2f}  "
+                  f"{'; '.join(verdict.reasons)}", flush=True)
+    print()
+    print(f"{'method':<10} {'success':>9} {'non-coll':>8} {'pass-thr':>8} {'touch':>6} {'coll-free':>9} "
+          f"{'time':>6}  pass-through on successes")
+    for method in args.methods:
+        mine = [row for row in rows if row["method"] == method]
+        won = [row for row in mine if row["success"]]
+        print(f"{method:<10} {len(won):>3}/{len(mine):<3} {np.mean([r['non_collision'] for r in mine]):>10.3f} "
+              f"{np.mean([r['pass_through'] for r in mine]):>8.3f} {np.mean([r['touch'] for r in mine]):>6.2f} "
+              f"{np.mean([r['collision_free'] for r in mine]):>9.2f} {np.mean([r['time_s'] for r in mine]):>6.2f}  "
+              f"{max([r['pass_through'] for r in won], default=0.0):.3f}")
+    table = np.zeros((len(POSTURES), len(POSTURES)), np.int64)
+    for path, prepared in clips.items():
+        truth = authored_postures(path, prepared.clip.source_frames)
+        np.add.at(table, ([POSTURE_INDEX[name] for name in truth], prepared.interactions.posture), 1)
+    print()
+    print(f"posture confusion on the {len(clips)} validation clips (authored rows, estimated columns):")
+    print(confusion_markdown(table))
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""Bones through scene surfaces, tested exactly on the scene's triangles (design 4.5, ``pass_through``).
+
+A bone passes through when it crosses a scene triangle and reaches at least ``PASS_MARGIN`` past it on
+both sides: a shin through a chair's backrest, a forearm through an armrest, a thigh through a bed frame.
+The grids cannot see a 2 cm board at 2 cm cells reliably, so this test casts rays along the bones
+against the triangles themselves (Open3D, imported on first use: it costs about 1.5 s).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from paak.body.bones import bone_segments
+from paak.io.scenes import SceneMesh
+
+PASS_MARGIN = 0.025  # metres a bone must reach past a surface on both sides
+
+_raycasters: dict[str, object] = {}
+
+
+def _raycaster(mesh: SceneMesh):  # noqa: ANN202 (an Open3D RaycastingScene)
+    """Open3D's ray queries over the scene's triangles, kept per mesh (one scene at a time in practice)."""
+    key = mesh.digest
+    if key not in _raycasters:
+        import open3d as o3d
+
+        raycaster = o3d.t.geometry.RaycastingScene()
+        raycaster.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)),
+                                o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+        _raycasters.clear()
+        _raycasters[key] = raycaster
+    return _raycasters[key]
+
+
+def segments_through(mesh: SceneMesh, starts: np.ndarray, ends: np.ndarray, margin: float = PASS_MARGIN) -> np.ndarray:
+    """Whether each segment (starts, ends [N, 3] world) crosses a triangle with ``margin`` to spare at both ends."""
+    import open3d as o3d
+
+    starts = np.asarray(starts, np.float64).reshape(-1, 3)
+    direction = np.asarray(ends, np.float64).reshape(-1, 3) - starts
+    length = np.linalg.norm(direction, axis=1)
+    through = np.zeros(len(starts), bool)
+    long_enough = np.flatnonzero(length > 2 * margin)
+    if len(long_enough) == 0 or len(mesh.faces) == 0:
+        return through
+    unit = direction[long_enough] / length[long_enough, None]
+    rays = np.concatenate([starts[long_enough], unit], axis=1).astype(np.float32)
+    hits = _raycaster(mesh).list_intersections(o3d.core.Tensor(rays))
+    ray = hits["ray_ids"].numpy().astype(np.int64)
+    t = hits["t_hit"].numpy()
+    inner = (t >= margin) & (t <= length[long_enough][ray] - margin)
+    through[long_enough[np.unique(ray[inner])]] = True
+    return through
+
+
+def pass_through_frames(mesh: SceneMesh, joints: np.ndarray) -> np.ndarray:
+    """[T] whether any bone of the posed skeleton (joints [T, 22, 3], world) passes through a surface."""
+    starts, ends = bone_segments(np.asarray(joints))
+    frames, bones = starts.shape[:2]
+    return segments_through(mesh, starts.reshape(-1, 3), ends.reshape(-1, 3)).reshape(frames, bones).any(axis=1)

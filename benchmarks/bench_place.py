@@ -39,7 +39,8 @@ def main() -> None:
     scene = load_scene(DEMO_SCENE)
     print(f"scene grids {scene.sdf.shape} ready in {time.perf_counter() - started:.2f} s")
     header = (f"{'clip':<12} {'method':<10} {'frames':>6} {'prepare':>8} {'weights':>7} {'first':>6} {'search':>7} "
-              f"{'refine':>7} {'metrics':>7} {'total':>6} {'non-coll':>8} {'contact':>7} {'semantic':>8} {'foot':>5}  "
+              f"{'refine':>7} {'metrics':>7} {'total':>6} {'non-coll':>8} {'contact':>7} {'semantic':>8} {'foot':>5} "
+              f"{'pass':>5}  "
               f"where")
     print(header)
     for name in CLIPS:
@@ -65,7 +66,8 @@ def main() -> None:
             print(f"{name:<12} {method:<10} {prepared.clip.num_frames:>6} {prepare:>8.2f} {placing - weighed:>7.2f} "
                   f"{first[0]:>6.2f} {outcome.timings_s['search']:>7.2f} {outcome.timings_s['refine']:>7.2f} "
                   f"{metrics:>7.2f} {total:>6.2f} "
-                  f"{m.non_collision:>8.3f} {m.contact:>7.3f} {m.semantic_match:>8.3f} {m.foot_floor:>5.2f}  "
+                  f"{m.non_collision:>8.3f} {m.contact:>7.3f} {m.semantic_match:>8.3f} {m.foot_floor:>5.2f} "
+                  f"{m.pass_through:>5.2f}  "
                   f"{where}")
 
 

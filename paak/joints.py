@@ -39,12 +39,3 @@ BODY_JOINT_PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9
 # The SMPL-X pose vector's body part (``poses[:, 3:66]``) holds joints 1..21 in this order.
 BODY_POSE_JOINTS: tuple[str, ...] = BODY_JOINT_NAMES[1:]
 
-
-def joint(name: str) -> int:
-    """Index of a body joint by its SMPL-X name (``KeyError`` naming the joint if it is not one)."""
-    return JOINT[name]
-
-
-def side(name: str, which: str) -> str:
-    """``side("knee", "l")`` -> ``"left_knee"``."""
-    return f"{'left' if which == 'l' else 'right'}_{name}"

@@ -15,10 +15,10 @@ from paak.io.scenes import SceneMesh
 
 PASS_MARGIN = 0.025  # metres a bone must reach past a surface on both sides
 
-_raycasters: dict[str, object] = {}
+_raycasters: dict[str, object] = {}  # mesh digest -> Open3D RaycastingScene
 
 
-def _raycaster(mesh: SceneMesh):  # noqa: ANN202 (an Open3D RaycastingScene)
+def _raycaster(mesh: SceneMesh) -> object:
     """Open3D's ray queries over the scene's triangles, kept per mesh (one scene at a time in practice)."""
     key = mesh.digest
     if key not in _raycasters:

@@ -26,7 +26,7 @@ from paak.io.scenes import SceneMesh
 from paak.passthrough import PASS_MARGIN
 from paak.transforms import transform_points
 
-TOUCH_DISTANCE = 0.03  # metres from a region vertex to a surface that counts as touching it
+TOUCH_DISTANCE = 0.04  # metres from a region vertex to a surface that counts as touching it (a cushion gives)
 REGION_BAND = 0.02  # a region's touching vertices: within this of its lowest vertex in the frame
 TOUCH_SHARE = 0.3  # of a region's touching vertices that must be on an accepted surface
 FLOOR_DISTANCE = 0.03

@@ -28,6 +28,7 @@ from app.project import read_project  # noqa: E402
 from app.window import MainWindow  # noqa: E402
 from paak.errors import InputError  # noqa: E402
 from paak.keyframes import geometric_weights  # noqa: E402
+from paak.metrics import Metrics  # noqa: E402
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,6 +172,23 @@ def test_choosing_a_candidate_updates_metrics(qtbot, window):
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)
     window.panel.candidates.setCurrentRow(0)
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)
+
+
+def test_metrics_panel_shows_pass_through_and_warns(window):
+    model = window.model
+    saved = model.metrics
+    try:
+        model.metrics = Metrics(non_collision=0.97, contact=1.0, semantic_match=0.9, foot_floor=1.0, pass_through=0.25)
+        model.metricsChanged.emit()
+        text = window.panel.metrics.text()
+        assert "Pass-through: 0.250" in text and "passes through furniture in 25% of the frames" in text
+        model.metrics = dataclasses.replace(model.metrics, pass_through=0.0)
+        model.metricsChanged.emit()
+        assert "Pass-through: 0.000" in window.panel.metrics.text()
+        assert "passes through" not in window.panel.metrics.text()
+    finally:
+        model.metrics = saved
+        model.metricsChanged.emit()
 
 
 def test_pin_changes_weights_and_undo_restores(window):

@@ -9,6 +9,7 @@ whose height above the floor matches the clip's contact height (a 0.75 m seat go
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,7 +57,8 @@ def contact_targets(vertices: np.ndarray, contact: np.ndarray, class_probs: np.n
     return sorted(targets, key=lambda target: -target.share)
 
 
-def support_points(mesh: SceneMesh, target: ContactTarget, floor_at, rng: np.random.Generator) -> np.ndarray:  # noqa: ANN001
+def support_points(mesh: SceneMesh, target: ContactTarget, floor_at: Callable[[np.ndarray], np.ndarray],
+                   rng: np.random.Generator) -> np.ndarray:
     """Anchor points [K, 3] (world) on the up-facing surfaces of objects that can carry ``target``.
 
     ``floor_at(xy [N, 2]) -> [N]`` gives the floor height an object stands on (NaN where unknown)."""
@@ -93,7 +95,7 @@ def support_points(mesh: SceneMesh, target: ContactTarget, floor_at, rng: np.ran
     return points[order[first]]
 
 
-def _object_floor(objects: np.ndarray, points: np.ndarray, floor_at) -> np.ndarray:  # noqa: ANN001
+def _object_floor(objects: np.ndarray, points: np.ndarray, floor_at: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """The floor height [N] under each point's object: the median floor at that object's points."""
     floor = floor_at(points[:, :2])
     result = np.zeros(len(points))

@@ -6,8 +6,10 @@ import sys
 
 from PySide6.QtWidgets import QFileDialog, QMessageBox, QWidget
 
-SCENE_FILTER = "Scenes (*.glb *.gltf *.ply *.obj);;All files (*)"
-CLIP_FILTER = "Clips (*.npz);;All files (*)"
+from paak.io.formats import file_filter
+
+SCENE_FILTER = file_filter("scene")
+CLIP_FILTER = file_filter("clip")
 PROJECT_FILTER = "PAAK Studio projects (*.paak.json *.json);;All files (*)"
 GLB_FILTER = "glTF binary (*.glb)"
 

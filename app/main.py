@@ -15,13 +15,15 @@ from pathlib import Path
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
     from paak import __version__
+    from paak.io.formats import suffix_list
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # here: a light module for the render process to re-import
 
     parser = argparse.ArgumentParser(prog="paak-studio", description="PAAK Studio: place animations in 3D scenes.")
     parser.add_argument("--version", action="version", version=f"paak-studio {__version__}")
     parser.add_argument("scene", nargs="?", default=str(DEMO_SCENE),
-                        help="scene file (.glb .gltf .ply .obj) or a project (.json); default: the demo room")
-    parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP), help="clip file (.npz); default: the demo clip")
+                        help=f"scene file ({suffix_list('scene')}) or a project (.json); default: the demo room")
+    parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP),
+                        help=f"clip file ({suffix_list('clip')}); default: the demo clip")
     parser.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the window and exit")
     parser.add_argument("--place", action="store_true", help="with --screenshot: run the placement first")
     parser.add_argument("--frame", type=int, help="with --screenshot: the frame to show (default: the top keyframe)")
@@ -62,17 +64,18 @@ def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
 
 def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: float = 600) -> int:  # noqa: ANN001
     """Wait for the inputs, optionally place, draw the frame and save the whole window; the exit status."""
+    from app.workers import LOADING, TaskKind
+
     model, errors = window.model, []
     model.error.connect(lambda title, message: errors.append(message))
-    loading = ("scene", "clip", "project", "weigh")
-    if not wait_until(lambda: errors or (model.scene and model.prepared and not any(map(model.busy, loading))),
+    if not wait_until(lambda: errors or (model.scene and model.prepared and not any(map(model.busy, LOADING))),
                       timeout_s) or errors:
         return 2
     if place:
         model.run_placement()
         if not wait_until(lambda: not model.placing, timeout_s) or not model.candidates:
             return 2
-        wait_until(lambda: not model.busy("metrics"), timeout_s)
+        wait_until(lambda: not model.busy(TaskKind.METRICS), timeout_s)
     top = (model.used >= 0.9 * model.used.max()).nonzero()[0]
     model.set_frame(int(top[-1]) if frame is None else frame)  # default: the end of the top keyframes
     serial = window.view.request()

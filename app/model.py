@@ -20,7 +20,7 @@ from PySide6.QtGui import QUndoCommand, QUndoStack
 
 from app.placement_process import PlacementProcess
 from app.project import Config, Project, read_project, write_project
-from app.workers import Task, TaskRunner
+from app.workers import Task, TaskKind, TaskRunner
 from paak.errors import InputError
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.keyframes.weights import KeyframeWeights, with_overrides
@@ -94,9 +94,9 @@ class StudioModel(QObject):
     placementStarted = Signal()
     placementProgress = Signal(object)  # paak.placement.Progress
     placementEnded = Signal(bool)  # True when a result arrived, False on cancel or failure
-    taskStarted = Signal(str, str)  # task name, label
-    taskProgress = Signal(str, float, str)  # task name, fraction, message
-    taskEnded = Signal(str)
+    taskStarted = Signal(str, str)  # TaskKind, label
+    taskProgress = Signal(str, float, str)  # TaskKind, fraction, message
+    taskEnded = Signal(str)  # TaskKind
     modifiedChanged = Signal(bool)
     projectSaved = Signal(str)
     exported = Signal(str)
@@ -147,9 +147,9 @@ class StudioModel(QObject):
         """Whether a placement search is running."""
         return self._placement is not None
 
-    def busy(self, name: str) -> bool:
-        """Whether a task of that name is running."""
-        return bool(self.runner.running(name))
+    def busy(self, kind: TaskKind) -> bool:
+        """Whether a task of that kind is running."""
+        return bool(self.runner.running(kind))
 
     def display_transform(self) -> np.ndarray:
         """Where the body is drawn: the live seed while searching, else the chosen candidate, else the clip frame."""
@@ -161,23 +161,23 @@ class StudioModel(QObject):
 
     # --- loading ---------------------------------------------------------------------------------
 
-    def _start(self, name: str, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:  # noqa: ANN001
-        """Run ``job`` in a worker; of several tasks of one name, only the last started one's result counts."""
+    def _start(self, kind: TaskKind, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:  # noqa: ANN001
+        """Run ``job`` in a worker; of several tasks of one kind, only the last started one's result counts."""
         def failed(error: Exception) -> None:
             self.error.emit(failure_title, describe(error))
 
         def latest_succeeded(result: object) -> None:
-            if self._latest.get(name) is task:
+            if self._latest.get(kind) is task:
                 succeeded(result)
 
-        self.taskStarted.emit(name, label)
-        task = self.runner.start(name, job, succeeded=latest_succeeded, failed=callbacks.pop("failed", failed),
-                                 ended=lambda: self.taskEnded.emit(name), **callbacks)
-        self._latest[name] = task
+        self.taskStarted.emit(kind, label)
+        task = self.runner.start(kind, job, succeeded=latest_succeeded, failed=callbacks.pop("failed", failed),
+                                 ended=lambda: self.taskEnded.emit(kind), **callbacks)
+        self._latest[kind] = task
         return task
 
-    def _progress(self, name: str):  # noqa: ANN202
-        return lambda payload: self.taskProgress.emit(name, *payload)
+    def _progress(self, kind: TaskKind):  # noqa: ANN202
+        return lambda payload: self.taskProgress.emit(kind, *payload)
 
     def open_scene(self, path: str | Path) -> Task:
         """Load a scene and its grids in a worker; on success it replaces the scene and clears the placement."""
@@ -186,8 +186,9 @@ class StudioModel(QObject):
         def job(report, cancelled):  # noqa: ANN001, ANN202
             return load_scene(path, progress=lambda fraction, message: report((fraction, message)))
 
-        return self._start("scene", f"Loading {Path(path).name}", job, lambda scene: self._set_scene(path, scene),
-                           "Cannot open scene", progressed=self._progress("scene"))
+        return self._start(TaskKind.SCENE, f"Loading {Path(path).name}", job,
+                           lambda scene: self._set_scene(path, scene), "Cannot open scene",
+                           progressed=self._progress(TaskKind.SCENE))
 
     def open_clip(self, path: str | Path) -> Task:
         """Prepare a clip and its weights in a worker; on success it replaces the clip, weights and placement."""
@@ -204,8 +205,8 @@ class StudioModel(QObject):
             if self.config != config:  # the method or a lambda changed while the clip was being prepared
                 self._reweigh(config)
 
-        return self._start("clip", f"Preparing {Path(path).name}", job, apply, "Cannot open clip",
-                           progressed=self._progress("clip"))
+        return self._start(TaskKind.CLIP, f"Preparing {Path(path).name}", job, apply, "Cannot open clip",
+                           progressed=self._progress(TaskKind.CLIP))
 
     def _set_scene(self, path: str, scene: Scene) -> None:
         self.cancel_placement()
@@ -267,7 +268,7 @@ class StudioModel(QObject):
                 self.undo_stack.push(SetWeights(self, self.used, weights.used, f"{config.method} weights",
                                                 methods=(before, (config, weights))))
 
-        self._start("weigh", f"Weighing frames ({config.method})", lambda report, cancelled:
+        self._start(TaskKind.WEIGH, f"Weighing frames ({config.method})", lambda report, cancelled:
                     weights_for(prepared, config), applied, "Cannot compute the weights")
 
     def _apply_method(self, config: Config, weights: KeyframeWeights) -> None:
@@ -356,7 +357,7 @@ class StudioModel(QObject):
             else:  # finished just as another scene or clip came in: it belongs to the old ones
                 self._placement_over(False)
 
-        self._placement = self._start("place", "Placing", job, placed, "Placement failed",
+        self._placement = self._start(TaskKind.PLACE, "Placing", job, placed, "Placement failed",
                                       progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
                                       failed=failed)
         self.placementStarted.emit()
@@ -417,7 +418,7 @@ class StudioModel(QObject):
                 self.metrics = metrics
                 self.metricsChanged.emit()
 
-        self._start("metrics", "Measuring", lambda report, cancelled: self.placer.measure(
+        self._start(TaskKind.METRICS, "Measuring", lambda report, cancelled: self.placer.measure(
             scene, prepared, candidate.transform), measured, "Cannot measure")
 
     # --- project and export ----------------------------------------------------------------------
@@ -477,8 +478,8 @@ class StudioModel(QObject):
             self.project_path = path
             self._set_modified(False)
 
-        return self._start("project", f"Opening {Path(path).name}", job, loaded, "Cannot open project",
-                           progressed=self._progress("project"))
+        return self._start(TaskKind.PROJECT, f"Opening {Path(path).name}", job, loaded, "Cannot open project",
+                           progressed=self._progress(TaskKind.PROJECT))
 
     def export_glb(self, path: str | Path) -> Task | None:
         """Write the scene with the body at the chosen placement (or the clip frame) as GLB, in a worker."""
@@ -493,7 +494,7 @@ class StudioModel(QObject):
             export_glb(path, scene_export_meshes(mesh), [PlacedBody(name, body, transform)])
             return path
 
-        return self._start("export", f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
+        return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
 
     def _set_modified(self, modified: bool) -> None:
         if modified != self.modified:

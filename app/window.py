@@ -26,10 +26,10 @@ from app.panel import PlacementPanel
 from app.project import SUFFIX, Config
 from app.timeline import Timeline
 from app.viewer import ViewWidget
+from app.workers import TaskKind
+from paak.io.formats import is_clip, is_scene, suffix_list
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 
-SCENE_SUFFIXES = {".glb", ".gltf", ".ply", ".obj"}
-CLIP_SUFFIXES = {".npz"}
 MAX_RECENT = 8
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
@@ -178,22 +178,21 @@ class MainWindow(QMainWindow):
 
     def open_path(self, path: str) -> None:
         """Open a scene, clip or project by its file type."""
-        name = Path(path).name.lower()
-        if name.endswith(".json"):
+        if path.lower().endswith(".json"):
             if not self._may_discard("opening another project"):
                 return
             self.model.open_project(path)
-        elif Path(name).suffix in SCENE_SUFFIXES:
+        elif is_scene(path):
             if self.model.candidates and not self._may_discard("replacing the scene"):
                 return
             self.model.open_scene(path)
-        elif Path(name).suffix in CLIP_SUFFIXES:
+        elif is_clip(path):
             if not self._may_discard("replacing the clip"):
                 return
             self.model.open_clip(path)
         else:
-            dialogs.show_error(self, "Cannot open file", f"{path}: not a scene (.glb .gltf .ply .obj), clip (.npz) "
-                                                         "or project (.json)")
+            dialogs.show_error(self, "Cannot open file", f"{path}: not a scene ({suffix_list('scene')}), "
+                                                         f"clip ({suffix_list('clip')}) or project (.json)")
             return
         self._remember(path)  # asked for, not yet loaded: a file that fails to load stays listed, as in most editors
 
@@ -240,7 +239,7 @@ class MainWindow(QMainWindow):
     # --- status and settings ---------------------------------------------------------------------
 
     def _task_started(self, name: str, label: str) -> None:
-        if name != "place":
+        if name != TaskKind.PLACE:
             self.task_label.setText(label)
             self.task_bar.setValue(0)
             self.task_bar.show()
@@ -250,7 +249,7 @@ class MainWindow(QMainWindow):
         self.task_label.setText(message)
 
     def _task_ended(self, name: str) -> None:
-        if not any(self.model.busy(other) for other in ("scene", "clip", "project", "export", "weigh", "metrics")):
+        if not any(self.model.busy(other) for other in TaskKind if other != TaskKind.PLACE):
             self.task_bar.hide()
             self.task_label.clear()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -14,6 +15,21 @@ from paak.placement import Cancelled
 Job = Callable[[Callable[[Any], None], Callable[[], bool]], Any]
 
 
+class TaskKind(enum.StrEnum):
+    """The kinds of background work; of several tasks of one kind only the last started one's result counts."""
+
+    SCENE = "scene"
+    CLIP = "clip"
+    PROJECT = "project"
+    WEIGH = "weigh"
+    PLACE = "place"
+    METRICS = "metrics"
+    EXPORT = "export"
+
+
+LOADING = (TaskKind.SCENE, TaskKind.CLIP, TaskKind.PROJECT, TaskKind.WEIGH)  # what a fresh window waits for
+
+
 class Task(QObject):
     """One job's handle in the GUI thread: its signals arrive queued from the worker."""
 
@@ -23,9 +39,9 @@ class Task(QObject):
     cancelled = Signal()
     ended = Signal()  # after any of the three above
 
-    def __init__(self, name: str) -> None:
+    def __init__(self, kind: TaskKind) -> None:
         super().__init__()
-        self.name = name
+        self.kind = kind
         self._cancel = threading.Event()
 
     def cancel(self) -> None:
@@ -67,11 +83,11 @@ class TaskRunner(QObject):
         self.pool.setMaxThreadCount(threads)
         self._running: set[Task] = set()
 
-    def start(self, name: str, job: Job, succeeded: Callable[[Any], None] | None = None,
+    def start(self, kind: TaskKind, job: Job, succeeded: Callable[[Any], None] | None = None,
               failed: Callable[[Exception], None] | None = None, progressed: Callable[[Any], None] | None = None,
               cancelled: Callable[[], None] | None = None, ended: Callable[[], None] | None = None) -> Task:
         """Run ``job`` in the pool with the callbacks (called in the GUI thread) connected first."""
-        task = Task(name)
+        task = Task(kind)
         self._running.add(task)
         task.ended.connect(lambda: self._running.discard(task))  # first: an ``ended`` callback sees it gone
         for signal, slot in ((task.succeeded, succeeded), (task.failed, failed), (task.progressed, progressed),
@@ -81,9 +97,9 @@ class TaskRunner(QObject):
         self.pool.start(_Runnable(task, job))
         return task
 
-    def running(self, name: str) -> list[Task]:
-        """The tasks of that name still running."""
-        return [task for task in self._running if task.name == name]
+    def running(self, kind: TaskKind) -> list[Task]:
+        """The tasks of that kind still running."""
+        return [task for task in self._running if task.kind == kind]
 
     def wait(self, timeout_ms: int = -1) -> bool:
         """Block until every job has finished (for shutdown)."""

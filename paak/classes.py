@@ -17,16 +17,5 @@ WALL = CLASS_INDEX["wall"]
 FLOOR = CLASS_INDEX["floor"]
 MISC = CLASS_INDEX["misc"]
 
-# Classes a body can rest on in each kind of contact, most typical first.
-SEAT_CLASSES: tuple[str, ...] = ("chair", "sofa", "stool", "seating", "bed", "cushion", "toilet")
-LIE_CLASSES: tuple[str, ...] = ("bed", "sofa", "seating", "cushion")
-HAND_SUPPORT_CLASSES: tuple[str, ...] = ("table", "counter", "cabinet", "chest_of_drawers", "furniture")
 FLOOR_CLASSES: tuple[str, ...] = ("floor", "stairs")
 
-
-def class_index(name: str) -> int:
-    """Index of a class name; raises KeyError with the known names if it is not one."""
-    try:
-        return CLASS_INDEX[name]
-    except KeyError:
-        raise KeyError(f"unknown class {name!r}; known classes: {', '.join(CLASS_NAMES)}") from None

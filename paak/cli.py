@@ -14,9 +14,9 @@ from paak import __version__
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.atomic import write_json, write_npz
+from paak.io.formats import is_scene
 from paak.io.json_file import read_json
 
-SCENE_SUFFIXES = (".glb", ".gltf", ".ply", ".obj")
 PROGRESS_DELAY_S = 1.0
 
 
@@ -47,6 +47,18 @@ def _parser() -> argparse.ArgumentParser:
     place.add_argument("--glb", dest="glb_out", help="export the populated scene as GLB")
     place.add_argument("--body-only", action="store_true", help="leave the scene out of the GLB")
 
+    populate = commands.add_parser("populate", help="place several clips in one scene, each clear of the others")
+    populate.add_argument("scene")
+    populate.add_argument("clips", nargs="+", metavar="clip")
+    populate.add_argument("--count", type=int, default=1, help="actors per clip (default 1)")
+    populate.add_argument("--method", choices=_methods(), default=_default_method())
+    populate.add_argument("--seed", type=int, default=0)
+    populate.add_argument("--body-model", help="folder or file of real SMPL-X model files")
+    populate.add_argument("--scale", type=float, default=1.0, help="unit scale of the scene")
+    populate.add_argument("--json", dest="json_out")
+    populate.add_argument("--glb", dest="glb_out", help="the populated scene as GLB, every actor animated")
+    populate.add_argument("--project", dest="project_out", help="a project (.paak.json) PAAK Studio opens")
+
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
     evaluate.add_argument("clip")
@@ -66,12 +78,22 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _placement_arguments(parser: argparse.ArgumentParser) -> None:
-    from paak.keyframes.weights import DEFAULT_METHOD, METHODS
+def _methods() -> tuple[str, ...]:
+    from paak.keyframes.weights import METHODS
 
+    return METHODS
+
+
+def _default_method() -> str:
+    from paak.keyframes.weights import DEFAULT_METHOD
+
+    return DEFAULT_METHOD
+
+
+def _placement_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene")
     parser.add_argument("clip")
-    parser.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD)
+    parser.add_argument("--method", choices=_methods(), default=_default_method())
     parser.add_argument("--keyframes", help='JSON: {"weights": [...]} or {"pins": {"frame": weight}}')
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--body-model", help="folder or file of real SMPL-X model files")
@@ -83,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
         return int(exit_.code or 0)
-    handlers = {"info": _info, "weights": _weights, "place": _place, "evaluate": _evaluate, "demo": _demo,
-                "train": _train}
+    handlers = {"info": _info, "weights": _weights, "place": _place, "populate": _populate, "evaluate": _evaluate,
+                "demo": _demo, "train": _train}
     try:
         return handlers[args.command](args)
     except InputError as error:
@@ -95,10 +117,6 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _is_scene(path: str) -> bool:
-    return Path(path).suffix.lower() in SCENE_SUFFIXES
-
-
 def _load_scene(path: str, scale: float = 1.0):
     from paak.scene import load_scene
 
@@ -106,7 +124,7 @@ def _load_scene(path: str, scale: float = 1.0):
 
 
 def _info(args: argparse.Namespace) -> int:
-    if _is_scene(args.path):
+    if is_scene(args.path):
         scene = _load_scene(args.path, args.scale)
         mesh = scene.mesh
         counts = Counter(CLASS_NAMES[c] for c in mesh.object_classes)
@@ -248,6 +266,57 @@ def _place(args: argparse.Namespace) -> int:
     if metrics.pass_through > 0:
         sys.stderr.write(f"paak: warning: a bone passes through a scene surface in {metrics.pass_through:.0%} of "
                          "the frames; try --seed, or --keyframes to pin the frames that matter\n")
+    return 0
+
+
+def _populate(args: argparse.Namespace) -> int:
+    from paak.pipeline import placement_record, prepare_clip
+    from paak.session import Config, Session, write_project
+
+    if args.count < 1:
+        raise InputError(None, f"--count must be 1 or more, got {args.count}")
+    started = time.perf_counter()
+    session = Session(scene_path=args.scene, scene=_load_scene(args.scene, args.scale))
+    config = Config(method=args.method, seed=args.seed)
+    for clip in args.clips:
+        prepared = prepare_clip(clip, args.body_model)
+        for _ in range(args.count):
+            session.add_actor(clip, prepared, config=config)
+    records = {}
+    for actor in session.placement_order():
+        begun = time.perf_counter()
+        bar = _TerminalProgress()
+        try:
+            outcome = session.place(actor, bar)
+        finally:
+            bar.close()
+        seconds = time.perf_counter() - begun
+        records[actor.name] = {**placement_record(args.scene, actor.prepared, outcome,
+                                                  {**outcome.timings_s, "total": seconds}),
+                               "name": actor.name, "start_frame": actor.start_frame}
+        best, m = outcome.result.best, outcome.metrics
+        print(f"{actor.name}: {Path(actor.clip_path).name} at {np.round(best.translation[:2], 2).tolist()} "
+              f"yaw {best.yaw_deg:.0f} deg  non-collision {m.non_collision:.3f}  contact {m.contact:.3f}  "
+              f"semantic {m.semantic_match:.3f}  foot-floor {m.foot_floor:.3f}  pass-through {m.pass_through:.3f}  "
+              f"({seconds:.1f} s)")
+    inter = session.inter_actor()
+    print(f"{len(session.actors)} actors in {Path(args.scene).name}: closest approach between bodies "
+          f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of shared frames "
+          f"({time.perf_counter() - started:.1f} s)")
+    if args.json_out:
+        from paak import __version__
+
+        write_json(args.json_out, {"version": __version__, "scene": str(args.scene),
+                                   "actors": [records[a.name] for a in session.actors],
+                                   "metrics": {"inter_actor": inter}})
+    if args.glb_out:
+        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+
+        bodies = [PlacedBody(a.name, a.prepared.body, a.transform, (*a.colour, 1.0), a.start_frame)
+                  for a in session.actors]
+        export_glb(args.glb_out, scene_export_meshes(session.scene.mesh), bodies, one_animation="populated")
+    if args.project_out:
+        write_project(args.project_out, session)
     return 0
 
 

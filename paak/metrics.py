@@ -20,6 +20,8 @@ FOOT_FLOOR_DISTANCE = 0.03
 
 @dataclass(frozen=True)
 class Metrics:
+    """How good a placement is (design 4.5), each a share in [0, 1] over the clip's frames or contacts."""
+
     non_collision: float  # mean over frames of the fraction of vertices with sdf >= 0
     contact: float  # fraction of frames with some vertex within 2 cm of a surface
     semantic_match: float  # fraction of contact vertices near a surface of a compatible class
@@ -27,6 +29,7 @@ class Metrics:
     pass_through: float  # fraction of frames with a bone through a scene surface (2.5 cm past it on both sides)
 
     def as_dict(self) -> dict[str, float]:
+        """The metrics by name (the ``metrics`` of ``place --json``)."""
         return asdict(self)
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +16,7 @@ from paak.io.clips import Clip, load_clip
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
 from paak.metrics import Metrics, evaluate
-from paak.placement import DEFAULT_SETTINGS, Progress, SearchResult, SearchSettings, place
+from paak.placement import DEFAULT_SETTINGS, Obstacle, Progress, SearchResult, SearchSettings, place
 from paak.scene import Scene
 from paak.transforms import transform_points
 
@@ -37,13 +37,16 @@ class PreparedClip:
 
 @dataclass(frozen=True)
 class PlacementOutcome:
+    """A placement run: the weights it used, the search result, the best candidate's metrics, seconds spent."""
+
     weights: KeyframeWeights
     result: SearchResult
     metrics: Metrics
-    timings_s: dict[str, float]
+    timings_s: dict[str, float]  # "search", "refine"
 
     @property
     def transform(self) -> np.ndarray:
+        """[4, 4] the best candidate's clip -> world matrix."""
         return self.result.best.transform
 
 
@@ -79,9 +82,13 @@ def run_placement(
     settings: SearchSettings = DEFAULT_SETTINGS,
     progress: Callable[[Progress], None] | None = None,
     cancel: Callable[[], bool] | None = None,
+    obstacles: Sequence[Obstacle] = (),
+    start_frame: int = 0,
 ) -> PlacementOutcome:
-    """Search the placement and measure it."""
-    result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel)
+    """Search the placement (clear of ``obstacles``, the actors placed before, with the clip starting at scene
+    frame ``start_frame``) and measure it."""
+    result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel,
+                   obstacles, start_frame)
     metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
 

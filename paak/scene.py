@@ -2,21 +2,23 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from paak.io.atomic import write_npz
 from paak.io.scenes import SceneMesh, load_scene_mesh
+from paak.trilinear import interpolate
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 GRID_VERSION = 1  # bump whenever the grid computation changes: it is part of the cache key
 
-Progress = Callable[[float, str], None]
+ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,18 +53,7 @@ class Scene:
     def _sdf_chunk(self, points: np.ndarray) -> np.ndarray:
         lo, hi = self.bounds
         inside = np.clip(points, lo, hi)
-        u = (inside - self.origin) / self.cell
-        base = np.minimum(np.floor(u).astype(np.int64), np.asarray(self.shape) - 2)
-        f = (u - base).T
-        strides = np.array([self.shape[1] * self.shape[2], self.shape[2], 1])
-        linear = base @ strides
-        flat = self.sdf.reshape(-1)
-        value = np.zeros(len(points))
-        for corner in np.ndindex(2, 2, 2):  # flat takes: far cheaper than three-array fancy indexing
-            weight = np.ones(len(points))
-            for axis, side in enumerate(corner):
-                weight *= f[axis] if side else 1.0 - f[axis]
-            value += weight * flat.take(linear + int(np.dot(corner, strides)))
+        value = interpolate(self.sdf.reshape(-1), (inside - self.origin) / self.cell, self.shape)
         return value + np.linalg.norm(points - inside, axis=1)
 
     def class_at(self, points: np.ndarray) -> np.ndarray:
@@ -88,14 +79,14 @@ class Scene:
 
 def load_scene(path: str | Path, scale: float = 1.0, labels: dict[str, str] | None = None, cell: float = 0.02,
                padding: float = 0.3, cache_dir: str | Path | None = None,
-               progress: Progress | None = None) -> Scene:
+               progress: ReportLoading | None = None) -> Scene:
     """Read a scene file and build (or load from the cache) its grids."""
     mesh = load_scene_mesh(path, scale=scale, labels=labels)
     return build_scene(mesh, cell=cell, padding=padding, cache_dir=cache_dir, progress=progress)
 
 
 def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
-                cache_dir: str | Path | None = None, progress: Progress | None = None) -> Scene:
+                cache_dir: str | Path | None = None, progress: ReportLoading | None = None) -> Scene:
     """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk."""
     report = progress or (lambda fraction, message: None)
     lo = mesh.vertices.min(axis=0).astype(np.float64) - padding
@@ -142,15 +133,6 @@ def _read_cache(path: Path, shape: tuple[int, int, int]) -> tuple[np.ndarray, np
 
 
 def _write_cache(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:
-    """Write the grids atomically (temp file in the same directory, then os.replace)."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    except OSError:
-        return  # an unwritable cache only costs a rebuild next time
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, sdf=sdf, classes=classes, floor_height=floor)
-        os.replace(tmp, path)
-    except OSError:
-        Path(tmp).unlink(missing_ok=True)
+    """Write the grids atomically; an unwritable cache only costs a rebuild next time."""
+    with contextlib.suppress(OSError):
+        write_npz(path, sdf=sdf, classes=classes, floor_height=floor)

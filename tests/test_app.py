@@ -26,6 +26,7 @@ from app.camera import OrbitCamera  # noqa: E402
 from app.geometry import sight_blocked  # noqa: E402
 from app.project import read_project  # noqa: E402
 from app.window import MainWindow  # noqa: E402
+from app.workers import TaskKind  # noqa: E402
 from paak.errors import InputError  # noqa: E402
 from paak.keyframes import geometric_weights  # noqa: E402
 from paak.metrics import Metrics  # noqa: E402
@@ -250,7 +251,7 @@ def test_only_the_latest_weighing_counts(qtbot, window):
     model.set_config(lambda_m=0.0)
     with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
         model.set_config(lambda_m=0.2)  # started last: its result is the one kept, whatever finishes first
-    qtbot.waitUntil(lambda: not model.busy("weigh"), timeout=30_000)
+    qtbot.waitUntil(lambda: not model.busy(TaskKind.WEIGH), timeout=30_000)
     expected = geometric_weights(model.prepared.interactions.class_labels, model.prepared.body.joints[:, 0])
     assert np.allclose(model.weights.K_g, expected.K_g)
     assert not window.task_bar.isVisible()  # the status bar's progress hides once nothing runs
@@ -344,7 +345,7 @@ def test_unsaved_work_is_not_replaced_without_asking(window, monkeypatch):
     window.open_path(str(DEMO_CLIP))
     assert asked and model.prepared is clip and model.used[7] >= 1
     assert window.recent_files() == recent  # declined: not a recent file either
-    assert not model.busy("clip")
+    assert not model.busy(TaskKind.CLIP)
     model.undo_stack.undo()
 
 

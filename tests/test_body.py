@@ -74,6 +74,23 @@ def test_skeleton_reproduces_vertices(reach_body) -> None:
         assert np.abs(vertices - reach_body.vertices[t]).max() < 1e-3
 
 
+def test_mannequin_internals_reproduce_the_librarys_own_skinning() -> None:
+    # paak.body.model.mannequin_skin reads mannequin-x private attributes: if a release changes them, this fails.
+    body = MannequinBody(np.full(10, 0.3, np.float32))
+    pose = body.model.rest_pose()
+    rng = np.random.default_rng(0)
+    pose["body_pose"] = rng.normal(0.0, 0.4, pose["body_pose"].shape)
+    pose["pelvis_rotation"] = rng.normal(0.0, 0.4, 3)
+    pose["global_translation"] = np.array([0.3, -0.2, 1.0])
+    library = body.model.vertices(pose)
+    poses = np.zeros((1, 165))
+    poses[0, :3], poses[0, 3:66] = pose["pelvis_rotation"], pose["body_pose"].reshape(-1)
+    poses[0, 75:] = pose["hand_pose"].reshape(-1)
+    ours = body.vertices(body.transforms(poses, pose["global_translation"][None]))[0]
+    assert ours.shape == library.shape
+    np.testing.assert_allclose(ours, library, atol=1e-5)
+
+
 def test_pelvis_lands_at_rest_pelvis_plus_trans(tmp_path: Path) -> None:
     clip = load_clip(CLIPS / "walk.npz")
     body = pose_clip(clip)

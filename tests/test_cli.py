@@ -109,3 +109,45 @@ def test_bad_inputs_exit_2_with_one_line(capsys, tmp_path):
     assert "4x4" in err
     _one_line_exit_2(capsys, "weights", tmp_path / "none.npz")
     _one_line_exit_2(capsys, "info", text)
+
+
+def test_user_errors_of_every_kind_exit_2_with_one_line(capsys, tmp_path):
+    import trimesh
+
+    from paak.io.clips import save_clip_npz
+
+    # A scene without a floor: furniture only.
+    box = trimesh.creation.box((0.5, 0.5, 0.5))
+    box.apply_translation((0, 0, 0.25))
+    floorless = tmp_path / "floorless.obj"
+    trimesh.Scene({"table": box}).export(floorless)
+    err = _one_line_exit_2(capsys, "place", floorless, CLIPS / "walk.npz")
+    assert "floorless.obj" in err and "no walkable floor" in err
+    # A keyframes file with one weight too many.
+    keyframes = tmp_path / "long.json"
+    keyframes.write_text(json.dumps({"weights": [1.0] * 83}))
+    err = _one_line_exit_2(capsys, "place", DEMO_SCENE, CLIPS / "walk.npz", "--keyframes", keyframes)
+    assert "long.json" in err and "82" in err
+    # A clip of one frame, and a clip whose translation is 1e9 m.
+    single = tmp_path / "single.npz"
+    save_clip_npz(single, np.zeros((1, 165)), np.zeros((1, 3)), np.zeros(10), 30.0)
+    assert "single.npz" in _one_line_exit_2(capsys, "place", DEMO_SCENE, single)
+    far = tmp_path / "far.npz"
+    save_clip_npz(far, np.zeros((5, 165)), np.full((5, 3), 1e9), np.zeros(10), 30.0)
+    assert "far.npz" in _one_line_exit_2(capsys, "place", DEMO_SCENE, far)
+    assert "far.npz" in _one_line_exit_2(capsys, "info", far)
+
+
+def test_place_checks_one_weight_per_frame():
+    from paak.errors import InputError
+    from paak.pipeline import prepare_clip
+    from paak.placement import place
+    from paak.scene import load_scene
+
+    prepared = prepare_clip(CLIPS / "walk.npz")
+    scene = load_scene(DEMO_SCENE)
+    frames = prepared.body.num_frames
+    for weights, problem in ((np.ones(frames - 1), "one per frame"), (np.zeros(frames), "all zero"),
+                             (np.full(frames, np.nan), "finite")):
+        with pytest.raises(InputError, match=problem):
+            place(scene, prepared.body, prepared.interactions, weights)

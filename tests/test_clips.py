@@ -107,8 +107,19 @@ def test_nan_names_key_and_frame(tmp_path: Path) -> None:
     _rejects(_mesh(tmp_path / "b.npz", vertices=vertices), "'vertices'", "frame 2")
 
 
-def test_zero_frames(tmp_path: Path) -> None:
-    _rejects(_amass(tmp_path / "clip.npz", poses=np.zeros((0, 165)), trans=np.zeros((0, 3))), "zero frames")
+def test_too_few_frames(tmp_path: Path) -> None:
+    _rejects(_amass(tmp_path / "a.npz", poses=np.zeros((0, 165)), trans=np.zeros((0, 3))), "0 frame(s)")
+    _rejects(_amass(tmp_path / "b.npz", poses=np.zeros((1, 165)), trans=np.zeros((1, 3))), "1 frame(s)",
+             "at least 2")
+
+
+def test_coordinates_far_beyond_a_room(tmp_path: Path) -> None:
+    trans = np.zeros((10, 3), np.float32)
+    trans[3, 0] = 1e9
+    _rejects(_amass(tmp_path / "a.npz", trans=trans), "'trans'", "1e+09 m", "frame 3")
+    vertices = np.zeros((4, 50, 3), np.float32)
+    vertices[1, 7, 2] = 5e4
+    _rejects(_mesh(tmp_path / "b.npz", vertices=vertices), "'vertices'", "frame 1")
 
 
 @pytest.mark.parametrize("fps", [0.0, -30.0, np.nan])

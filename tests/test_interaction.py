@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from paak.body.parts import PART_NAMES
-from paak.classes import CLASS_INDEX, FLOOR, LIE_CLASSES, SEAT_CLASSES, VOID
-from paak.interaction import POSTURE_INDEX, estimate_interactions
+from paak.classes import CLASS_INDEX, FLOOR, VOID
+from paak.interaction import LIE_DISTRIBUTION, POSTURE_INDEX, SEAT_DISTRIBUTION, estimate_interactions
 from paak.pipeline import RESOURCES, prepare_clip
 
 
@@ -48,7 +48,7 @@ def test_sitting_puts_buttocks_and_backs_of_thighs_on_a_seat(clips):
     along = (prepared.body.sampled_vertices[last][seat] - hips) @ (knees - hips) / np.linalg.norm(knees - hips)
     assert along.min() < 0.0 and along.max() > 0.2
     labels = prepared.interactions.class_labels[last][seat]
-    assert np.isin(labels, [CLASS_INDEX[c] for c in SEAT_CLASSES]).all()
+    assert np.isin(labels, [CLASS_INDEX[c] for c in SEAT_DISTRIBUTION]).all()
     distribution = prepared.interactions.class_probs[last][seat][0]
     assert distribution[CLASS_INDEX["sofa"]] > 0 and distribution[CLASS_INDEX["chair"]] > 0
     # The contact is on the underside: below the pelvis joint, near the lowest seated vertex.
@@ -64,7 +64,7 @@ def test_lying_on_the_back_puts_back_buttocks_and_legs_on_a_bed(clips):
     for part in ("torso", "pelvis", "thigh", "shin"):
         assert (touching & part_mask(prepared, part)).sum() >= 3, part
     labels = prepared.interactions.class_labels[last][touching]
-    assert np.isin(labels, [CLASS_INDEX[c] for c in LIE_CLASSES]).all()
+    assert np.isin(labels, [CLASS_INDEX[c] for c in LIE_DISTRIBUTION]).all()
     assert (labels == CLASS_INDEX["bed"]).all()
     assert not (touching & part_mask(prepared, "foot", "hand")).any()  # heels and hands off the bed here
 
@@ -104,7 +104,7 @@ def test_airborne_frames_have_no_contact(clips):
     assert (interactions.contact[5] > 0.5).any()
 
 
-def test_estimate_is_deterministic_and_fast_enough_shaped(clips):
+def test_estimate_is_deterministic_and_shaped(clips):
     prepared = clips["sit_down"]
     again = estimate_interactions(prepared.body)
     np.testing.assert_array_equal(again.contact, prepared.interactions.contact)

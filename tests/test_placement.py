@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from paak.body.parts import PART_NAMES
-from paak.classes import CLASS_INDEX, LIE_CLASSES, SEAT_CLASSES
-from paak.interaction import POSTURE_INDEX
+from paak.classes import CLASS_INDEX
+from paak.interaction import LIE_DISTRIBUTION, POSTURE_INDEX, SEAT_DISTRIBUTION
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
 from paak.placement import Cancelled, SearchSettings, place
 from paak.scene import load_scene
@@ -40,7 +40,7 @@ def test_sit_down_lands_on_a_seat(scene, method):
     outcome = run_placement(scene, prepared, weigh(prepared, method))
     seat = _contact_points(prepared, outcome.transform, "sitting", ["pelvis"])
     classes = scene.class_at(seat)
-    on_seat = np.isin(classes, [CLASS_INDEX[c] for c in SEAT_CLASSES]) & (np.abs(scene.sdf_at(seat)) < 0.05)
+    on_seat = np.isin(classes, [CLASS_INDEX[c] for c in SEAT_DISTRIBUTION]) & (np.abs(scene.sdf_at(seat)) < 0.05)
     assert on_seat.mean() > 0.9
     assert outcome.metrics.non_collision >= 0.95
     assert outcome.metrics.foot_floor >= 0.9
@@ -58,7 +58,7 @@ def test_lie_back_lands_on_the_bed(scene):
     outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
     back = _contact_points(prepared, outcome.transform, "lying", ["torso", "pelvis"])
     classes = scene.class_at(back)
-    assert np.isin(classes, [CLASS_INDEX[c] for c in LIE_CLASSES]).mean() > 0.9
+    assert np.isin(classes, [CLASS_INDEX[c] for c in LIE_DISTRIBUTION]).mean() > 0.9
     assert (classes == CLASS_INDEX["bed"]).mean() > 0.9
     assert outcome.metrics.non_collision >= 0.95
 

@@ -1,4 +1,4 @@
-"""Scene loading (glTF/PLY/OBJ, labels, bad input) and the sdf/class/floor grids with their cache."""
+"""Scene loading (glTF/PLY/OBJ, labels, bad input), the format registry and the sdf/class/floor grids."""
 
 from __future__ import annotations
 
@@ -15,6 +15,9 @@ import paak.grids
 import paak.scene
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR, MISC
 from paak.errors import InputError
+from paak.io import formats
+from paak.io.clips import Clip
+from paak.io.labels import LabelRules, keyword_table, label_rules, override_rules, sidecar_path, tokens
 from paak.io.scenes import load_scene_mesh
 from paak.scene import build_scene, load_scene
 
@@ -310,3 +313,163 @@ def test_ply_label_out_of_range(tmp_path: Path) -> None:
     box = trimesh.creation.box()
     _write_labelled_ply(path, box, np.full(len(box.faces), 99))
     _assert_input_error(path, "outside the mpcat40 range")
+
+
+def test_ply_binary_labels_and_vertex_votes(tmp_path: Path) -> None:
+    floor = trimesh.creation.box((2.0, 2.0, 0.1))
+    box = trimesh.creation.box((0.4, 0.4, 0.4))
+    box.apply_translation((0, 0, 0.3))
+    both = trimesh.util.concatenate([floor, box])
+    stool = CLASS_INDEX["stool"]
+    face_labels = np.concatenate([np.full(len(floor.faces), FLOOR), np.full(len(box.faces), stool)])
+    vertex_labels = np.concatenate([np.full(len(floor.vertices), FLOOR), np.full(len(box.vertices), stool)])
+    for endian in "<>":
+        faces_path, vertices_path = tmp_path / f"faces{endian == '>'}.ply", tmp_path / f"vertices{endian == '>'}.ply"
+        _write_binary_ply(faces_path, both, endian, face_labels=face_labels)
+        _write_binary_ply(vertices_path, both, endian, vertex_labels=vertex_labels)
+        for path in (faces_path, vertices_path):
+            mesh = load_scene_mesh(path)
+            np.testing.assert_array_equal(mesh.face_class, face_labels)
+            assert names_of(mesh.object_classes) == ["floor", "stool"] and mesh.warnings == []
+
+
+def _write_binary_ply(path: Path, mesh: trimesh.Trimesh, endian: str, face_labels: np.ndarray | None = None,
+                      vertex_labels: np.ndarray | None = None) -> None:
+    """A binary PLY with a uchar face 'label' or a ushort vertex 'category' property."""
+    encoding = "binary_little_endian" if endian == "<" else "binary_big_endian"
+    vertex_type = [("x", f"{endian}f4"), ("y", f"{endian}f4"), ("z", f"{endian}f4")]
+    face_type = [("n", "u1"), ("indices", f"{endian}i4", 3)]
+    head = ["ply", f"format {encoding} 1.0", f"element vertex {len(mesh.vertices)}", "property float x",
+            "property float y", "property float z"]
+    if vertex_labels is not None:
+        head.append("property ushort category")
+        vertex_type.append(("category", f"{endian}u2"))
+    head += [f"element face {len(mesh.faces)}", "property list uchar int vertex_indices"]
+    if face_labels is not None:
+        head.append("property uchar label")
+        face_type.append(("label", "u1"))
+    vertices, faces = np.zeros(len(mesh.vertices), vertex_type), np.zeros(len(mesh.faces), face_type)
+    vertices["x"], vertices["y"], vertices["z"] = mesh.vertices.T
+    faces["n"], faces["indices"] = 3, mesh.faces
+    if vertex_labels is not None:
+        vertices["category"] = vertex_labels
+    if face_labels is not None:
+        faces["label"] = face_labels
+    path.write_bytes(("\n".join([*head, "end_header"]) + "\n").encode() + vertices.tobytes() + faces.tobytes())
+
+
+def test_ply_label_must_be_an_integer_per_triangle(tmp_path: Path) -> None:
+    path = tmp_path / "scan.ply"
+    box = trimesh.creation.box()
+    _write_labelled_ply(path, box, np.full(len(box.faces), FLOOR))
+    text = path.read_text()
+    path.write_text(text.replace("property int label", "property float label"))
+    _assert_input_error(path, "must hold one integer")
+    lines = text.splitlines()
+    first_face = lines.index("end_header") + 1 + len(box.vertices)
+    lines[first_face] = "4 0 1 2 3 2"  # one quad among triangles: no label per triangle
+    path.write_text("\n".join(lines) + "\n")
+    _assert_input_error(path, "cannot read face property 'label' .*mixes lists")
+
+
+def test_gltf_node_with_a_bad_rotation(tmp_path: Path) -> None:
+    path = tmp_path / "bad.gltf"
+    gltf = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{"name": "chair", "rotation": [0, 1]}]}
+    path.write_text(json.dumps(gltf))
+    _assert_input_error(path, "corrupt glTF node 'chair'")
+
+
+# ---------------------------------------------------------------- labels
+
+
+def test_tokens_split_camel_case_digits_and_separators() -> None:
+    assert tokens("cabinetBed_2") == ["cabinet", "bed", "2"]
+    assert tokens("TVStand-left") == ["tv", "stand", "left"]
+    assert tokens("dining chair.001") == ["dining", "chair", "001"]
+
+
+def test_keyword_table_order_is_the_priority() -> None:
+    rules = LabelRules((), keyword_table())
+    expected = {"cabinetBed": "cabinet", "lampRoundFloor": "lighting", "chairDesk": "chair", "wallDoorway": "wall",
+                "benches": "seating", "chairs": "chair", "diningchair": "chair", "televisionModern": "tv_monitor"}
+    for name, cls in expected.items():
+        assert CLASS_NAMES[rules.classify([name])] == cls, name
+    assert rules.classify(["Cube.001"]) is None
+    assert CLASS_NAMES[rules.classify(["Cube", "sofa"])] == "sofa"  # the mesh name when the node name says nothing
+    assert CLASS_NAMES[rules.classify(["sofa", "bed"])] == "sofa"  # the node name first
+
+
+def test_overrides_come_before_keywords_in_their_order() -> None:
+    overrides = override_rules(None, {"*bed*": "cabinet", "sofa*": "seating"})
+    rules = LabelRules(overrides, keyword_table())
+    assert CLASS_NAMES[rules.classify(["sofa", "BedMesh"])] == "cabinet"  # the first pattern, on either name
+    assert CLASS_NAMES[rules.classify(["Sofa_2"])] == "seating"  # case-insensitive
+
+
+def test_labels_argument_then_sidecar(tmp_path: Path) -> None:
+    scene = tmp_path / "room.glb"
+    assert sidecar_path(scene) == tmp_path / "room.labels.json"
+    assert label_rules(scene, None)[1] == b""
+    sidecar_path(scene).write_text(json.dumps({"sofa*": "bed", "desk": "table"}))
+    rules, raw = label_rules(scene, {"sofa*": "seating"})
+    assert raw == sidecar_path(scene).read_bytes()
+    assert names_of([rules.classify(["sofa"]), rules.classify(["desk"])]) == ["seating", "table"]
+
+
+def test_sidecar_must_map_patterns_to_known_classes(tmp_path: Path) -> None:
+    scene = tmp_path / "room.glb"
+    sidecar_path(scene).write_text("[1, 2]")
+    with pytest.raises(InputError, match="must be a JSON object") as caught:
+        label_rules(scene, None)
+    assert "room.labels.json" in str(caught.value)
+    with pytest.raises(InputError, match="unknown class 'spaceship'"):
+        label_rules(tmp_path / "other.glb", {"x": "spaceship"})
+
+
+# ---------------------------------------------------------------- format registry
+
+
+def test_every_suffix_has_a_reader(tmp_path: Path) -> None:
+    assert {f.suffix for f in formats.FORMATS} == {".glb", ".gltf", ".ply", ".obj", ".npz"}
+    assert formats.scene_suffixes() == (".glb", ".gltf", ".ply", ".obj")
+    for fmt in formats.FORMATS:
+        assert fmt.suffix == fmt.suffix.lower() and fmt.description and callable(fmt.reader)
+        assert formats.reader(f"x{fmt.suffix.upper()}") is fmt.reader
+        assert formats.is_scene(f"a/b{fmt.suffix}") == (fmt.kind == "scene")
+        assert formats.is_clip(f"a/b{fmt.suffix}") == (fmt.kind == "clip")
+    for suffix in formats.scene_suffixes():  # the scene reader decodes every registered scene suffix
+        path = tmp_path / f"junk{suffix}"
+        path.write_bytes(b"junk")
+        with pytest.raises(InputError) as caught:
+            formats.reader(path)(path)
+        assert "unsupported" not in str(caught.value)
+    mesh = formats.reader(DEMO)(DEMO, scale=2.0)
+    assert mesh.digest == load_scene_mesh(DEMO, scale=2.0).digest
+    walk = ROOT / "resources" / "clips" / "walk.npz"
+    assert isinstance(formats.reader(walk, kind="clip")(walk), Clip)
+
+
+def test_unknown_suffix_is_one_input_error_line(tmp_path: Path) -> None:
+    for path, kind, match in [(tmp_path / "scene.fbx", None, "unsupported file type '.fbx'; scenes: .glb .gltf"),
+                              (tmp_path / "README", None, r"type '\(none\)'"),
+                              (tmp_path / "walk.npz", "scene", "unsupported scene type '.npz'; scenes: .glb")]:
+        with pytest.raises(InputError, match=match) as caught:
+            formats.reader(path, kind=kind)
+        assert str(path) in str(caught.value) and "\n" not in str(caught.value)
+    path = tmp_path / "walk.npz"
+    path.write_bytes(b"")
+    _assert_input_error(path, "unsupported scene format '.npz'; use one of .glb, .gltf, .ply, .obj")
+
+
+def test_file_dialog_filters_list_every_suffix() -> None:
+    pytest.importorskip("PySide6")
+    from app import dialogs
+
+    for kind, file_filter in (("scene", dialogs.SCENE_FILTER), ("clip", dialogs.CLIP_FILTER)):
+        first, *each, last = file_filter.split(";;")
+        assert first == f"{formats.KIND_TITLES[kind]} ({' '.join('*' + s for s in formats.suffixes(kind))})"
+        assert [e.rsplit("(", 1)[1] for e in each] == ([f"*{s})" for s in formats.suffixes(kind)]
+                                                       if len(formats.suffixes(kind)) > 1 else [])
+        assert last == "All files (*)"
+    assert dialogs.SCENE_FILTER.startswith("Scenes (*.glb *.gltf *.ply *.obj);;glTF binary (*.glb);;")
+    assert dialogs.CLIP_FILTER == "Clips (*.npz);;All files (*)"

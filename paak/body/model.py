@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from functools import lru_cache
+from importlib.metadata import version
 
 import numpy as np
 from mannequin import Mannequin
@@ -15,8 +16,9 @@ from paak.body.parts import label_parts
 from paak.body.sampling import farthest_point_sample
 from paak.body.skinning import skin, weight_matrix
 from paak.io.clips import Clip
+from paak.joints import NUM_BODY_JOINTS
 
-NUM_BODY_JOINTS = 22
+MANNEQUIN_VERSION = version("mannequin-x")
 SKIN_INFLUENCES = 4
 
 
@@ -62,18 +64,47 @@ class BodySequence:
         return len(self.vertices)
 
 
+@dataclass(frozen=True)
+class MannequinSkin:
+    """What mannequin-x keeps private and export and our batch skinning need: its skin and bind pose."""
+
+    skin_joints: np.ndarray  # [N, 4] int64 joint of each influence
+    skin_weights: np.ndarray  # [N, 4] float32, each row sums to 1
+    bind_vertices: np.ndarray  # [N, 3] float32 rest-pose vertices (SMPL-X rest frame, y up, metres)
+    bind_positions: np.ndarray  # [J, 3] float64 rest-pose joint positions
+    hand_mean: np.ndarray  # [90] float32 the relaxed hand pose AMASS values are relative to
+
+
+def mannequin_skin(model: Mannequin) -> MannequinSkin:
+    """The one place that reads mannequin-x internals (it has no public API for its skin); a test checks that
+    skinning with them reproduces the library's own ``Mannequin.vertices``, so a release that changes them
+    fails loudly there rather than posing bodies wrongly."""
+    try:
+        identity = model._identity
+        return MannequinSkin(
+            skin_joints=np.asarray(model._skin_joint_indices).astype(np.int64),
+            skin_weights=np.asarray(model._skin_weights, np.float32),
+            bind_vertices=np.asarray(identity["skin_vertices"], np.float32),
+            bind_positions=np.asarray(identity["skin_bind_positions"], np.float64),
+            hand_mean=mannequin_io.load_calibration().hand_mean.astype(np.float32),
+        )
+    except (AttributeError, KeyError) as error:
+        raise RuntimeError(f"mannequin-x {MANNEQUIN_VERSION} no longer exposes its skin as PAAK expects "
+                           f"({type(error).__name__}: {error}); pin the version in pyproject.toml") from error
+
+
 class MannequinBody:
     """The mannequin-x wooden body for one SMPL-X shape, posed from AMASS parameters in batches."""
 
     def __init__(self, betas: np.ndarray | None = None) -> None:
         shape = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32)[:10]
         self.model = Mannequin("wooden", shape=shape, flat_hand_mean=True)
-        self.hand_mean = mannequin_io.load_calibration().hand_mean.astype(np.float32)
-        joints = np.asarray(self.model._skin_joint_indices)
-        self.skin_joints = joints.astype(np.int64)
-        self.skin_weights = np.asarray(self.model._skin_weights, np.float32)
-        self.bind_vertices = np.asarray(self.model._identity["skin_vertices"], np.float32)
-        bind_positions = np.asarray(self.model._identity["skin_bind_positions"], np.float64)
+        skin = mannequin_skin(self.model)
+        self.hand_mean = skin.hand_mean
+        self.skin_joints = skin.skin_joints
+        self.skin_weights = skin.skin_weights
+        self.bind_vertices = skin.bind_vertices
+        bind_positions = skin.bind_positions
         self.inverse_bind = np.tile(np.eye(4), (len(bind_positions), 1, 1))
         self.inverse_bind[:, :3, 3] = -bind_positions
         self.weights = weight_matrix(self.skin_joints, self.skin_weights, len(bind_positions))

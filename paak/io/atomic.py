@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -15,12 +15,14 @@ import numpy as np
 
 @contextmanager
 def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
-    """Yield a temporary path in the target's folder; on success it replaces ``path``."""
+    """Yield a temporary path in the target's folder; on success it replaces ``path``.
+
+    The temporary file is created with mode 0o666 less the user's umask, as any program's output is
+    (``tempfile.mkstemp`` would leave the result readable by its owner only)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or target.suffix,
-                                         dir=target.parent)
-    os.close(handle)
+    temporary = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}{suffix or target.suffix}"
+    os.close(os.open(temporary, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
     try:
         yield Path(temporary)
         os.replace(temporary, target)
@@ -41,9 +43,10 @@ def write_json(path: str | Path, data: Any) -> None:
     write_atomic(path, lambda stream: stream.write(text.encode()))
 
 
-def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
-    """Write an uncompressed npz atomically."""
-    write_atomic(path, lambda stream: np.savez(stream, **arrays))
+def write_npz(path: str | Path, compressed: bool = False, **arrays: np.ndarray) -> None:
+    """Write an npz atomically (uncompressed unless ``compressed``)."""
+    save = np.savez_compressed if compressed else np.savez
+    write_atomic(path, lambda stream: save(stream, **arrays))
 
 
 def _plain(value: Any) -> Any:

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from paak.errors import InputError
+from paak.io.atomic import write_npz
+from paak.rotations import slerp
 
 POSE_DIM = 165
 SMPLH_DIM = 156
@@ -20,6 +20,8 @@ NUM_BETAS = 10
 NUM_BODY_JOINTS = 22
 DEFAULT_FPS = 30.0
 F32 = np.float32
+MIN_FRAMES = 2
+MAX_EXTENT_M = 1e4  # a coordinate beyond 10 km is not a body in metres (centimetres read as metres, garbage)
 FRAME_RATE_KEYS = ("mocap_frame_rate", "mocap_framerate")
 
 
@@ -76,7 +78,7 @@ def save_clip_npz(
         "gender": np.array(gender),
         **(extra or {}),
     }
-    _write_atomically(path, arrays)
+    write_npz(path, compressed=True, **arrays)
 
 
 def save_mesh_clip_npz(
@@ -96,21 +98,7 @@ def save_mesh_clip_npz(
     }
     if parts is not None:
         arrays["parts"] = np.asarray(parts, np.int8)
-    _write_atomically(path, arrays)
-
-
-def _write_atomically(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> None:
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            np.savez_compressed(stream, **arrays)
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    write_npz(path, compressed=True, **arrays)
 
 
 def _read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
@@ -142,6 +130,7 @@ def _smplx_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: 
     source_fps = _frame_rate(path, data, FRAME_RATE_KEYS)
     for key, values in (("poses", poses), ("trans", trans), ("betas", betas[None])):
         _check_finite(path, key, values)
+    _check_extent(path, "trans", trans)
     times, source_frames = _resample_times(frames, source_fps, fps)
     return Clip(
         path=str(path),
@@ -176,6 +165,7 @@ def _mesh_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: f
     source_fps = _frame_rate(path, data, ("fps",))
     for key, values in (("vertices", vertices), ("joints", joints)):
         _check_finite(path, key, values)
+        _check_extent(path, key, values)
     times, source_frames = _resample_times(frames, source_fps, fps)
     return Clip(
         path=str(path),
@@ -211,9 +201,18 @@ def _pad_poses(poses: np.ndarray) -> np.ndarray:
 
 
 def _frame_count(path: str | os.PathLike[str], values: np.ndarray) -> int:
-    if len(values) == 0:
-        raise InputError(path, "the clip has zero frames")
+    if len(values) < MIN_FRAMES:
+        raise InputError(path, f"the clip has {len(values)} frame(s); a clip needs at least {MIN_FRAMES} "
+                               "(motion, keyframes and contact all need more than one pose)")
     return len(values)
+
+
+def _check_extent(path: str | os.PathLike[str], key: str, values: np.ndarray) -> None:
+    far = np.abs(values.reshape(len(values), -1)).max(axis=1) > MAX_EXTENT_M
+    if far.any():
+        first = int(np.argmax(far))
+        raise InputError(path, f"'{key}' reaches {np.abs(values[first]).max():.3g} m at frame {first}; a clip "
+                               f"is expected in metres within {MAX_EXTENT_M:g} m of its origin")
 
 
 def _frame_rate(path: str | os.PathLike[str], data: dict[str, np.ndarray], keys: tuple[str, ...]) -> float:
@@ -272,21 +271,6 @@ def _slerp_axis_angles(rotvecs: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Slerp every joint's axis-angle track [T, J, 3] to fractional frame ``times``."""
     if np.all(times == np.round(times)):
         return rotvecs[times.astype(np.int64)]
-    frames, joints = rotvecs.shape[:2]
-    quats = Rotation.from_rotvec(rotvecs.reshape(-1, 3)).as_quat().reshape(frames, joints, 4)
     lower = np.floor(times).astype(np.int64)
-    upper = np.minimum(lower + 1, frames - 1)
-    q0, q1 = quats[lower], quats[upper]
-    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
-    q1 = np.where(dot < 0, -q1, q1)
-    dot = np.clip(np.abs(dot), -1.0, 1.0)
-    angle = np.arccos(dot)
-    alpha = (times - lower)[:, None, None]
-    sine = np.sin(angle)
-    small = sine < 1e-6
-    safe = np.where(small, 1.0, sine)
-    w0 = np.where(small, 1 - alpha, np.sin((1 - alpha) * angle) / safe)
-    w1 = np.where(small, alpha, np.sin(alpha * angle) / safe)
-    blended = w0 * q0 + w1 * q1
-    blended /= np.linalg.norm(blended, axis=-1, keepdims=True)
-    return Rotation.from_quat(blended.reshape(-1, 4)).as_rotvec().reshape(len(times), joints, 3)
+    upper = np.minimum(lower + 1, len(rotvecs) - 1)
+    return slerp(rotvecs[lower], rotvecs[upper], (times - lower)[:, None])

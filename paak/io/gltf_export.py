@@ -68,6 +68,8 @@ class PlacedBody:
     name: str
     body: BodySequence
     transform: np.ndarray  # 4x4 clip -> world
+    colour: tuple[float, float, float, float] = BODY_COLOUR  # base colour RGBA
+    start_frame: int = 0  # the scene frame its first frame plays at: its keys start start_frame / fps later
 
 
 class _Builder:
@@ -159,8 +161,8 @@ def _local_transforms(world: np.ndarray, parents: np.ndarray) -> np.ndarray:
     return local
 
 
-def _times(builder: _Builder, frames: int, fps: float) -> int:
-    times = (np.arange(frames) / fps).astype(np.float32)
+def _times(builder: _Builder, frames: int, fps: float, start_frame: int = 0) -> int:
+    times = ((start_frame + np.arange(frames)) / fps).astype(np.float32)
     return builder.accessor(times, FLOAT, "SCALAR", bounds=True)
 
 
@@ -191,12 +193,12 @@ def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Anima
         "WEIGHTS_0": builder.accessor(_normalised_weights(skeleton.skin_weights), FLOAT, "VEC4", ARRAY_BUFFER),
     }
     primitive = _primitive(builder, skeleton.bind_vertices, body.faces,
-                           builder.material(f"{placed.name}_material", BODY_COLOUR), extra)
+                           builder.material(f"{placed.name}_material", placed.colour), extra)
     builder.gltf.meshes.append(gl.Mesh(name=f"{placed.name}_mesh", primitives=[primitive]))
     builder.node(gl.Node(name=f"{placed.name}_mesh", mesh=len(builder.gltf.meshes) - 1,
                          skin=len(builder.gltf.skins) - 1), root=True)
 
-    times = _times(builder, len(local), body.fps)
+    times = _times(builder, len(local), body.fps, placed.start_frame)
     rotations = Rotation.from_matrix(local[..., :3, :3].reshape(-1, 3, 3)).as_quat().reshape(*local.shape[:2], 4)
     rotations = _continuous(rotations)
     translations = local[..., :3, 3]
@@ -237,7 +239,7 @@ def _add_morph_body(builder: _Builder, placed: PlacedBody, animation: gl.Animati
                                                 bounds=True))
         for frame in body.vertices
     ]
-    primitive = _primitive(builder, base, body.faces, builder.material(f"{placed.name}_material", BODY_COLOUR))
+    primitive = _primitive(builder, base, body.faces, builder.material(f"{placed.name}_material", placed.colour))
     primitive.targets = targets
     frames = len(body.vertices)
     builder.gltf.meshes.append(gl.Mesh(name=f"{placed.name}_mesh", primitives=[primitive],
@@ -245,7 +247,7 @@ def _add_morph_body(builder: _Builder, placed: PlacedBody, animation: gl.Animati
     node = builder.node(gl.Node(name=placed.name, mesh=len(builder.gltf.meshes) - 1,
                                 matrix=(Z_UP_TO_Y_UP @ placed.transform).T.reshape(-1).tolist()), root=True)
     weights = np.eye(frames, dtype=np.float32).reshape(-1)  # frame t shows target t alone
-    animation.samplers.append(gl.AnimationSampler(input=_times(builder, frames, body.fps),
+    animation.samplers.append(gl.AnimationSampler(input=_times(builder, frames, body.fps, placed.start_frame),
                                                   output=builder.accessor(weights, FLOAT, "SCALAR"),
                                                   interpolation="LINEAR"))
     animation.channels.append(gl.AnimationChannel(sampler=len(animation.samplers) - 1,
@@ -266,18 +268,26 @@ def _distinct_names(bodies: list[PlacedBody], taken: set[str]) -> list[PlacedBod
     return result
 
 
-def export_glb(path: str | Path, meshes: list[ExportMesh], bodies: list[PlacedBody]) -> None:
-    """Write a GLB with the scene meshes and each placed body, each body with its own animation."""
+def export_glb(path: str | Path, meshes: list[ExportMesh], bodies: list[PlacedBody],
+               one_animation: str | None = None) -> None:
+    """Write a GLB with the scene meshes and each placed body: each body with its own animation
+    ``<name>_motion``, or all of them in one animation named ``one_animation`` (for a populated scene:
+    model-viewer and most three.js viewers play one animation at a time, so everyone moves together only
+    if everyone is in it; Blender makes an action per body of it all the same)."""
     builder = _Builder()
     materials: dict = {}
     for mesh in meshes:
         _add_scene_mesh(builder, mesh, materials)
+    shared = None if one_animation is None else gl.Animation(name=one_animation, samplers=[], channels=[])
     for placed in _distinct_names(bodies, {mesh.name for mesh in meshes}):
-        animation = gl.Animation(name=f"{placed.name}_motion", samplers=[], channels=[])
+        animation = shared or gl.Animation(name=f"{placed.name}_motion", samplers=[], channels=[])
         if placed.body.skeleton is not None:
             _add_skinned_body(builder, placed, animation)
         else:
             _add_morph_body(builder, placed, animation)
-        builder.gltf.animations.append(animation)
+        if shared is None:
+            builder.gltf.animations.append(animation)
+    if shared is not None:
+        builder.gltf.animations.append(shared)
     gltf = builder.finish()
     write_atomic(path, lambda stream: stream.write(b"".join(gltf.save_to_bytes())))

@@ -1,24 +1,24 @@
-"""Scene readers: glTF/GLB, PLY and OBJ triangles with a semantic class and an object per face."""
+"""Scene readers: glTF/GLB, PLY and OBJ triangles with a semantic class and an object per face.
+
+trimesh reads PLY meshes (vertices, faces, colours). glTF and OBJ are read here, and so is a PLY's label
+property: each reader says why trimesh does not do that job. Label rules: ``paak.io.labels``.
+"""
 
 from __future__ import annotations
 
-import fnmatch
 import hashlib
 import json
-import re
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pygltflib
 
-from paak.classes import CLASS_INDEX, CLASS_NAMES, MISC
+from paak.classes import CLASS_NAMES, MISC
 from paak.errors import InputError
+from paak.io.formats import is_scene, scene_suffixes
+from paak.io.labels import LabelRules, label_rules
 
-LABELS_PATH = Path(__file__).resolve().parents[2] / "resources" / "labels.json"
-SUPPORTED_SUFFIXES = (".glb", ".gltf", ".ply", ".obj")
 LABEL_PROPERTIES = ("label", "category")
 
 # glTF is y up; the world is z up: glTF (x, y, z) -> world (x, -z, y) (design section 2).
@@ -28,6 +28,11 @@ _COMPONENT_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uin
                      5126: np.float32}
 _TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
 _TRIANGLES = 4
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+# A PLY header's elements in file order: {name: (count, {property: (type, list count type or None)})}
+_PlyElements = dict[str, tuple[int, dict[str, tuple[str, str | None]]]]
 
 
 @dataclass(frozen=True)
@@ -76,90 +81,6 @@ class _Part:
     object_index: int
 
 
-# ---------------------------------------------------------------- labels
-
-
-@dataclass(frozen=True)
-class LabelRules:
-    """Name -> class rules: override globs (checked first, in order) then the keyword table."""
-
-    overrides: tuple[tuple[str, int], ...]
-    keywords: tuple[tuple[str, int], ...]
-
-    def classify(self, names: list[str]) -> int | None:
-        """Class of the first name (node name first, then mesh name) that a rule matches, or None."""
-        names = [n for n in names if n]
-        for pattern, cls in self.overrides:
-            if any(fnmatch.fnmatchcase(n.lower(), pattern) for n in names):
-                return cls
-        for name in names:
-            cls = _keyword_class(name, self.keywords)
-            if cls is not None:
-                return cls
-        return None
-
-
-def _tokens(name: str) -> list[str]:
-    """Lower-case words of a name: 'cabinetBed_2' -> ['cabinet', 'bed', '2']."""
-    return [t.lower() for t in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", name)]
-
-
-def _keyword_class(name: str, keywords: tuple[tuple[str, int], ...]) -> int | None:
-    """First keyword rule equal to a token of the name, else the longest keyword inside the name."""
-    tokens = set(_tokens(name))
-    tokens |= {t[:-1] for t in tokens if t.endswith("s")} | {t[:-2] for t in tokens if t.endswith("es")}
-    for keyword, cls in keywords:
-        if keyword in tokens:
-            return cls
-    lowered = name.lower()
-    found = [(len(k), -i, cls) for i, (k, cls) in enumerate(keywords) if len(k) >= 3 and k in lowered]
-    return max(found)[2] if found else None
-
-
-@cache
-def _keyword_table() -> tuple[tuple[str, int], ...]:
-    """The keyword rules of resources/labels.json, in priority order."""
-    data = json.loads(LABELS_PATH.read_text())
-    return tuple((keyword.lower(), CLASS_INDEX[name]) for keyword, name in data["rules"])
-
-
-def _override_rules(path: Path | None, mapping: Any) -> tuple[tuple[str, int], ...]:
-    """Validate a {glob: class name} mapping (from a sidecar or the labels argument)."""
-    if not isinstance(mapping, dict):
-        raise InputError(path, "labels must be a JSON object mapping name patterns to class names")
-    rules = []
-    for pattern, name in mapping.items():
-        if not isinstance(name, str) or name not in CLASS_INDEX:
-            raise InputError(path, f"unknown class {name!r} for pattern {pattern!r}; "
-                                   f"known classes: {', '.join(CLASS_NAMES)}")
-        rules.append((str(pattern).lower(), CLASS_INDEX[name]))
-    return tuple(rules)
-
-
-def sidecar_path(path: Path) -> Path:
-    """The labels sidecar of a scene file: '<scene>.labels.json' next to it."""
-    return path.with_name(path.stem + ".labels.json")
-
-
-def _read_sidecar(path: Path) -> tuple[dict, bytes]:
-    """The sidecar's mapping and raw bytes ({} and b'' when there is none)."""
-    side = sidecar_path(path)
-    if not side.is_file():
-        return {}, b""
-    raw = side.read_bytes()
-    try:
-        return json.loads(raw), raw
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise InputError(side, f"labels sidecar is not valid JSON ({error})") from None
-
-
-def _label_rules(path: Path, labels: dict[str, str] | None) -> tuple[LabelRules, bytes]:
-    """Rules for a scene: labels argument, then sidecar, then keyword table; plus the sidecar bytes."""
-    sidecar, raw = _read_sidecar(path)
-    overrides = _override_rules(None, labels or {}) + _override_rules(sidecar_path(path), sidecar)
-    return LabelRules(overrides, _keyword_table()), raw
-
-
 # ---------------------------------------------------------------- public entry point
 
 
@@ -170,16 +91,14 @@ def load_scene_mesh(path: str | Path, scale: float = 1.0, labels: dict[str, str]
         raise InputError(path, "file not found")
     if not path.is_file():
         raise InputError(path, "not a file")
-    suffix = path.suffix.lower()
-    if suffix not in SUPPORTED_SUFFIXES:
-        raise InputError(path, f"unsupported scene format {suffix or '(none)'!r}; "
-                               f"use one of {', '.join(SUPPORTED_SUFFIXES)}")
+    if not is_scene(path):
+        raise InputError(path, f"unsupported scene format {path.suffix.lower() or '(none)'!r}; "
+                               f"use one of {', '.join(scene_suffixes())}")
     if not (np.isfinite(scale) and scale > 0):
         raise InputError(path, f"scale must be a positive number, got {scale}")
-    rules, sidecar_bytes = _label_rules(path, labels)
+    rules, sidecar_bytes = label_rules(path, labels)
     data = path.read_bytes()
-    reader = _read_gltf if suffix in (".glb", ".gltf") else _read_trimesh
-    mesh = reader(path, data, rules)
+    mesh = _DECODERS[path.suffix.lower()](path, data, rules)
     digest = hashlib.sha256()
     settings = f"{float(scale)!r}|{json.dumps(labels, sort_keys=True)}".encode()
     for chunk in (data, sidecar_bytes, settings):
@@ -231,6 +150,13 @@ def _assemble(parts: list[_Part], names: list[str], classes: list[int], material
 
 
 # ---------------------------------------------------------------- glTF / GLB
+#
+# Read with pygltflib and the small accessor decoder below, not with trimesh.load(path, force="scene"),
+# because a SceneMesh needs what trimesh's scene drops: it rounds baseColorFactor to 8 bits (0.8962 ->
+# 229/255 = 0.8980), its frames have no public link back to glTF nodes, meshes and material indices
+# (de-duplicated node and mesh names, random "<node>_<uuid>" frames for multi-primitive meshes, unused
+# materials gone), it walks children in reverse order (so the triangle order and the grids' cache keys
+# would change), and it zero-fills sparse accessors and checks no triangle index.
 
 
 def _parse_gltf(path: Path, data: bytes) -> pygltflib.GLTF2:
@@ -293,19 +219,23 @@ def _accessor(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], inde
     return values
 
 
-def _local_matrix(node: pygltflib.Node) -> np.ndarray:
-    """A node's local 4x4 transform from its matrix or its TRS."""
+def _local_matrix(path: Path, node: pygltflib.Node) -> np.ndarray:
+    """A node's local 4x4 transform from its matrix or its TRS (rotation: an x, y, z, w unit quaternion)."""
     if node.matrix is not None and len(node.matrix) == 16:
         return np.asarray(node.matrix, np.float64).reshape(4, 4).T  # glTF matrices are column major
-    t = np.asarray(node.translation if node.translation is not None else [0, 0, 0], np.float64)
-    x, y, z, w = node.rotation if node.rotation is not None else [0.0, 0.0, 0.0, 1.0]
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    s = np.asarray(node.scale if node.scale is not None else [1, 1, 1], np.float64)
-    m = np.eye(4)
-    m[:3, :3] = r * s
-    m[:3, 3] = t
+    # The quaternion as stored, not renormalised as scipy's Rotation does: that moves vertices of rotated
+    # Kenney nodes by up to 2e-7 m, so the committed rooms (scripts/scene_builder.py) would not rebuild to
+    # the same bytes and the grids' cache keys would change.
+    try:
+        x, y, z, w = node.rotation if node.rotation is not None else [0.0, 0.0, 0.0, 1.0]
+        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        m = np.eye(4)
+        m[:3, :3] = r * np.asarray(node.scale if node.scale is not None else [1, 1, 1], np.float64)
+        m[:3, 3] = node.translation if node.translation is not None else [0, 0, 0]
+    except (TypeError, ValueError) as error:  # a rotation, scale or translation of the wrong length
+        raise InputError(path, f"corrupt glTF node {node.name!r} transform ({error})") from None
     return m
 
 
@@ -343,7 +273,7 @@ def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
             raise InputError(path, f"corrupt glTF node graph (node {index} is missing or revisited)")
         visited.add(index)
         node = nodes[index]
-        world = parent @ _local_matrix(node)
+        world = parent @ _local_matrix(path, node)
         mesh = gltf.meshes[node.mesh] if node.mesh is not None and node.mesh < len(gltf.meshes) else None
         node_name = node.name or (mesh.name if mesh is not None and mesh.name else f"node_{index}")
         if owner is None:
@@ -406,22 +336,134 @@ def _mesh_parts(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], me
     return parts
 
 
-# ---------------------------------------------------------------- PLY / OBJ
+# ---------------------------------------------------------------- PLY
 
 
-def _read_trimesh(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
-    """PLY/OBJ (z up as stored): classes from a label/category property, object names or the sidecar."""
-    if path.suffix.lower() == ".obj":
-        return _read_obj(path, data, rules)
-    import trimesh
+def _read_ply(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
+    """PLY (z up as stored): one object per class of a label/category property, else one classed by the stem."""
+    import trimesh  # here: about 0.2 s to import, and only PLY needs it
 
     try:
-        loaded = trimesh.load(path, force="mesh", process=False)
+        geom = trimesh.load(path, force="mesh", process=False)
     except Exception as error:  # trimesh raises many types on bad files
         raise InputError(path, f"not a readable mesh ({type(error).__name__}: {error})") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+    if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
         raise InputError(path, "the scene has no triangles")
-    return _ply_mesh(path, loaded, rules)
+    vertices = np.asarray(geom.vertices, np.float64)
+    faces = np.asarray(geom.faces, np.int64)
+    visual = geom.visual
+    colors = None
+    if isinstance(visual, trimesh.visual.ColorVisuals) and visual.kind == "vertex":
+        colors = np.asarray(visual.vertex_colors, np.float32) / 255.0
+    part = _Part(vertices, faces, 0, colors, 0)
+    face_class = _ply_face_classes(path, data, faces, len(vertices))
+    if face_class is None:
+        cls = rules.classify([path.stem])
+        warnings = [] if cls is not None else [f"{path.name}: no label/category property or sidecar "
+                                               f"label; everything is 'misc'"]
+        return _assemble([part], [path.stem], [MISC if cls is None else cls], [Material("default")], warnings)
+    present = np.unique(face_class)
+    mesh = _assemble([part], [CLASS_NAMES[c] for c in present], list(present), [Material("default")], [])
+    return SceneMesh(**{**mesh.__dict__, "face_object": np.searchsorted(present, face_class),
+                        "face_class": face_class})
+
+
+def _ply_face_classes(path: Path, data: bytes, faces: np.ndarray, num_vertices: int) -> np.ndarray | None:
+    """Per-face class from a face or vertex label/category property (majority of the 3 vertices)."""
+    found = _ply_label_property(path, data)
+    if found is None:
+        return None
+    element, name, values = found
+    if len(values) != (len(faces) if element == "face" else num_vertices):
+        raise InputError(path, f"{element} property {name!r} must hold one integer mpcat40 index per {element}")
+    bad = (values < 0) | (values >= len(CLASS_NAMES))
+    if bad.any():
+        raise InputError(path, f"{element} property {name!r} has value {values[bad][0]} outside the "
+                               f"mpcat40 range 0..{len(CLASS_NAMES) - 1}")
+    if element == "face":
+        return values.astype(np.int64)
+    a, b, c = (values[faces[:, k]] for k in range(3))
+    return np.where((a == b) | (a == c), a, np.where(b == c, b, a)).astype(np.int64)
+
+
+def _ply_label_property(path: Path, data: bytes) -> tuple[str, str, np.ndarray] | None:
+    """(element, property, values) of the first face, else vertex, label/category property; None if none."""
+    # Read here: trimesh 4 parses custom PLY properties but keeps them only in its internal
+    # metadata["_ply_raw"]; its loader fills neither face_attributes nor vertex_attributes. Only the header
+    # and the elements up to the labelled one are read, each list property with one length (triangles).
+    head, _, body = data.partition(b"end_header")
+    encoding = "ascii"
+    elements: _PlyElements = {}
+    for words in (line.split() for line in head.decode("ascii", "replace").splitlines()):
+        if words[:1] == ["format"] and len(words) > 1:
+            encoding = words[1]
+        elif words[:1] == ["element"] and len(words) > 2:
+            props: dict[str, tuple[str, str | None]] = {}
+            elements[words[1]] = (int(words[2]), props)
+        elif words[:1] == ["property"] and elements and len(words) > 2:
+            props[words[-1]] = (words[-2], words[2] if words[1] == "list" else None)
+    for element in ("face", "vertex"):
+        props = elements.get(element, (0, {}))[1]
+        prop = next((p for p in LABEL_PROPERTIES if p in props), None)
+        if prop is not None:
+            break
+    else:
+        return None
+    if np.dtype(_PLY_TYPES.get(props[prop][0], "f8")).kind not in "iu" or props[prop][1] is not None:
+        raise InputError(path, f"{element} property {prop!r} must hold one integer mpcat40 index per {element}")
+    try:
+        values = _ply_column(body[body.find(b"\n") + 1:], encoding, elements, element, prop)
+    except (IndexError, KeyError, ValueError) as error:
+        raise InputError(path, f"cannot read {element} property {prop!r} ({error})") from None
+    return element, prop, values
+
+
+def _ply_column(body: bytes, encoding: str, elements: _PlyElements, element: str, prop: str) -> np.ndarray:
+    """One scalar property of one element; every row takes the layout of its element's first row."""
+    binary = encoding != "ascii"
+    endian = ">" if encoding == "binary_big_endian" else "<"
+    tokens = [] if binary else body.split()
+
+    def size(kind: str) -> int:
+        """Bytes (binary) or tokens (ASCII) of one value."""
+        return np.dtype(_PLY_TYPES[kind]).itemsize if binary else 1
+
+    start = 0  # the element's first byte (binary) or token (ASCII)
+    for name, (count, props) in elements.items():
+        fields: list[tuple[str, str, int]] = []  # a row: (field, type, values); a list is 'name#' then 'name'
+        width = 0
+        for key, (kind, count_kind) in props.items():
+            length = 1
+            if count_kind is not None:
+                at = start + width
+                length = int(np.frombuffer(body, endian + _PLY_TYPES[count_kind], 1, at)[0] if binary else tokens[at])
+                fields.append((key + "#", count_kind, 1))
+                width += size(count_kind)
+            fields.append((key, kind, length))
+            width += length * size(kind)
+        if binary:
+            rows = np.frombuffer(body, [(f, endian + _PLY_TYPES[k], (n,)) for f, k, n in fields], count, start)
+            first = {f: rows[f][:, 0] for f, _, n in fields if n}
+            start += count * width
+        else:
+            table = tokens[start:start + count * width]
+            if len(table) < count * width:
+                raise ValueError(f"element {name!r} is cut short or mixes lists of different lengths")
+            offsets = np.cumsum([0] + [n for _, _, n in fields])
+            first = {f: np.array(table[o::width]) for (f, _, n), o in zip(fields, offsets, strict=False) if n}
+            start += count * width
+        if any((first[f + "#"].astype(np.int64) != n).any() for f, _, n in fields if f + "#" in first):
+            raise ValueError(f"element {name!r} mixes lists of different lengths")
+        if name == element:
+            return first[prop].astype(np.int64)
+    raise KeyError(element)
+
+
+# ---------------------------------------------------------------- OBJ
+#
+# Read here, not with trimesh: its OBJ loader names an object '<o>_<g>' when both are given (here each 'o'
+# or 'g' line starts an object), returns objects in reverse file order, splits vertices by normal and UV
+# and triangulates quads as (0 1 2) (2 3 0), so neither the object names nor the arrays would be kept.
 
 
 def _read_obj(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
@@ -458,54 +500,4 @@ def _read_obj(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
                      _unlabelled_warning(path, [n for n, c in zip(names, classes, strict=True) if c is None]))
 
 
-def _trimesh_colors(geom: Any) -> np.ndarray | None:
-    """Per-vertex RGBA colours of a trimesh mesh, if it stores any."""
-    if geom.visual.kind != "vertex":
-        return None
-    return np.asarray(geom.visual.vertex_colors, np.float32) / 255.0
-
-
-def _ply_mesh(path: Path, geom: Any, rules: LabelRules) -> SceneMesh:
-    """A PLY mesh: one object per class from a label property, else one object classed by the sidecar."""
-    vertices = np.asarray(geom.vertices, np.float64)
-    faces = np.asarray(geom.faces, np.int64)
-    face_class = _ply_face_labels(path, geom, faces)
-    colors = _trimesh_colors(geom)
-    if face_class is None:
-        cls = rules.classify([path.stem])
-        warnings = [] if cls is not None else [f"{path.name}: no label/category property or sidecar "
-                                               f"label; everything is 'misc'"]
-        cls = MISC if cls is None else cls
-        return _assemble([_Part(vertices, faces, 0, colors, 0)], [path.stem], [cls], [Material("default")],
-                         warnings)
-    present = np.unique(face_class)
-    mesh = _assemble([_Part(vertices, faces, 0, colors, 0)], [CLASS_NAMES[c] for c in present],
-                     list(present), [Material("default")], [])
-    face_object = np.searchsorted(present, face_class)
-    return SceneMesh(**{**mesh.__dict__, "face_object": face_object,
-                        "face_class": face_class.astype(np.int64)})
-
-
-def _ply_face_labels(path: Path, geom: Any, faces: np.ndarray) -> np.ndarray | None:
-    """Per-face class from a face or vertex label/category property (majority of the 3 vertices)."""
-    raw = geom.metadata.get("_ply_raw", {})
-    for element, count in (("face", len(faces)), ("vertex", len(geom.vertices))):
-        props = raw.get(element, {}).get("data")
-        # trimesh keeps ASCII PLY properties as a dict of arrays and binary ones as a structured array
-        keys = props.keys() if isinstance(props, dict) else getattr(props, "dtype", np.dtype(int)).names
-        name = next((p for p in LABEL_PROPERTIES if p in (keys or ())), None)
-        if name is None:
-            continue
-        values = np.asarray(props[name]).reshape(-1)
-        if len(values) != count or values.dtype.kind not in "iu":
-            raise InputError(path, f"{element} property {name!r} must hold one integer mpcat40 index "
-                                   f"per {element}")
-        bad = (values < 0) | (values >= len(CLASS_NAMES))
-        if bad.any():
-            raise InputError(path, f"{element} property {name!r} has value {values[bad][0]} outside the "
-                                   f"mpcat40 range 0..{len(CLASS_NAMES) - 1}")
-        if element == "face":
-            return values.astype(np.int64)
-        a, b, c = (values[faces[:, k]] for k in range(3))
-        return np.where((a == b) | (a == c), a, np.where(b == c, b, a)).astype(np.int64)
-    return None
+_DECODERS = {".glb": _read_gltf, ".gltf": _read_gltf, ".ply": _read_ply, ".obj": _read_obj}  # every scene suffix

@@ -20,7 +20,9 @@ DEFAULT_METHOD = "active"
 
 @dataclass(frozen=True)
 class KeyframeWeights:
-    method: str
+    """Per-frame weights of a clip (each [T], T frames at the clip's rate): the method's and those in use."""
+
+    method: str  # "active", "geometric" or "uniform"
     geometric: GeometricWeights
     used: np.ndarray  # [T] the weights the objective uses (before its normalisation to mean 1)
     K_g_hat: np.ndarray | None = None  # [T] the keyframe network's output (active method)
@@ -29,6 +31,7 @@ class KeyframeWeights:
 
     @property
     def K_g(self) -> np.ndarray:
+        """[T] the geometric keyframe weights."""
         return self.geometric.K_g
 
 

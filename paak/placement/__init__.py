@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from paak.body import BodySequence
 from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
+from paak.errors import InputError
 from paak.interaction import Interactions
 from paak.placement.anchors import contact_targets
 from paak.placement.objective import ObjectiveTerms, make_terms
+from paak.placement.obstacles import Obstacle, body_spheres, obstacle, obstacle_spheres
 from paak.placement.search import (
     Cancelled,
     Candidate,
@@ -25,8 +27,8 @@ from paak.scene import Scene
 DEFAULT_SETTINGS = SearchSettings()
 
 __all__ = [
-    "DEFAULT_SETTINGS", "Cancelled", "Candidate", "ObjectiveTerms", "Progress", "SearchResult", "SearchSettings",
-    "place", "placement_matrix",
+    "DEFAULT_SETTINGS", "Cancelled", "Candidate", "ObjectiveTerms", "Obstacle", "Progress", "SearchResult",
+    "SearchSettings", "obstacle", "place", "placement_matrix",
 ]
 
 
@@ -38,13 +40,34 @@ def place(
     settings: SearchSettings = DEFAULT_SETTINGS,
     progress: Callable[[Progress], None] | None = None,
     cancel: Callable[[], bool] | None = None,
+    obstacles: Sequence[Obstacle] = (),
+    start_frame: int = 0,
 ) -> SearchResult:
-    """Find the yaw and translation that best match the clip's weighted interactions to the scene."""
+    """Find the yaw and translation that best match the clip's weighted interactions to the scene.
+
+    ``weights`` [T]: one finite, non-negative keyframe weight per frame, not all zero (else ``InputError``).
+    ``obstacles``: other actors already placed, which the body must not touch at any frame; the clip's frame t
+    plays at scene frame ``start_frame + t``."""
+    weights = check_weights(weights, body.num_frames)
     bone, fraction = bone_fractions(rest_joints(body))
+    others = obstacle_spheres(list(obstacles), start_frame + np.arange(body.num_frames))
     terms = make_terms(body.sampled_vertices, interactions.contact, interactions.contact_gap, interactions.class_probs,
-                       weights, bone_points(body.joints, bone, fraction), body_bone_radii(body)[bone])
+                       weights, bone_points(body.joints, bone, fraction), body_bone_radii(body)[bone],
+                       body_spheres(body), others[:2])
     pelvis = body.joints[:, 0]
     anchor = (pelvis * (weights / weights.sum())[:, None]).sum(axis=0)
     targets = contact_targets(body.sampled_vertices, interactions.contact, interactions.class_probs, weights,
                               interactions.floor_height)
     return search(scene, terms, anchor, interactions.floor_height, targets, settings, progress, cancel)
+
+
+def check_weights(weights: np.ndarray, frames: int) -> np.ndarray:
+    """``weights`` as a float array if they are one finite, non-negative number per frame, not all zero."""
+    values = np.asarray(weights, np.float64)
+    if values.shape != (frames,):
+        raise InputError(None, f"keyframe weights: expected one per frame ({frames}), got shape {values.shape}")
+    if not np.isfinite(values).all() or (values < 0).any():
+        raise InputError(None, "keyframe weights must be finite and non-negative")
+    if values.sum() <= 0:
+        raise InputError(None, "keyframe weights are all zero: at least one frame must count")
+    return values

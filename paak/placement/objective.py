@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from paak.placement.obstacles import SPHERE_SPACING, BodySpheres, ObstacleField
 from paak.scene import Scene
+from paak.trilinear import corners, inside_grid
 
 # Per-point costs in metres: a contact 1 cm off its surface costs 0.1, 3 cm 0.83, saturating towards
 # W_CONTACT * CONTACT_SCALE**2 = 10 far away (Geman-McClure), so an estimated contact the scene cannot
@@ -30,6 +33,8 @@ COLLISION_FLOOR = 1.0
 # Intrusion d costs d + d^2 / DEEP_INTRUSION: a graze (a heel on a mattress) stays cheap, a hand 4 cm into a
 # table edge costs three times its depth; a few deep points are what a designer sees.
 DEEP_INTRUSION = 0.02
+# Another actor's body costs like the scene's furniture does to bones: bodies never pass through each other.
+W_ACTOR = W_BONE
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,20 @@ class ObjectiveTerms:
     vertex_weights: torch.Tensor  # [M] how many points of the full set each one stands for
     clearance: torch.Tensor  # [M] metres a scene surface must stay away (bone capsule radius; 0 for vertices)
     collision_scale: torch.Tensor  # [M] cost per metre of intrusion: W_PEN for vertices, W_BONE for bone points
+    spheres: torch.Tensor  # [T, S, 3] clip coordinates: spheres covering the body, for other actors
+    sphere_radii: torch.Tensor  # [S] metres
+    obstacles: torch.Tensor  # [T, Q, 3] world: other actors' spheres at this actor's frames on the timeline
+    obstacle_radii: torch.Tensor  # [Q] metres (Q = 0 without other actors)
+    obstacle_field: FieldLookup | None = None  # the same obstacles as a grid, for nearest-cell lookups
+
+    def frame_range(self, start: int, stop: int) -> ObjectiveTerms:
+        """The terms of frames start..stop-1, every point and weight kept (to evaluate E in pieces)."""
+        frames = slice(start, stop)
+        return dataclasses.replace(
+            self, vertices=self.vertices[frames], contact=self.contact[frames], gap=self.gap[frames],
+            class_cost=self.class_cost[frames], weights=self.weights[frames],
+            collision_weights=self.collision_weights[frames], spheres=self.spheres[frames],
+            obstacles=self.obstacles[frames], obstacle_field=None)
 
     @property
     def is_bone(self) -> torch.Tensor:
@@ -55,11 +74,12 @@ class ObjectiveTerms:
         return self.clearance > 0
 
     def select(self, frames: np.ndarray, frame_weights: np.ndarray, collision_weights: np.ndarray, spread: int,
-               contacts: int, bone_stride: int = 1) -> ObjectiveTerms:
+               contacts: int, bone_stride: int = 1, sphere_stride: int = 1) -> ObjectiveTerms:
         """A subset of frames (carrying the given affordance and collision weights) and of points: the first
         ``contacts`` vertices in contact in one of those frames, the first ``spread`` of the other vertices (the
         sample is in farthest-point order, so any prefix covers its region) and every ``bone_stride``-th bone
-        point, weighted to stand for all of them."""
+        point (and every ``sphere_stride``-th body sphere, each a little larger to keep covering the body),
+        weighted to stand for all of them."""
         f = torch.as_tensor(frames)
         bone = self.is_bone
         in_contact = (self.contact[f].amax(dim=0) > 0.05) & ~bone
@@ -85,6 +105,10 @@ class ObjectiveTerms:
             vertex_weights=vertex_weights[v],
             clearance=self.clearance[v],
             collision_scale=self.collision_scale[v],
+            spheres=self.spheres[f][:, ::sphere_stride],
+            sphere_radii=self.sphere_radii[::sphere_stride] + (sphere_stride - 1) * SPHERE_SPACING / 2,
+            obstacles=self.obstacles[f],
+            obstacle_radii=self.obstacle_radii,
         )
 
 
@@ -96,12 +120,14 @@ def make_terms(
     weights: np.ndarray,
     bone_points: np.ndarray | None = None,
     bone_clearance: np.ndarray | None = None,
+    spheres: BodySpheres | None = None,
+    obstacles: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ObjectiveTerms:
     """Objective inputs from the sampled body [T, M, 3], contact [T, M] and its expected gap [T, M], classes
-    [T, M, C], weights [T], and optionally points along the bones [T, P, 3] with their capsule radii [P]."""
-    weights = np.asarray(weights, np.float64)
-    if weights.sum() <= 0:
-        raise ValueError("keyframe weights are all zero")
+    [T, M, C], weights [T], and optionally points along the bones [T, P, 3] with their capsule radii [P], the
+    body's spheres and other actors' spheres at the clip's frames on the scene timeline (centres [T, Q, 3],
+    radii [Q])."""
+    weights = np.asarray(weights, np.float64)  # checked by paak.placement.place: one per frame, sum > 0
     peak = class_probs.max(axis=-1, keepdims=True)
     relative = np.where(peak > 0, class_probs / np.maximum(peak, 1e-12), 1.0)
     class_cost = -np.log(np.maximum(relative, LOG_FLOOR)).astype(np.float32)
@@ -127,6 +153,10 @@ def make_terms(
         vertex_weights=torch.ones(vertices.shape[1]),
         clearance=torch.as_tensor(clearance),
         collision_scale=torch.as_tensor(scale),
+        spheres=torch.as_tensor(spheres.centres if spheres is not None else np.zeros((frames, 0, 3), np.float32)),
+        sphere_radii=torch.as_tensor(spheres.radii if spheres is not None else np.zeros(0, np.float32)),
+        obstacles=torch.as_tensor(obstacles[0] if obstacles is not None else np.zeros((frames, 0, 3), np.float32)),
+        obstacle_radii=torch.as_tensor(obstacles[1] if obstacles is not None else np.zeros(0, np.float32)),
     )
 
 
@@ -137,38 +167,19 @@ class SceneField:
         self.origin = torch.as_tensor(np.asarray(scene.origin), dtype=torch.float32)
         self.cell = float(scene.cell)
         self.shape = torch.as_tensor(scene.sdf.shape)
+        self.grid_shape = tuple(int(n) for n in scene.sdf.shape)
         self.sdf = torch.as_tensor(scene.sdf, dtype=torch.float32).reshape(-1)
         self.classes = torch.as_tensor(scene.classes).reshape(-1)  # uint8, no copy: widened after lookup
         nx, ny, nz = scene.sdf.shape
         self.strides = torch.tensor([ny * nz, nz, 1])
         self.far = float(np.abs(scene.sdf).max())
 
-    def _corners(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Linear indices [..., 8] of the enclosing cells, trilinear weights [..., 8], inside mask [...]."""
-        u = (points - self.origin) / self.cell
-        upper = (self.shape - 1).to(u.dtype)
-        inside = ((u >= 0) & (u <= upper)).all(dim=-1)
-        u = torch.minimum(torch.clamp(u, min=0.0), upper - 1e-4)
-        base = torch.floor(u)
-        frac = u - base
-        base = base.long()
-        indices, weights = [], []
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    offset = torch.tensor([dx, dy, dz])
-                    indices.append(((base + offset) * self.strides).sum(dim=-1))
-                    wx = frac[..., 0] if dx else 1 - frac[..., 0]
-                    wy = frac[..., 1] if dy else 1 - frac[..., 1]
-                    wz = frac[..., 2] if dz else 1 - frac[..., 2]
-                    weights.append(wx * wy * wz)
-        return torch.stack(indices, dim=-1), torch.stack(weights, dim=-1), inside
-
     def lookup(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Trilinear sdf [...], corner classes [..., 8] and corner weights [..., 8] at points [..., 3]."""
-        indices, weights, inside = self._corners(points)
+        u = (points - self.origin) / self.cell
+        indices, weights = corners(u, self.grid_shape)
         sdf = (self.sdf[indices] * weights).sum(dim=-1)
-        sdf = torch.where(inside, sdf, torch.full_like(sdf, self.far))
+        sdf = torch.where(inside_grid(u, self.grid_shape), sdf, torch.full_like(sdf, self.far))
         return sdf, self.classes[indices].long(), weights
 
     def sdf_nearest(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -206,6 +217,60 @@ def frame_losses(sdf: torch.Tensor, class_cost_at_scene: torch.Tensor, terms: Ob
     return per_frame.sum(dim=-1)
 
 
+@dataclass(frozen=True)
+class FieldLookup:
+    """An ``ObstacleField`` as torch tensors, one flattened grid per frame of the terms."""
+
+    distance: torch.Tensor  # [T, X * Y * Z]
+    origin: torch.Tensor  # [3]
+    cell: float
+    shape: torch.Tensor  # [3] (X, Y, Z)
+
+    @classmethod
+    def of(cls, field: ObstacleField) -> FieldLookup:
+        """Tensors of a field."""
+        return cls(torch.as_tensor(field.distance.reshape(len(field.distance), -1)),
+                   torch.as_tensor(field.origin, dtype=torch.float32), field.cell,
+                   torch.as_tensor(field.distance.shape[1:]))
+
+    def nearest(self, points: torch.Tensor) -> torch.Tensor:
+        """Distance [T, B, S] to the obstacles at points [T, B, S, 3] (far outside the grid)."""
+        u = torch.round((points - self.origin) / self.cell).long()
+        inside = ((u >= 0) & (u < self.shape)).all(dim=-1)
+        u = torch.minimum(torch.clamp(u, min=0), self.shape - 1)
+        index = (u[..., 0] * self.shape[1] + u[..., 1]) * self.shape[2] + u[..., 2]
+        values = torch.gather(self.distance, 1, index.reshape(len(index), -1)).reshape(index.shape)
+        return torch.where(inside, values, torch.full_like(values, 1.0))
+
+    def trilinear(self, points: torch.Tensor) -> torch.Tensor:
+        """Distance [T, B, S] at points [T, B, S, 3] by trilinear interpolation (differentiable)."""
+        u = (points - self.origin) / self.cell
+        grid = tuple(int(n) for n in self.shape)
+        indices, weights = corners(u, grid)  # [T, B, S, 8]
+        frames = len(indices)
+        values = torch.gather(self.distance, 1, indices.reshape(frames, -1)).reshape(indices.shape)
+        values = (values * weights).sum(dim=-1)
+        return torch.where(inside_grid(u, grid), values, torch.full_like(values, 1.0))
+
+
+def actor_overlap(terms: ObjectiveTerms, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """The body-to-body term [B]: sum_t wc_t * W_ACTOR * sum over sphere pairs of the overlap shaped as the other
+    collisions (d + d^2 / DEEP_INTRUSION), for placements (rotation [B, 3, 3], translation [B, 3])."""
+    if terms.obstacle_radii.numel() == 0 or terms.sphere_radii.numel() == 0:
+        return torch.zeros(rotation.shape[0])
+    centres = torch.einsum("bij,tsj->tbsi", rotation, terms.spheres) + translation[None, :, None, :]  # [T, B, S, 3]
+    frames, batch, count = centres.shape[:3]
+    if terms.obstacle_field is not None:
+        lookup = terms.obstacle_field.trilinear if centres.requires_grad else terms.obstacle_field.nearest
+        overlap = torch.relu(terms.sphere_radii - lookup(centres))  # [T, B, S]
+    else:
+        distance = torch.cdist(centres.reshape(frames, batch * count, 3), terms.obstacles)  # [T, B*S, Q]
+        reach = (terms.sphere_radii[:, None] + terms.obstacle_radii[None]).repeat(batch, 1)  # [B*S, Q]
+        overlap = torch.relu(reach - distance)
+    per_frame = (overlap + overlap.square() / DEEP_INTRUSION).reshape(frames, batch, -1).sum(dim=-1)
+    return W_ACTOR * (per_frame * terms.collision_weights[:, None]).sum(dim=0)
+
+
 def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
     """E for a batch of placements: translation [B, 3], yaw [B] -> [B]; differentiable, trilinear."""
     rotation = rotation_z(yaw)  # [B, 3, 3]
@@ -216,12 +281,23 @@ def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, 
         cost.expand(points.shape[0], *cost.shape), -1, corner_classes
     )  # [B, T, M, 8]
     class_cost = (per_corner * corner_weights).sum(dim=-1)
-    return frame_losses(sdf, class_cost, terms)
+    return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)
 
 
-def energy_nearest(field: SceneField, terms: ObjectiveTerms, points: torch.Tensor) -> torch.Tensor:
-    """E from already placed points [B, T, M, 3] with nearest-cell lookups (no gradient)."""
+def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor,
+                 frames_per_piece: int = 32) -> torch.Tensor:
+    """E over all frames and points [B], in pieces of frames (a long clip's temporaries would not fit)."""
+    with torch.no_grad():
+        total = len(terms.vertices)
+        return sum(energy(field, terms.frame_range(start, min(start + frames_per_piece, total)), translation, yaw)
+                   for start in range(0, total, frames_per_piece))
+
+
+def energy_nearest(field: SceneField, terms: ObjectiveTerms, rotation: torch.Tensor,
+                   translation: torch.Tensor) -> torch.Tensor:
+    """E with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3])."""
+    points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + translation[:, None, None, :]
     sdf, classes = field.sdf_nearest(points)
     cost = terms.class_cost.expand(points.shape[0], *terms.class_cost.shape)
     class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
-    return frame_losses(sdf, class_cost, terms)
+    return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)

@@ -7,6 +7,7 @@ by gradient descent on (x, y, z, theta) with the full objective; the lowest ener
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,9 +16,19 @@ import numpy as np
 import torch
 from scipy import ndimage
 
+from paak.errors import InputError
 from paak.placement.adam import Adam
 from paak.placement.anchors import ContactTarget, support_points
-from paak.placement.objective import ObjectiveTerms, SceneField, energy, energy_nearest, rotation_z
+from paak.placement.objective import (
+    FieldLookup,
+    ObjectiveTerms,
+    SceneField,
+    energy,
+    energy_nearest,
+    exact_energy,
+    rotation_z,
+)
+from paak.placement.obstacles import obstacle_field
 from paak.scene import Scene
 
 CHUNK_POINTS = 250_000  # points scored per chunk: cache-sized temporaries (2 M ran twice as slowly), quick cancel
@@ -30,34 +41,42 @@ class Cancelled(Exception):  # noqa: N818 (it is not an error: the user asked fo
 
 @dataclass(frozen=True)
 class SearchSettings:
+    """How hard the search looks: candidate grid, subsets of frames and points per pass, refinement, seed.
+
+    Distances in metres, angles in degrees; counts of frames, points, candidates and iterations."""
+
     grid_step: float = 0.2  # metres between candidate positions
     yaws: int = 12  # every 30 degrees
     seeds: int = 10  # candidates refined
-    iterations: int = 60
+    iterations: int = 60  # Adam steps of the refinement
     coarse_frames: int = 8
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
     coarse_contacts: int = 96  # contact vertices kept in the coarse pass
     coarse_bone_stride: int = 2  # every second point along the bones in the coarse pass (5 cm apart)
+    coarse_sphere_stride: int = 2  # every second body sphere against other actors in the coarse pass (10 cm)
     refine_frames: int = 16
     refine_vertices: int = 256
     refine_contacts: int = 256
     local_leaders: int = 40  # candidates whose neighbourhood is scored at half steps
     anchored_leaders: int = 10  # object-anchored candidates among them, at least
     anchored_seeds: int = 4  # object-anchored candidates among the seeds, at least (when there are any)
-    learning_rate: float = 0.02
+    learning_rate: float = 0.02  # Adam's, on metres and radians
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
-    seed: int = 0
+    seed: int = 0  # shifts the grid's phase and seeds torch: the same seed gives the same result
 
 
 @dataclass(frozen=True)
 class Candidate:
-    translation: np.ndarray  # [3] tau
-    yaw: float  # radians
+    """One placement: world = Rz(yaw) @ clip + translation (design 2), and its energy E (dimensionless)."""
+
+    translation: np.ndarray  # [3] float64 tau, metres
+    yaw: float  # radians about world z through the clip's origin
     energy: float
 
     @property
     def yaw_deg(self) -> float:
+        """The yaw in degrees."""
         return float(np.degrees(self.yaw))
 
     @property
@@ -80,6 +99,8 @@ class Progress:
 
 @dataclass(frozen=True)
 class SearchResult:
+    """The refined seeds, best first, with seconds spent scoring (``search``) and refining (``refine``)."""
+
     best: Candidate
     candidates: list[Candidate]  # the refined seeds, lowest energy first
     timings_s: dict[str, float] = field(default_factory=dict)
@@ -92,6 +113,15 @@ def placement_matrix(translation: np.ndarray, yaw: float) -> np.ndarray:
     matrix[:3, :3] = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
     matrix[:3, 3] = translation
     return matrix
+
+
+def with_obstacle_field(terms: ObjectiveTerms) -> ObjectiveTerms:
+    """The terms with other actors also as a distance field over their frames (when there are any): a lookup
+    per sphere of this body instead of a distance per pair of spheres."""
+    if not terms.obstacle_radii.numel():
+        return terms
+    field = obstacle_field(terms.obstacles.numpy(), terms.obstacle_radii.numpy())
+    return dataclasses.replace(terms, obstacle_field=FieldLookup.of(field))
 
 
 def systematic_frames(weights: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -213,13 +243,15 @@ def search(
     cancelled = cancel or (lambda: False)
 
     if not np.isfinite(scene.floor_height).any():
-        raise ValueError("the scene has no floor to place a clip on")
+        raise InputError(scene.mesh.source or None, "the scene has no walkable floor to place a clip on (no "
+                         "up-facing surface of class floor or stairs with free space above it)")
     heights = floor_under_furniture(scene.floor_height, scene.cell)
     positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
     frames, afford, collide = frame_subset(terms, settings.coarse_frames)
     coarse = terms.select(frames, afford, collide, settings.coarse_vertices, settings.coarse_contacts,
-                          settings.coarse_bone_stride)
+                          settings.coarse_bone_stride, settings.coarse_sphere_stride)
+    coarse = with_obstacle_field(coarse)
     grid_yaws = np.tile(yaws, len(positions))
     grid_positions = np.repeat(positions, len(yaws), axis=0)
     grid_translations = np.concatenate([grid_positions[:, :2] - _rotate_xy(anchor, grid_yaws),
@@ -301,7 +333,7 @@ def _score(
 
     Progress counts continue from ``scored_before`` (the grid pass) and end at this pass's total."""
     energies = np.empty(len(yaws))
-    points_per_candidate = terms.vertices.shape[0] * terms.vertices.shape[1]
+    points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
     # The first chunk is small: its best is the first candidate the application can show.
     bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
@@ -312,8 +344,7 @@ def _score(
                 raise Cancelled
             rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
             shift = torch.as_tensor(translations[start:stop], dtype=torch.float32)
-            points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + shift[:, None, None, :]
-            energies[start:stop] = energy_nearest(field_, terms, points).numpy()
+            energies[start:stop] = energy_nearest(field_, terms, rotation, shift).numpy()
             done = stop
             best_index = int(np.argmin(energies[:done]))
             best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
@@ -333,7 +364,8 @@ def refine(
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
     frames, afford, collide = frame_subset(terms, settings.refine_frames)
-    subset = terms.select(frames, afford, collide, settings.refine_vertices, settings.refine_contacts)
+    subset = with_obstacle_field(terms.select(frames, afford, collide, settings.refine_vertices,
+                                              settings.refine_contacts))
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
     optimiser = Adam([translation, yaw], lr=settings.learning_rate)
@@ -351,8 +383,7 @@ def refine(
                              float(yaw[leader].detach()), float(values[leader]))
             report(Progress("refine", total, total, leader, iteration, best))
     translation, yaw = translation.detach(), yaw.detach()
-    with torch.no_grad():
-        final = energy(field_, terms, translation, yaw).numpy()
+    final = exact_energy(field_, terms, translation, yaw).numpy()
     candidates = [
         Candidate(translation[i].numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
         for i in range(len(initial))

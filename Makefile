@@ -3,7 +3,7 @@
 VENV := .venv
 STAMP := $(VENV)/.setup-done
 
-.PHONY: setup run test lint bench clean
+.PHONY: setup run test test-all lint types bench clean
 
 setup: $(STAMP)
 
@@ -14,12 +14,23 @@ $(STAMP): pyproject.toml scripts/setup.sh tools/gltf/package-lock.json
 run: setup
 	$(VENV)/bin/paak-studio
 
+# The quick loop while working: every test but those marked slow (placements, the app's searches), lint, types.
 test: setup
+	$(VENV)/bin/pytest -q -m "not slow"
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+
+# Everything, as CI runs it (.ci/run).
+test-all: setup
 	$(VENV)/bin/pytest -q
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
 
 lint: setup
 	$(VENV)/bin/ruff check .
+
+types: setup
+	$(VENV)/bin/mypy
 
 bench: setup
 	for script in benchmarks/bench_*.py; do $(VENV)/bin/python $$script || exit 1; done

@@ -1,7 +1,7 @@
 """Ablation of the keyframe weights: uniform (POSA-T), geometric K_g and active K_a in the demo scene.
 
 Run: .venv/bin/python benchmarks/bench_ablation.py [--generated 8]   (the tables end up in docs/active_keyframes.md)
-Places every demo clip and a few held-out corpus clips (regenerated from resources/keyframes/split.json).
+Places every demo clip and a few held-out corpus clips (regenerated from paak/resources/keyframes/split.json).
 """
 
 from __future__ import annotations

@@ -58,8 +58,8 @@ def main() -> None:
     for tarball in tarballs:
         print(f"tarball {tarball.name}: {tarball.stat().st_size / 2**20:.0f} MiB")
 
-    scene = internal / "resources" / "demo" / "living_room.glb"
-    clip = internal / "resources" / "clips" / "sit_down.npz"
+    scene = internal / "paak" / "resources" / "demo" / "living_room.glb"
+    clip = internal / "paak" / "resources" / "clips" / "sit_down.npz"
     with tempfile.TemporaryDirectory() as folder:
         home = Path(folder)
         version = timed([str(bundle / "paak"), "--version"], home)

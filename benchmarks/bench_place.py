@@ -51,7 +51,7 @@ def main() -> None:
             weights = weigh(prepared, method)
             placing, first = time.perf_counter(), []
 
-            def note_first(_, placing=placing, first=first) -> None:  # noqa: ANN001
+            def note_first(_, placing=placing, first=first) -> None:
                 first or first.append(time.perf_counter() - placing)
 
             outcome = run_placement(scene, prepared, weights, progress=note_first)

@@ -3,8 +3,8 @@
 Run: .venv/bin/python benchmarks/bench_quality.py [--methods uniform geometric active] [--cases PATTERN]
      [--json OUT.json]
 
-Every case of resources/validation/cases.json (a clip of resources/validation/clips/ in a room of
-resources/rooms/) is placed with each method and judged by ``paak.validation`` on the meshes (Open3D
+Every case of paak/resources/validation/cases.json (a clip of paak/resources/validation/clips/ in a room of
+paak/resources/rooms/) is placed with each method and judged by ``paak.validation`` on the meshes (Open3D
 closest points and ray casts, libigl winding numbers): success (every part of the case's rule holds),
 the metrics' non-collision and pass-through, the judge's touch share (the worst required touch), its
 collision-free share of frames, the placement time (search, refinement and metrics; grids cached), and

@@ -12,9 +12,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from paak.scene import load_scene  # noqa: E402
+from paak.scene import load_scene
 
-DEMO = ROOT / "resources" / "demo" / "living_room.glb"
+DEMO = ROOT / "paak" / "resources" / "demo" / "living_room.glb"
 
 
 def cpu_model() -> str:

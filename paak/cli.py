@@ -7,6 +7,7 @@ import sys
 import time
 from collections import Counter
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -21,7 +22,7 @@ PROGRESS_DELAY_S = 1.0
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, as for every user error
+    def error(self, message: str) -> NoReturn:  # one line, exit 2, as for every user error
         sys.stderr.write(f"paak: {message}\n")
         raise SystemExit(2)
 
@@ -159,6 +160,7 @@ def _weights(args: argparse.Namespace) -> int:
 
     prepared = prepare_clip(args.clip, args.body_model)
     weights = weigh(prepared, "active")
+    assert weights.K_g_hat is not None and weights.W_d is not None and weights.K_a is not None  # the active method's
     g = weights.geometric
     labels = prepared.interactions.class_labels
     dominant = [CLASS_NAMES[_frame_dominant(row)] for row in labels]
@@ -276,7 +278,8 @@ def _populate(args: argparse.Namespace) -> int:
     if args.count < 1:
         raise InputError(None, f"--count must be 1 or more, got {args.count}")
     started = time.perf_counter()
-    session = Session(scene_path=args.scene, scene=_load_scene(args.scene, args.scale))
+    scene = _load_scene(args.scene, args.scale)
+    session = Session(scene_path=args.scene, scene=scene)
     config = Config(method=args.method, seed=args.seed)
     for clip in args.clips:
         prepared = prepare_clip(clip, args.body_model)
@@ -291,7 +294,7 @@ def _populate(args: argparse.Namespace) -> int:
         finally:
             bar.close()
         seconds = time.perf_counter() - begun
-        records[actor.name] = {**placement_record(args.scene, actor.prepared, outcome,
+        records[actor.name] = {**placement_record(args.scene, actor.ready, outcome,
                                                   {**outcome.timings_s, "total": seconds}),
                                "name": actor.name, "start_frame": actor.start_frame}
         best, m = outcome.result.best, outcome.metrics
@@ -312,9 +315,9 @@ def _populate(args: argparse.Namespace) -> int:
     if args.glb_out:
         from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 
-        bodies = [PlacedBody(a.name, a.prepared.body, a.transform, (*a.colour, 1.0), a.start_frame)
+        bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
                   for a in session.actors]
-        export_glb(args.glb_out, scene_export_meshes(session.scene.mesh), bodies, one_animation="populated")
+        export_glb(args.glb_out, scene_export_meshes(scene.mesh), bodies, one_animation="populated")
     if args.project_out:
         write_project(args.project_out, session)
     return 0

@@ -8,6 +8,8 @@ against the triangles themselves (Open3D, imported on first use: it costs about 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from paak.body.bones import bone_segments
@@ -15,10 +17,10 @@ from paak.io.scenes import SceneMesh
 
 PASS_MARGIN = 0.025  # metres a bone must reach past a surface on both sides
 
-_raycasters: dict[str, object] = {}  # mesh digest -> Open3D RaycastingScene
+_raycasters: dict[str, Any] = {}  # mesh digest -> Open3D RaycastingScene
 
 
-def _raycaster(mesh: SceneMesh) -> object:
+def _raycaster(mesh: SceneMesh) -> Any:  # an Open3D RaycastingScene (Open3D has no type stubs)
     """Open3D's ray queries over the scene's triangles, kept per mesh (one scene at a time in practice)."""
     key = mesh.digest
     if key not in _raycasters:
@@ -57,4 +59,5 @@ def pass_through_frames(mesh: SceneMesh, joints: np.ndarray) -> np.ndarray:
     """[T] whether any bone of the posed skeleton (joints [T, 22, 3], world) passes through a surface."""
     starts, ends = bone_segments(np.asarray(joints))
     frames, bones = starts.shape[:2]
-    return segments_through(mesh, starts.reshape(-1, 3), ends.reshape(-1, 3)).reshape(frames, bones).any(axis=1)
+    through = segments_through(mesh, starts.reshape(-1, 3), ends.reshape(-1, 3)).reshape(frames, bones)
+    return np.asarray(through.any(axis=1))

@@ -17,10 +17,11 @@ from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
 from paak.metrics import Metrics, evaluate
 from paak.placement import DEFAULT_SETTINGS, Obstacle, Progress, SearchResult, SearchSettings, place
+from paak.resources import resource
 from paak.scene import Scene
 from paak.transforms import transform_points
 
-RESOURCES = Path(__file__).resolve().parent.parent / "resources"
+RESOURCES = resource()
 DEMO_SCENE = RESOURCES / "demo" / "living_room.glb"
 DEMO_CLIP = RESOURCES / "clips" / "sit_down.npz"
 

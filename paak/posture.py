@@ -3,7 +3,7 @@
 Physical features of each frame (scale-free where a body size matters, metres where furniture heights do:
 pelvis and feet above the floor, the centre of mass over the soles or behind them, the thighs' and torso's
 tilt, speeds, where the hands are and whether they are still) go through a small random forest trained on
-generated clips whose posture is authored per frame (``paak.posture_training``, ``resources/postures/``),
+generated clips whose posture is authored per frame (``paak.posture_training``, ``paak/resources/postures/``),
 then a short temporal smoothing. A seat carries a body whose centre of mass is behind its feet, or whose
 feet do not reach the floor while it stays still; the feet carry a crouch; nothing carries a jump.
 """
@@ -18,11 +18,12 @@ import numpy as np
 
 from paak.body.parts import PART_INDEX
 from paak.joints import JOINT
+from paak.resources import resource
 
 POSTURES: tuple[str, ...] = ("standing", "walking", "sitting", "lying", "crouching", "reaching", "airborne")
 POSTURE_INDEX = {name: index for index, name in enumerate(POSTURES)}
 
-MODEL_PATH = Path(__file__).resolve().parent.parent / "resources" / "postures" / "posture_forest.npz"
+MODEL_PATH = resource("postures", "posture_forest.npz")
 SOLE_BAND = 0.03  # metres above a frame's lowest foot vertex that still touch what the foot stands on
 FOOT_STILL_SPEED = 0.15  # metres per second: a planted foot
 PLANTED_NEAR_ZERO = 0.1  # metres: planted feet this close to the clip's z = 0 rest on its floor
@@ -167,15 +168,16 @@ def posture_features(vertices: np.ndarray, joints: np.ndarray, parts: np.ndarray
     ankles = np.stack([j["left_ankle"], j["right_ankle"]], axis=1)
     feet_speed = np.linalg.norm(_derivative(ankles, fps), axis=-1).min(axis=1)
 
-    hands, reach, hand_speed, extension = [], [], [], []
+    per_hand: dict[str, list[np.ndarray]] = {"height": [], "reach": [], "speed": [], "extension": []}
     for which in ("left", "right"):
         wrist, elbow, shoulder = j[f"{which}_wrist"], j[f"{which}_elbow"], j[f"{which}_shoulder"]
         arm = np.median(np.linalg.norm(elbow - shoulder, axis=-1) + np.linalg.norm(wrist - elbow, axis=-1))
-        hands.append(wrist[:, 2] - floor)
-        reach.append(np.sum((wrist[:, :2] - pelvis[:, :2]) * forward, axis=-1))
-        hand_speed.append(np.linalg.norm(_derivative(wrist, fps), axis=-1))
-        extension.append(np.linalg.norm(wrist - shoulder, axis=-1) / max(arm, 1e-9))
-    hands, reach, hand_speed, extension = (np.stack(values, axis=1) for values in (hands, reach, hand_speed, extension))
+        per_hand["height"].append(wrist[:, 2] - floor)
+        per_hand["reach"].append(np.sum((wrist[:, :2] - pelvis[:, :2]) * forward, axis=-1))
+        per_hand["speed"].append(np.linalg.norm(_derivative(wrist, fps), axis=-1))
+        per_hand["extension"].append(np.linalg.norm(wrist - shoulder, axis=-1) / max(arm, 1e-9))
+    hands, reach, hand_speed, extension = (np.stack(per_hand[key], axis=1)
+                                           for key in ("height", "reach", "speed", "extension"))
     front = reach.argmax(axis=1)
     rows = np.arange(len(joints))
     columns = [

@@ -35,7 +35,8 @@ class Scene:
     @property
     def shape(self) -> tuple[int, int, int]:
         """Grid shape (X, Y, Z)."""
-        return self.sdf.shape
+        nx, ny, nz = self.sdf.shape
+        return nx, ny, nz
 
     @property
     def bounds(self) -> np.ndarray:
@@ -90,7 +91,8 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
     """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk."""
     report = progress or (lambda fraction, message: None)
     lo = mesh.vertices.min(axis=0).astype(np.float64) - padding
-    shape = tuple(int(n) for n in np.ceil((mesh.vertices.max(axis=0) + padding - lo) / cell).astype(int) + 1)
+    nx, ny, nz = (int(n) for n in np.ceil((mesh.vertices.max(axis=0) + padding - lo) / cell).astype(int) + 1)
+    shape = (nx, ny, nz)
     path = cache_path(mesh, cell, padding, cache_dir)
     cached = _read_cache(path, shape)
     if cached is not None:

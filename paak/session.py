@@ -60,7 +60,7 @@ def actor_colour(index: int) -> tuple[float, float, float]:
     return colorsys.hsv_to_rgb((0.08 + index * 0.618034) % 1.0, 0.45, 0.93)
 
 
-@dataclass
+@dataclass(eq=False)  # an entity: equal to itself only, so ``in`` and ``index`` on actor lists find that actor
 class Actor:
     """One clip in the scene and its placement (mutable: the session edits it in place)."""
 
@@ -92,6 +92,13 @@ class Actor:
         """Number of frames of its clip (0 before it is prepared)."""
         return 0 if self.prepared is None else self.prepared.body.num_frames
 
+    @property
+    def ready(self) -> PreparedClip:
+        """Its prepared clip (``ValueError`` before it is prepared)."""
+        if self.prepared is None:
+            raise ValueError(f"actor {self.name!r}: its clip is not prepared yet")
+        return self.prepared
+
     def weights_in_use(self) -> np.ndarray | None:
         """[T] the edited weights, else the method's, else None (not weighed yet)."""
         if self.used is not None:
@@ -104,9 +111,9 @@ class Actor:
 
     def as_obstacle(self) -> Obstacle:
         """The placed actor as a moving obstacle for others."""
-        if self.prepared is None or not self.placed:
+        if not self.placed:
             raise ValueError(f"actor {self.name!r} is not placed")
-        return obstacle(self.prepared.body, self.transform, self.start_frame)
+        return obstacle(self.ready.body, self.transform, self.start_frame)
 
     def clear_placement(self) -> None:
         """Forget its candidates and metrics."""
@@ -207,8 +214,8 @@ class Session:
         for actor in order:
             actor.clear_placement()
         for index, actor in enumerate(order):
-            self.place(actor, None if progress is None else lambda event, i=index, a=actor: progress(i, a, event),
-                       cancel)
+            report = None if progress is None else _reporting(progress, index, actor)
+            self.place(actor, report, cancel)
         return order
 
     def inter_actor(self) -> dict[str, float]:
@@ -216,10 +223,16 @@ class Session:
         placed = [a for a in self.actors if a.placed and a.prepared is not None]
         spheres = []
         for actor in placed:
-            own = body_spheres(actor.prepared.body)  # type: ignore[union-attr]
+            own = body_spheres(actor.ready.body)
             spheres.append(replace(own, centres=transform_points(own.centres, actor.transform),
                                    pelvis=transform_points(own.pelvis, actor.transform)))
         return inter_actor_metrics(spheres, [a.start_frame for a in placed])
+
+
+def _reporting(progress: Callable[[int, Actor, Progress], None], index: int,
+               actor: Actor) -> Callable[[Progress], None]:
+    """A placement's progress callback that says which actor of ``place_all`` it is."""
+    return lambda event: progress(index, actor, event)
 
 
 def _constraint_rank(actor: Actor) -> int:
@@ -308,7 +321,7 @@ def _actor_from(record: dict, folder: Path, index: int) -> Actor:
         name=str(record.get("name") or Path(record["clip"]).stem), clip_path=str(folder / record["clip"]),
         config=config, used=None if record.get("weights") is None else np.asarray(record["weights"], float),
         candidates=candidates, chosen=int(placement.get("chosen", -1)), metrics=_metrics(placement.get("metrics")),
-        colour=actor_colour(index) if colour is None else tuple(float(c) for c in colour),
+        colour=actor_colour(index) if colour is None else (float(colour[0]), float(colour[1]), float(colour[2])),
         start_frame=int(record.get("start_frame", 0)), locked=bool(record.get("locked", False)))
 
 

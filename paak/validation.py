@@ -24,6 +24,7 @@ from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.json_file import read_json
 from paak.io.scenes import SceneMesh
 from paak.passthrough import PASS_MARGIN
+from paak.resources import resource
 from paak.transforms import transform_points
 
 TOUCH_DISTANCE = 0.04  # metres from a region vertex to a surface that counts as touching it (a cushion gives)
@@ -89,19 +90,19 @@ class Verdict:
     reasons: tuple[str, ...] = field(default_factory=tuple)
 
 
-VALIDATION = Path(__file__).resolve().parent.parent / "resources" / "validation"
-ROOMS = VALIDATION.parent / "rooms"
+VALIDATION = resource("validation")
+ROOMS = resource("rooms")
 
 
 def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
-    """The validation set: cases of ``cases.json`` with rooms in ``resources/rooms`` and clips beside it."""
+    """The validation set: cases of ``cases.json`` with rooms in ``paak/resources/rooms`` and clips beside it."""
     data = read_json(path)
     rules = {}
     for name, spec in data["rules"].items():
         touches = tuple(Touch(t["region"], tuple(t["classes"]), tuple(t["postures"]), t.get("share", 0.8))
                         for t in spec["touches"])
-        extra = {"feet_on_floor": tuple(spec["feet_on_floor"])} if "feet_on_floor" in spec else {}
-        rules[name] = Rule(touches=touches, **extra)
+        feet = tuple(spec["feet_on_floor"]) if "feet_on_floor" in spec else Rule.feet_on_floor
+        rules[name] = Rule(touches=touches, feet_on_floor=feet)
     clips = Path(path).parent / "clips"
     return [Case(ROOMS / f"{room}.glb", clips / f"{clip}.npz", rule, rules[rule]) for room, clip, rule in data["cases"]]
 

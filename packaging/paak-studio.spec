@@ -5,9 +5,8 @@
 #
 # (`make bundle` does this.) PAAK_BUNDLE_TRIM=0 builds without the trimming below, to measure what it saves.
 #
-# Layout: the code finds its resources relative to the package (paak/pipeline.py RESOURCES = paak/../resources,
-# paak/io/scenes.py LABELS_PATH, paak/keyframes/network.py DEFAULT_MODEL): PyInstaller sets a frozen module's
-# __file__ to _internal/<package>/<module>.pyc, so the resources go to _internal/resources/.
+# Layout: the code finds its data through importlib.resources in the package paak.resources (paak/resources/),
+# which PyInstaller lays out as _internal/paak/resources/; the validation rooms and clips stay out (tests only).
 # pylint: disable=undefined-variable  (Analysis, PYZ, EXE, COLLECT, SPECPATH are given by PyInstaller)
 
 import fnmatch
@@ -23,13 +22,10 @@ TRIM = os.environ.get("PAAK_BUNDLE_TRIM", "1") != "0"
 
 OPEN3D = Path(importlib.util.find_spec("open3d").origin).parent  # located, not imported
 # --- what the bundle carries besides the traced Python modules -----------------------------------------------------
-datas = [
-    (str(ROOT / "resources" / "keyframes" / "keyframe_net.pt"), "resources/keyframes"),
-    (str(ROOT / "resources" / "keyframes" / "split.json"), "resources/keyframes"),
-    (str(ROOT / "resources" / "keyframes" / "MODEL_CARD.md"), "resources/keyframes"),
-    (str(ROOT / "resources" / "labels.json"), "resources"),
-    (str(ROOT / "resources" / "demo"), "resources/demo"),
-    (str(ROOT / "resources" / "clips"), "resources/clips"),
+RESOURCES = ROOT / "paak" / "resources"
+datas = [(str(RESOURCES / part), f"paak/resources/{part}") for part in ("keyframes", "postures", "demo", "clips")]
+datas += [
+    (str(RESOURCES / "labels.json"), "paak/resources"),
     (str(OPEN3D / "resources"), "open3d/resources"),  # Filament materials, fonts, IBL: the renderer needs them
 ]
 datas += collect_data_files("mannequin")  # mannequin/assets/*.npz (read through importlib.resources)

@@ -11,8 +11,8 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUNDLE=$(cd "${BUNDLE:-$ROOT/dist/paak-studio}" && pwd) || { echo "smoke: no bundle; run make bundle" >&2; exit 1; }
 TIMEOUT=${SMOKE_TIMEOUT:-900}
 WORK=$(mktemp -d /tmp/paak-smoke.XXXXXX)
-DEMO_SCENE=$BUNDLE/_internal/resources/demo/living_room.glb
-DEMO_CLIP=$BUNDLE/_internal/resources/clips/sit_down.npz
+DEMO_SCENE=$BUNDLE/_internal/paak/resources/demo/living_room.glb
+DEMO_CLIP=$BUNDLE/_internal/paak/resources/clips/sit_down.npz
 failed=()
 
 clean() {  # run "$@" with nothing of this shell's environment but a minimal PATH and an empty HOME

@@ -1,4 +1,4 @@
-"""Compose resources/demo/living_room.glb from the Kenney CC0 furniture (deterministic, re-runnable).
+"""Compose paak/resources/demo/living_room.glb from the Kenney CC0 furniture (deterministic, re-runnable).
 
 World frame z up, metres; the floor top is z = 0 and the room spans x 0..7.5, y 0..5 with a bedroom
 behind a partition wall (with a doorway) at x = 4.5. Kenney models are scaled by 0.64 to metres and
@@ -15,9 +15,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scene_builder import ROOT, TILE, WALL_OFFSET, Item, build_scene, floor_items, wall_run  # noqa: E402
+from scene_builder import ROOT, TILE, WALL_OFFSET, Item, build_scene, floor_items, wall_run
 
-OUT = ROOT / "resources" / "demo" / "living_room.glb"
+OUT = ROOT / "paak" / "resources" / "demo" / "living_room.glb"
 ROOM_X, ROOM_Y, PARTITION_X = 7.5, 5.0, 4.5
 
 

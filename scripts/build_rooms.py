@@ -1,10 +1,10 @@
-"""Compose the six validation rooms in resources/rooms/ from the Kenney CC0 furniture (deterministic).
+"""Compose the six validation rooms in paak/resources/rooms/ from the Kenney CC0 furniture (deterministic).
 
 Run: .venv/bin/python scripts/build_rooms.py [NAME ...]   (default: all rooms)
 
 Each room spans x 0..SX, y 0..SY (world frame z up, metres, floor top z = 0), with floor tiles, four
 walls (centre lines 5 cm outside the room) with a doorway and windows, and furniture whose node names
-the keyword table resources/labels.json maps to the right class (see resources/rooms/README.md).
+the keyword table paak/resources/labels.json maps to the right class (see paak/resources/rooms/README.md).
 Kenney models are scaled by 0.64 to metres and face -y at yaw 0; yaw 90 faces +x, -90 faces -x, 180 +y.
 Where a model's height at that scale is off from real furniture it is stretched in z (STRETCH_* below).
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from scene_builder import (  # noqa: E402
+from scene_builder import (
     ROOT,
     WALL_OFFSET,
     Item,
@@ -32,7 +32,7 @@ from scene_builder import (  # noqa: E402
     windowed,
 )
 
-OUT_DIR = ROOT / "resources" / "rooms"
+OUT_DIR = ROOT / "paak" / "resources" / "rooms"
 GENERATOR = "paak scripts/build_rooms.py"
 GAP = 0.05  # furniture backs stand this far inside the walls' inner line (window frames reach 4 cm in)
 ONE = (1.0, 1.0, 1.0)

@@ -9,8 +9,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from paak.corpus import DEFAULT_SEED, split, write_corpus
+from paak.resources import resource
 
-SPLIT_PATH = Path(__file__).resolve().parents[1] / "resources" / "keyframes" / "split.json"
+SPLIT_PATH = resource("keyframes", "split.json")
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""Write the committed demo clips in resources/clips/ (AMASS-layout SMPL-X .npz, deterministic)."""
+"""Write the committed demo clips in paak/resources/clips/ (AMASS-layout SMPL-X .npz, deterministic)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from paak import synth
+from paak.resources import resource
 
 # Heights of the demo scene's furniture: sofa seat 0.43 and chair seat 0.45 (one clip fits both),
 # bed top 0.45, table top 0.74.
@@ -21,7 +22,7 @@ def main() -> None:
     """Generate every demo clip into the output directory."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument(
-        "--out", type=Path, default=Path(__file__).resolve().parents[1] / "resources" / "clips"
+        "--out", type=Path, default=resource("clips")
     )
     out = parser.parse_args().out
     for name, (generate, params) in DEMO_CLIPS.items():

@@ -1,7 +1,7 @@
-"""Write the validation clips of the placement-quality benchmark (resources/validation/clips/, deterministic).
+"""Write the validation clips of the placement-quality benchmark (paak/resources/validation/clips/, deterministic).
 
 Each is an AMASS-layout clip from ``paak.synth`` with its authored posture per frame (key ``postures``), at
-the heights of the validation rooms' furniture (resources/rooms/README.md) and with body shapes, timings
+the heights of the validation rooms' furniture (paak/resources/rooms/README.md) and with body shapes, timings
 and seeds none of the demo clips use. ``sit_mocap_smplh`` is written the way a real AMASS SMPL-H take is:
 120 fps, 16 betas, a gender, 156 pose values (no jaw or eyes), mocap jitter, the older ``mocap_framerate``
 key and the ``dmpls`` array, seated from its first frame to its last.
@@ -17,8 +17,9 @@ from scipy.spatial.transform import Rotation
 
 from paak import synth
 from paak.io.clips import save_clip_npz
+from paak.resources import resource
 
-OUT = Path(__file__).resolve().parents[1] / "resources" / "validation" / "clips"
+OUT = resource("validation", "clips")
 TALL = (0.9, 0.3, -0.2, 0.4, 0.0, 0.1, -0.3, 0.2, 0.0, 0.1)
 SLIM = (-0.6, -0.8, 0.3, 0.0, 0.2, -0.1, 0.0, 0.1, 0.0, 0.0)
 MOCAP_JITTER_DEG = 0.4  # per-axis rotation noise of a marker-based solve, smoothed over three frames

@@ -18,15 +18,15 @@ from pathlib import Path
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from app.camera import OrbitCamera  # noqa: E402
-from app.geometry import BodyArrays, Frame, SceneArrays, ViewOptions  # noqa: E402
-from app.render_process import _Content  # noqa: E402
-from paak.io.json_file import read_json  # noqa: E402
-from paak.pipeline import prepare_clip  # noqa: E402
-from paak.scene import load_scene  # noqa: E402
-from paak.transforms import transform_points  # noqa: E402
+from app.camera import OrbitCamera
+from app.geometry import BodyArrays, Frame, SceneArrays, ViewOptions
+from app.render_process import _Content
+from paak.io.json_file import read_json
+from paak.pipeline import prepare_clip
+from paak.scene import load_scene
+from paak.transforms import transform_points
 
 
 def main() -> int:

@@ -1,4 +1,4 @@
-"""Train the posture forest (resources/postures/posture_forest.npz) on generated clips with authored postures.
+"""Train the posture forest (paak/resources/postures/posture_forest.npz) on generated clips with authored postures.
 
 Run: .venv/bin/python scripts/train_postures.py [--seed N] [--out PATH]
 

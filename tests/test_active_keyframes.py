@@ -21,7 +21,7 @@ from paak.keyframes.train import load_examples, pearson, train_network
 from paak.pipeline import prepare_clip
 
 ROOT = Path(__file__).resolve().parents[1]
-SPLIT = ROOT / "resources" / "keyframes" / "split.json"
+SPLIT = ROOT / "paak" / "resources" / "keyframes" / "split.json"
 CONFIG = NetworkConfig(vertices=50)
 
 
@@ -42,7 +42,7 @@ def net() -> KeyframeNet:
 
 @pytest.fixture(scope="module")
 def lie_back():
-    return prepare_clip(ROOT / "resources" / "clips" / "lie_back.npz")
+    return prepare_clip(ROOT / "paak" / "resources" / "clips" / "lie_back.npz")
 
 
 @pytest.mark.parametrize("frames", [30, 60, 150])
@@ -118,7 +118,7 @@ def test_shipped_weights_reproduce_their_held_out_correlation(tmp_path: Path) ->
 
 def test_train_network_writes_a_loadable_model(tmp_path: Path) -> None:
     for name in ("sit_down", "walk"):
-        shutil.copy(ROOT / "resources" / "clips" / f"{name}.npz", tmp_path)
+        shutil.copy(ROOT / "paak" / "resources" / "clips" / f"{name}.npz", tmp_path)
     steps = []
     report = train_network(tmp_path, tmp_path / "model.pt", epochs=1, lr=1e-3, progress=lambda *a: steps.append(a))
     assert report.train_clips + report.held_out_clips == 2 and len(steps) == report.train_clips

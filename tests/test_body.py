@@ -12,7 +12,7 @@ from paak.body import PART_INDEX, MannequinBody, farthest_point_sample, pose_cli
 from paak.errors import InputError
 from paak.io.clips import load_clip, save_mesh_clip_npz
 
-CLIPS = Path(__file__).resolve().parents[1] / "resources" / "clips"
+CLIPS = Path(__file__).resolve().parents[1] / "paak" / "resources" / "clips"
 SMPLX_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15]
 SMPLX_PARENTS += [20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38]
 SMPLX_PARENTS += [21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53]

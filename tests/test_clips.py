@@ -10,7 +10,7 @@ import pytest
 from paak.errors import InputError
 from paak.io.clips import load_clip, save_clip_npz, save_mesh_clip_npz
 
-CLIPS = Path(__file__).resolve().parents[1] / "resources" / "clips"
+CLIPS = Path(__file__).resolve().parents[1] / "paak" / "resources" / "clips"
 
 
 def _amass(path: Path, frames: int = 10, fps: float = 30.0, dim: int = 165, **overrides: object) -> Path:

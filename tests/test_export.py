@@ -21,7 +21,7 @@ from paak.io.scenes import load_scene_mesh
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, placed_vertices
 
 ROOT = Path(__file__).resolve().parents[1]
-CLIPS = ROOT / "resources" / "clips"
+CLIPS = ROOT / "paak" / "resources" / "clips"
 DEMO_CLIPS = ("sit_down", "lie_back", "walk", "reach_table")
 TOOLS = ROOT / "tools" / "gltf"
 COMPONENTS = {5126: np.float32, 5125: np.uint32, 5123: np.uint16, 5121: np.uint8}

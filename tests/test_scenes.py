@@ -22,11 +22,10 @@ from paak.io.scenes import load_scene_mesh
 from paak.scene import build_scene, load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
-DEMO = ROOT / "resources" / "demo" / "living_room.glb"
-KENNEY = Path("/work/shared/assets/kenney-furniture")
+DEMO = ROOT / "paak" / "resources" / "demo" / "living_room.glb"
+KENNEY = Path(__file__).resolve().parent / "data" / "kenney"  # CC0 models copied from the kit (README there)
 KENNEY_SCALE = 0.64
 
-needs_kenney = pytest.mark.skipif(not KENNEY.is_dir(), reason="Kenney assets not available")
 
 
 def names_of(classes: np.ndarray) -> list[str]:
@@ -57,7 +56,6 @@ def test_demo_scene_keeps_materials() -> None:
     assert len(colours) == 2 and all(len(c) == 4 for c in colours)
 
 
-@needs_kenney
 def test_gltf_y_up_becomes_z_up() -> None:
     mesh = load_scene_mesh(KENNEY / "chair.glb", scale=KENNEY_SCALE)
     assert mesh.object_names == ["chair"] and names_of(mesh.object_classes) == ["chair"]
@@ -81,7 +79,6 @@ def _seat_height(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(max(totals, key=totals.get))
 
 
-@needs_kenney
 def test_keyword_priorities_on_kenney_names() -> None:
     expected = {"cabinetBed": "cabinet", "tableCoffee": "table", "chairDesk": "chair", "loungeSofa": "sofa",
                 "bedDouble": "bed", "lampRoundFloor": "lighting", "wallDoorway": "wall", "floorFull": "floor",
@@ -92,13 +89,11 @@ def test_keyword_priorities_on_kenney_names() -> None:
         assert names_of(mesh.object_classes) == [name], asset
 
 
-@needs_kenney
 def test_multi_node_asset_is_one_object() -> None:
     mesh = load_scene_mesh(KENNEY / "bedDouble.glb")  # a root node with pillow and cover children
     assert mesh.object_names == ["bedDouble"] and set(mesh.face_object) == {0}
 
 
-@needs_kenney
 def test_sidecar_and_labels_argument_override(tmp_path: Path) -> None:
     scene = tmp_path / "room.glb"
     scene.write_bytes((KENNEY / "loungeSofa.glb").read_bytes())
@@ -445,7 +440,7 @@ def test_every_suffix_has_a_reader(tmp_path: Path) -> None:
         assert "unsupported" not in str(caught.value)
     mesh = formats.reader(DEMO)(DEMO, scale=2.0)
     assert mesh.digest == load_scene_mesh(DEMO, scale=2.0).digest
-    walk = ROOT / "resources" / "clips" / "walk.npz"
+    walk = ROOT / "paak" / "resources" / "clips" / "walk.npz"
     assert isinstance(formats.reader(walk, kind="clip")(walk), Clip)
 
 

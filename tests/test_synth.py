@@ -11,7 +11,7 @@ from paak import synth
 from paak.body import PART_INDEX, MannequinBody, pose_clip
 from paak.io.clips import load_clip
 
-CLIPS = Path(__file__).resolve().parents[1] / "resources" / "clips"
+CLIPS = Path(__file__).resolve().parents[1] / "paak" / "resources" / "clips"
 SEAT, BED, TABLE = 0.44, 0.45, 0.74
 
 

@@ -164,8 +164,9 @@ def pose_clip(clip: Clip, body_model: str | os.PathLike[str] | None = None) -> B
 
 
 def _mannequin_sequence(clip: Clip) -> BodySequence:
-    body = MannequinBody(clip.betas)
-    transforms = body.transforms(clip.poses, clip.trans)
+    poses, trans, betas = clip.parameters()
+    body = MannequinBody(betas)
+    transforms = body.transforms(poses, trans)
     rest = body.bind_vertices
     return BodySequence(
         vertices=body.vertices(transforms),
@@ -186,9 +187,9 @@ def _mannequin_sample() -> np.ndarray:
 
 
 def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:
-    poses = clip.poses.astype(np.float64)
-    vertices, world, rest_vertices = smplx.forward(model, poses, clip.trans.astype(np.float64), clip.betas)
-    _, rest_joints = smplx.shaped(model, clip.betas)
+    poses, trans, betas = clip.parameters()
+    vertices, world, rest_vertices = smplx.forward(model, poses.astype(np.float64), trans.astype(np.float64), betas)
+    _, rest_joints = smplx.shaped(model, betas)
     strongest = np.argsort(model.weights, axis=1)[:, -SKIN_INFLUENCES:]
     weights = np.take_along_axis(model.weights, strongest, axis=1)
     inverse_bind = np.tile(np.eye(4), (smplx.NUM_JOINTS, 1, 1))
@@ -215,12 +216,12 @@ def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:
 
 
 def _mesh_sequence(clip: Clip) -> BodySequence:
-    vertices = clip.vertices
-    parts = clip.parts if clip.parts is not None else label_parts(vertices[0], clip.joints[0])
+    vertices, faces, joints = clip.mesh()
+    parts = clip.parts if clip.parts is not None else label_parts(vertices[0], joints[0])
     return BodySequence(
         vertices=vertices,
-        faces=clip.faces,
-        joints=clip.joints,
+        faces=faces,
+        joints=joints,
         parts=parts,
         sample=farthest_point_sample(vertices[0]),
         fps=clip.fps,

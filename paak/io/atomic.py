@@ -43,10 +43,12 @@ def write_json(path: str | Path, data: Any) -> None:
     write_atomic(path, lambda stream: stream.write(text.encode()))
 
 
-def write_npz(path: str | Path, compressed: bool = False, **arrays: np.ndarray) -> None:
+def write_npz(path: str | Path, compressed: bool = False, **arrays: Any) -> None:
     """Write an npz atomically (uncompressed unless ``compressed``)."""
-    save = np.savez_compressed if compressed else np.savez
-    write_atomic(path, lambda stream: save(stream, **arrays))
+    if compressed:
+        write_atomic(path, lambda stream: np.savez_compressed(stream, **arrays))
+    else:
+        write_atomic(path, lambda stream: np.savez(stream, **arrays))
 
 
 def _plain(value: Any) -> Any:

@@ -48,6 +48,18 @@ class Clip:
         """Number of frames after resampling."""
         return len(self.source_frames)
 
+    def parameters(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(poses [T, 165], trans [T, 3], betas [10]) of a SMPL-X parameter clip."""
+        if self.poses is None or self.trans is None or self.betas is None:
+            raise ValueError(f"{self.path} is a mesh sequence, not SMPL-X parameters")
+        return self.poses, self.trans, self.betas
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(vertices [T, N, 3], faces [F, 3], joints [T, 22, 3]) of a mesh-sequence clip."""
+        if self.vertices is None or self.faces is None or self.joints is None:
+            raise ValueError(f"{self.path} holds SMPL-X parameters, not a mesh sequence")
+        return self.vertices, self.faces, self.joints
+
 
 def load_clip(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> Clip:
     """Read a SMPL-X parameter or mesh-sequence .npz and resample it to ``fps``."""
@@ -60,7 +72,7 @@ def load_clip(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> Clip:
 
 
 def save_clip_npz(
-    path: str | os.PathLike[str],
+    path: str | Path,
     poses: np.ndarray,
     trans: np.ndarray,
     betas: np.ndarray,
@@ -70,11 +82,11 @@ def save_clip_npz(
 ) -> None:
     """Write an AMASS-layout SMPL-X .npz atomically (a temporary file renamed into place); ``extra`` arrays
     are stored beside the AMASS keys (readers ignore keys they do not know)."""
-    arrays = {
+    arrays: dict[str, np.ndarray] = {
         "poses": np.asarray(poses, np.float32),
         "trans": np.asarray(trans, np.float32),
         "betas": np.asarray(betas, np.float32),
-        "mocap_frame_rate": np.float64(fps),
+        "mocap_frame_rate": np.asarray(fps, np.float64),
         "gender": np.array(gender),
         **(extra or {}),
     }
@@ -82,7 +94,7 @@ def save_clip_npz(
 
 
 def save_mesh_clip_npz(
-    path: str | os.PathLike[str],
+    path: str | Path,
     vertices: np.ndarray,
     faces: np.ndarray,
     joints: np.ndarray,
@@ -90,11 +102,11 @@ def save_mesh_clip_npz(
     parts: np.ndarray | None = None,
 ) -> None:
     """Write a mesh-sequence .npz atomically."""
-    arrays = {
+    arrays: dict[str, np.ndarray] = {
         "vertices": np.asarray(vertices, np.float32),
         "faces": np.asarray(faces, np.int32),
         "joints": np.asarray(joints, np.float32),
-        "fps": np.float64(fps),
+        "fps": np.asarray(fps, np.float64),
     }
     if parts is not None:
         arrays["parts"] = np.asarray(parts, np.int8)

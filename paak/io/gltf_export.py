@@ -168,6 +168,7 @@ def _times(builder: _Builder, frames: int, fps: float, start_frame: int = 0) -> 
 
 def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Animation) -> None:
     body, skeleton = placed.body, placed.body.skeleton
+    assert skeleton is not None  # export_glb sends bodies without one to _add_morph_body
     root = builder.node(gl.Node(name=placed.name,
                                 matrix=(Z_UP_TO_Y_UP @ placed.transform).T.reshape(-1).tolist()), root=True)
     local = _local_transforms(skeleton.world_transforms, skeleton.parents)

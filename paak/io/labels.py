@@ -13,8 +13,9 @@ from typing import Any
 from paak.classes import CLASS_INDEX, CLASS_NAMES
 from paak.errors import InputError
 from paak.io.json_file import read_json
+from paak.resources import resource
 
-LABELS_PATH = Path(__file__).resolve().parents[2] / "resources" / "labels.json"
+LABELS_PATH = resource("labels.json")
 
 Rules = tuple[tuple[str, int], ...]  # (lower-case glob or keyword, class index), in priority order
 
@@ -58,7 +59,7 @@ def _keyword_class(name: str, keywords: Rules) -> int | None:
 
 @cache
 def keyword_table() -> Rules:
-    """The keyword rules of resources/labels.json, in priority order."""
+    """The keyword rules of paak/resources/labels.json, in priority order."""
     return tuple((keyword.lower(), CLASS_INDEX[name]) for keyword, name in read_json(LABELS_PATH)["rules"])
 
 

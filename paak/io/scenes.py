@@ -215,7 +215,7 @@ def _accessor(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], inde
     except (IndexError, KeyError, TypeError, ValueError) as error:
         raise InputError(path, f"corrupt glTF accessor {index} ({error})") from None
     if acc.normalized and dtype.kind in "iu":
-        return values.astype(np.float32) / np.iinfo(dtype).max
+        return values.astype(np.float32) / np.iinfo(dtype.type).max
     return values
 
 
@@ -245,7 +245,8 @@ def _materials(gltf: pygltflib.GLTF2) -> list[Material]:
     for i, mat in enumerate(gltf.materials or []):
         pbr = mat.pbrMetallicRoughness
         factor = pbr.baseColorFactor if pbr is not None and pbr.baseColorFactor else [1.0, 1.0, 1.0, 1.0]
-        result.append(Material(mat.name or f"material_{i}", tuple(float(c) for c in factor)))
+        red, green, blue, alpha = (float(c) for c in factor)
+        result.append(Material(mat.name or f"material_{i}", (red, green, blue, alpha)))
     result.append(Material("default"))
     return result
 
@@ -262,10 +263,10 @@ def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
         children = {c for n in nodes for c in (n.children or [])}
         roots = [i for i in range(len(nodes)) if i not in children]
     names: list[str] = []
-    classes: list[int] = []
+    classes: list[int | None] = []  # None: no rule matched, misc
     parts: list[_Part] = []
     buffers: dict[int, bytes] = {}
-    stack = [(r, np.eye(4), None) for r in reversed(roots)]
+    stack: list[tuple[int, np.ndarray, int | None]] = [(r, np.eye(4), None) for r in reversed(roots)]
     visited: set[int] = set()
     while stack:
         index, parent, owner = stack.pop()
@@ -283,6 +284,7 @@ def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
                 names.append(node_name)
                 classes.append(cls)
         if mesh is not None:
+            assert owner is not None  # a mesh node with no owner above it became its own object just now
             parts += _mesh_parts(path, gltf, buffers, mesh, world, owner, len(materials) - 1)
         stack += [(c, world, owner) for c in reversed(node.children or [])]
     used = sorted({p.object_index for p in parts if len(p.faces)})

@@ -15,8 +15,9 @@ from paak.body import BodySequence
 from paak.classes import NUM_CLASSES
 from paak.errors import InputError
 from paak.interaction import Interactions
+from paak.resources import resource
 
-DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "resources" / "keyframes" / "keyframe_net.pt"
+DEFAULT_MODEL = resource("keyframes", "keyframe_net.pt")
 L_HIP, R_HIP = 1, 2
 
 

@@ -14,8 +14,9 @@ import torch
 from paak.errors import InputError
 from paak.keyframes.geometric import geometric_weights
 from paak.keyframes.network import ClipFeatures, KeyframeNet, NetworkConfig, clip_features, save_network
+from paak.resources import resource
 
-SPLIT = Path(__file__).resolve().parents[2] / "resources" / "keyframes" / "split.json"
+SPLIT = resource("keyframes", "split.json")
 EPOCHS = 5
 LEARNING_RATE = 1e-3
 

@@ -32,6 +32,7 @@ class Adam:
         correction1, correction2 = 1 - beta1**self.steps, 1 - beta2**self.steps
         for parameter, first, second in zip(self.parameters, self.first, self.second, strict=True):
             gradient = parameter.grad
+            assert gradient is not None, "step() without a backward pass"
             first.mul_(beta1).add_(gradient, alpha=1 - beta1)
             second.mul_(beta2).addcmul_(gradient, gradient, value=1 - beta2)
             denominator = (second / correction2).sqrt_().add_(self.eps)

@@ -43,7 +43,7 @@ def contact_targets(vertices: np.ndarray, contact: np.ndarray, class_probs: np.n
     mass = contact * np.asarray(weights, np.float64)[:, None]
     support = (contact > 0.05) & ~np.isin(expected, _FLOOR_IDS) & (class_probs.max(axis=-1) > 0)
     total = mass[support].sum()
-    targets = []
+    targets: list[ContactTarget] = []
     if total <= 0:
         return targets
     for kind in np.unique(expected[support]):

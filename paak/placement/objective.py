@@ -167,7 +167,7 @@ class SceneField:
         self.origin = torch.as_tensor(np.asarray(scene.origin), dtype=torch.float32)
         self.cell = float(scene.cell)
         self.shape = torch.as_tensor(scene.sdf.shape)
-        self.grid_shape = tuple(int(n) for n in scene.sdf.shape)
+        self.grid_shape = scene.shape
         self.sdf = torch.as_tensor(scene.sdf, dtype=torch.float32).reshape(-1)
         self.classes = torch.as_tensor(scene.classes).reshape(-1)  # uint8, no copy: widened after lookup
         nx, ny, nz = scene.sdf.shape
@@ -245,7 +245,7 @@ class FieldLookup:
     def trilinear(self, points: torch.Tensor) -> torch.Tensor:
         """Distance [T, B, S] at points [T, B, S, 3] by trilinear interpolation (differentiable)."""
         u = (points - self.origin) / self.cell
-        grid = tuple(int(n) for n in self.shape)
+        grid = (int(self.shape[0]), int(self.shape[1]), int(self.shape[2]))
         indices, weights = corners(u, grid)  # [T, B, S, 8]
         frames = len(indices)
         values = torch.gather(self.distance, 1, indices.reshape(frames, -1)).reshape(indices.shape)
@@ -287,10 +287,12 @@ def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, 
 def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor,
                  frames_per_piece: int = 32) -> torch.Tensor:
     """E over all frames and points [B], in pieces of frames (a long clip's temporaries would not fit)."""
+    total = len(terms.vertices)
+    result = torch.zeros(len(yaw))
     with torch.no_grad():
-        total = len(terms.vertices)
-        return sum(energy(field, terms.frame_range(start, min(start + frames_per_piece, total)), translation, yaw)
-                   for start in range(0, total, frames_per_piece))
+        for start in range(0, total, frames_per_piece):
+            result += energy(field, terms.frame_range(start, min(start + frames_per_piece, total)), translation, yaw)
+    return result
 
 
 def energy_nearest(field: SceneField, terms: ObjectiveTerms, rotation: torch.Tensor,

@@ -4,9 +4,9 @@ one builder (``_Actor.perform``); a few add their own step (gait curves, a fligh
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -76,7 +76,7 @@ class Motion:
     gender: str = "neutral"
     postures: tuple[str, ...] = ()
 
-    def save(self, path: str | os.PathLike[str]) -> None:
+    def save(self, path: str | Path) -> None:
         """Write the motion as an AMASS-layout .npz (atomically), its postures as the extra key ``postures``."""
         save_clip_npz(path, self.poses, self.trans, self.betas, self.fps, self.gender,
                       extra={"postures": np.asarray(self.postures, dtype=str)} if self.postures else None)

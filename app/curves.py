@@ -37,12 +37,12 @@ class EditBox(pg.ViewBox):
         self._gestures = itertools.count(1)
         self._gesture = 0
 
-    def mouseClickEvent(self, event) -> None:  # noqa: ANN001 (pyqtgraph override)
+    def mouseClickEvent(self, event) -> None:
         if event.button() == Qt.MouseButton.LeftButton:
             event.accept()
             self.clicked.emit(self.mapSceneToView(event.scenePos()).x())
 
-    def mouseDragEvent(self, event, axis=None) -> None:  # noqa: ANN001 (pyqtgraph override)
+    def mouseDragEvent(self, event, axis=None) -> None:
         if event.button() != Qt.MouseButton.LeftButton:
             event.ignore()
             return

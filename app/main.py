@@ -62,7 +62,7 @@ def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
     return True
 
 
-def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: float = 600) -> int:  # noqa: ANN001
+def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: float = 600) -> int:
     """Wait for the inputs, optionally place, draw the frame and save the whole window; the exit status."""
     from app.workers import LOADING, TaskKind
 

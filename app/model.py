@@ -161,7 +161,7 @@ class StudioModel(QObject):
 
     # --- loading ---------------------------------------------------------------------------------
 
-    def _start(self, kind: TaskKind, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:  # noqa: ANN001
+    def _start(self, kind: TaskKind, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:
         """Run ``job`` in a worker; of several tasks of one kind, only the last started one's result counts."""
         def failed(error: Exception) -> None:
             self.error.emit(failure_title, describe(error))
@@ -176,14 +176,14 @@ class StudioModel(QObject):
         self._latest[kind] = task
         return task
 
-    def _progress(self, kind: TaskKind):  # noqa: ANN202
+    def _progress(self, kind: TaskKind):
         return lambda payload: self.taskProgress.emit(kind, *payload)
 
     def open_scene(self, path: str | Path) -> Task:
         """Load a scene and its grids in a worker; on success it replaces the scene and clears the placement."""
         path = str(path)
 
-        def job(report, cancelled):  # noqa: ANN001, ANN202
+        def job(report, cancelled):
             return load_scene(path, progress=lambda fraction, message: report((fraction, message)))
 
         return self._start(TaskKind.SCENE, f"Loading {Path(path).name}", job,
@@ -194,7 +194,7 @@ class StudioModel(QObject):
         """Prepare a clip and its weights in a worker; on success it replaces the clip, weights and placement."""
         path, config = str(path), self.config
 
-        def job(report, cancelled):  # noqa: ANN001, ANN202
+        def job(report, cancelled):
             report((0.1, "posing the body"))
             prepared = prepare_clip(path)
             report((0.8, "keyframe weights"))
@@ -344,14 +344,14 @@ class StudioModel(QObject):
         scene, prepared, settings = self.scene, self.prepared, self.config.search_settings()
         weights = with_overrides(self.weights, self.used)
 
-        def job(report, cancelled):  # noqa: ANN001, ANN202
+        def job(report, cancelled):
             return self.placer.place(scene, prepared, weights, settings, report, cancelled)
 
         def failed(error: Exception) -> None:
             self._placement_over(False)
             self.error.emit("Placement failed", describe(error))
 
-        def placed(outcome) -> None:  # noqa: ANN001 (PlacementOutcome)
+        def placed(outcome) -> None:
             if self.scene is scene and self.prepared is prepared:
                 self._placed(outcome)
             else:  # finished just as another scene or clip came in: it belongs to the old ones
@@ -376,7 +376,7 @@ class StudioModel(QObject):
             self.live = progress.best
             self.liveChanged.emit()
 
-    def _placed(self, outcome) -> None:  # noqa: ANN001 (PlacementOutcome)
+    def _placed(self, outcome) -> None:
         self.candidates = list(outcome.result.candidates)
         self.chosen = 0
         self.metrics = outcome.metrics
@@ -453,7 +453,7 @@ class StudioModel(QObject):
             self.error.emit("Cannot open project", describe(error))
             return None
 
-        def job(report, cancelled):  # noqa: ANN001, ANN202
+        def job(report, cancelled):
             scene = load_scene(project.scene, progress=lambda fraction, message: report((0.7 * fraction, message)))
             report((0.7, "preparing the clip"))
             prepared = prepare_clip(project.clip)
@@ -490,7 +490,7 @@ class StudioModel(QObject):
         transform = self.display_transform()
         name = Path(self.clip_path or "body").stem
 
-        def job(report, cancelled):  # noqa: ANN001, ANN202
+        def job(report, cancelled):
             export_glb(path, scene_export_meshes(mesh), [PlacedBody(name, body, transform)])
             return path
 

@@ -58,14 +58,14 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
                                         cancel=cancel.is_set)
             except Cancelled:
                 connection.send(("cancelled", None))
-            except Exception as error:  # noqa: BLE001 (reported to the GUI as a dialog)
+            except Exception as error:
                 connection.send(("failed", _picklable(error)))
             else:
                 connection.send(("done", outcome))
         elif kind == "measure":
             try:
                 connection.send(("measured", evaluate(scene, prepared.body, prepared.interactions, message[1])))
-            except Exception as error:  # noqa: BLE001 (reported to the GUI as a dialog)
+            except Exception as error:
                 connection.send(("failed", _picklable(error)))
 
 
@@ -73,7 +73,7 @@ def _picklable(error: Exception) -> Exception:
     """The error itself if it survives pickling, else a RuntimeError with its text."""
     try:
         pickle.loads(pickle.dumps(error))
-    except Exception:  # noqa: BLE001 (any failure to round-trip means: send the text)
+    except Exception:
         return RuntimeError(f"{type(error).__name__}: {error}")
     return error
 

@@ -46,7 +46,7 @@ class _Content:
             self.renderer.scene.remove_geometry(name)
         return True
 
-    def render(self, scene, body, versions: tuple[int, int], request: Frame) -> np.ndarray:  # noqa: ANN001
+    def render(self, scene, body, versions: tuple[int, int], request: Frame) -> np.ndarray:
         """Bring the geometry up to the request and draw it."""
         from app import drawing
 
@@ -99,5 +99,5 @@ def serve(connection: Connection) -> None:
                 content = _Content(request.size)
             try:
                 connection.send(content.render(scene, body, tuple(versions), request))
-            except Exception as error:  # noqa: BLE001 (reported in the GUI; the next request may succeed)
+            except Exception as error:
                 connection.send(f"cannot draw the view ({type(error).__name__}: {error})")

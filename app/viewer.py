@@ -169,7 +169,7 @@ class ViewWidget(QWidget):
             self.render_thread.request(self.state())
         return self._serial
 
-    def showEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+    def showEvent(self, event) -> None:
         super().showEvent(event)
         self._resize.start()
 
@@ -217,7 +217,7 @@ class ViewWidget(QWidget):
         self.update()
         self.frameShown.emit(serial)
 
-    def paintEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+    def paintEvent(self, event) -> None:
         painter = QPainter(self)
         painter.fillRect(self.rect(), Qt.GlobalColor.lightGray)
         if self.image is not None:
@@ -228,7 +228,7 @@ class ViewWidget(QWidget):
             painter.drawImage(target, image)
         painter.end()
 
-    def resizeEvent(self, event) -> None:  # noqa: ANN001 (Qt override)
+    def resizeEvent(self, event) -> None:
         self._resize.start()
         super().resizeEvent(event)
 

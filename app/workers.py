@@ -64,7 +64,7 @@ class _Runnable(QRunnable):
             result = self.job(task.progressed.emit, task.is_cancelled)
         except Cancelled:
             task.cancelled.emit()
-        except Exception as error:  # noqa: BLE001 (every failure becomes a dialog, never a crash)
+        except Exception as error:
             task.failed.emit(error)
         else:
             if task.is_cancelled():

@@ -12,7 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from paak.scene import load_scene
+from paak.scene import load_scene  # noqa: E402 (after the sys.path insert)
 
 DEMO = ROOT / "paak" / "resources" / "demo" / "living_room.glb"
 

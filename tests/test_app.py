@@ -13,24 +13,24 @@ from pathlib import Path
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
 pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
-from PySide6.QtCore import QSettings, QTimer  # noqa: E402
+from PySide6.QtCore import QSettings, QTimer
 
-from app import dialogs  # noqa: E402
-from app.camera import OrbitCamera  # noqa: E402
-from app.geometry import sight_blocked  # noqa: E402
-from app.project import read_project  # noqa: E402
-from app.window import MainWindow  # noqa: E402
-from app.workers import TaskKind  # noqa: E402
-from paak.errors import InputError  # noqa: E402
-from paak.keyframes import geometric_weights  # noqa: E402
-from paak.metrics import Metrics  # noqa: E402
-from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # noqa: E402
+from app import dialogs
+from app.camera import OrbitCamera
+from app.geometry import sight_blocked
+from app.project import read_project
+from app.window import MainWindow
+from app.workers import TaskKind
+from paak.errors import InputError
+from paak.keyframes import geometric_weights
+from paak.metrics import Metrics
+from paak.pipeline import DEMO_CLIP, DEMO_SCENE
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = {"grid_step": 0.4, "iterations": 10}

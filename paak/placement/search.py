@@ -35,7 +35,7 @@ CHUNK_POINTS = 250_000  # points scored per chunk: cache-sized temporaries (2 M 
 FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
 
 
-class Cancelled(Exception):
+class Cancelled(Exception):  # noqa: N818 (a cancellation, not an error)
     """The search was cancelled through its ``cancel`` callable."""
 
 

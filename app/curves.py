@@ -1,7 +1,8 @@
-"""Per-frame weight curves (K_g, K_a, W_d, the weights in use) with the current frame, editable by mouse.
+"""The selected actor's per-frame weight curves (K_g, K_a, W_d, the weights in use) over its clip's frames, with
+its clip frame at the scene frame, editable by mouse.
 
 Click a frame to pin it as a keyframe, drag vertically to set a weight, shift-drag to select a range
-(then Delete zeroes it), drag the frame line to scrub.
+(then Delete zeroes it), drag the frame line to scrub (the scene's timeline, through the actor's clip).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class EditBox(pg.ViewBox):
 
 
 class WeightCurves(QWidget):
-    """The plot of the model's weights; edits go to the model, which keeps the undo history."""
+    """The plot of the selected actor's weights; edits go to the model, which keeps the undo history."""
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -86,11 +87,12 @@ class WeightCurves(QWidget):
         self.box.clicked.connect(lambda x: model.pin_frame(self._frame_at(x)))
         self.box.dragged.connect(lambda x, y, gesture: model.drag_weight(self._frame_at(x), y, gesture))
         self.box.selecting.connect(self._select)
-        self.cursor.sigPositionChanged.connect(lambda line: model.set_frame(self._frame_at(line.value())))
+        self.cursor.sigPositionChanged.connect(lambda line: model.set_clip_frame(self._frame_at(line.value())))
         model.weightsChanged.connect(self.refresh)
-        model.clipChanged.connect(self._clip_changed)
+        model.selectionChanged.connect(self._selection_changed)
+        model.actorChanged.connect(lambda actor: actor is model.actor and self._show_actor())
         model.frameChanged.connect(self._frame_changed)
-        self.refresh()
+        self._selection_changed()
 
     def _frame_at(self, x: float) -> int:
         return int(np.clip(round(x), 0, max(self.model.frames - 1, 0)))
@@ -119,16 +121,26 @@ class WeightCurves(QWidget):
     def _select(self, start: float, now: float) -> None:
         self.select(min(start, now), max(start, now))
 
-    def _clip_changed(self) -> None:
+    def _show_actor(self) -> None:
+        """The selected actor's name under the axis and its clip frame (its name or start frame changed)."""
+        actor = self.model.actor
+        self.plot.setLabel("bottom", "frame" if actor is None else f"frame of {actor.name}")
+        self._frame_changed(self.model.frame)
+
+    def _selection_changed(self) -> None:
         self.clear_selection()
         frames = max(self.model.frames - 1, 1)
         self.box.setLimits(xMin=-1, xMax=frames + 1)
         self.box.setXRange(0, frames, padding=0.01)
-        self._frame_changed(self.model.frame)
+        self.refresh()
+        self._show_actor()
 
     def _frame_changed(self, frame: int) -> None:
-        if round(self.cursor.value()) != frame:
-            self.cursor.setValue(frame)
+        clip_frame = self.model.clip_frame  # of the scene frame
+        if round(self.cursor.value()) != clip_frame:
+            self.cursor.blockSignals(True)  # showing the frame is not scrubbing to it
+            self.cursor.setValue(clip_frame)
+            self.cursor.blockSignals(False)
 
     def refresh(self) -> None:
         """Redraw the curves from the model."""

@@ -9,7 +9,6 @@ from app.geometry import PALETTE, BodyArrays, SceneArrays
 from paak.classes import WALL
 from paak.transforms import transform_points
 
-BODY_COLOUR = (0.93, 0.72, 0.52)
 CHOSEN_COLOUR = (0.95, 0.35, 0.1)
 CANDIDATE_COLOUR = (0.2, 0.45, 0.85)
 
@@ -38,12 +37,13 @@ def scene_parts(mesh: SceneArrays, by_class: bool) -> tuple[o3d.geometry.Triangl
     return rest, walls
 
 
-def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray) -> o3d.geometry.TriangleMesh:
-    """The body at one frame, placed in the world, smooth shaded."""
+def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray,
+              colour: tuple[float, float, float]) -> o3d.geometry.TriangleMesh:
+    """The body at one frame, placed in the world, smooth shaded in its actor's colour."""
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(transform_points(body.vertices[frame], transform)),
                                      o3d.utility.Vector3iVector(body.faces))
     mesh.compute_vertex_normals()
-    mesh.paint_uniform_color(BODY_COLOUR)
+    mesh.paint_uniform_color(colour)
     return mesh
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import colorsys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -76,7 +76,6 @@ def body_anchor(body: BodySequence) -> np.ndarray:
     return np.array([pelvis[0], pelvis[1], body.vertices[..., 2].min()])
 
 
-
 @dataclass(frozen=True)
 class ViewOptions:
     """What the user toggles in the View menu."""
@@ -88,14 +87,24 @@ class ViewOptions:
 
 
 @dataclass(frozen=True)
+class ActorFrame:
+    """One actor in a view request: which body (its key in the render process), at which clip frame, where."""
+
+    body: int  # key of the body's BodyArrays, sent to the render process when the body first appears
+    frame: int  # clip frame
+    transform: np.ndarray  # [4, 4] clip -> world
+    colour: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class Frame:
-    """One view request: camera, options and the placed body's frame."""
+    """One view request: camera, options, every actor at its frame, and the selected actor's candidates."""
 
     size: tuple[int, int]
     camera: OrbitCamera
     options: ViewOptions
-    frame: int = 0
-    transform: np.ndarray = field(default_factory=lambda: np.eye(4))
+    actors: tuple[ActorFrame, ...] = ()
+    selected: int = -1  # index in ``actors`` of the one whose contacts and candidate markers are drawn
     candidates: tuple[np.ndarray, ...] = ()
     chosen: int = -1
 

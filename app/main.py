@@ -1,4 +1,5 @@
-"""``paak-studio [SCENE] [CLIP] [--screenshot OUT.png [--place] [--frame N] [--size WxH]]``."""
+"""``paak-studio [SCENE] [CLIP] [--screenshot OUT.png [--place] [--frame N] [--size WxH]]``, or a project
+(``paak-studio PROJECT.paak.json``) in place of SCENE and CLIP."""
 
 from __future__ import annotations
 
@@ -25,8 +26,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP),
                         help=f"clip file ({suffix_list('clip')}); default: the demo clip")
     parser.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the window and exit")
-    parser.add_argument("--place", action="store_true", help="with --screenshot: run the placement first")
-    parser.add_argument("--frame", type=int, help="with --screenshot: the frame to show (default: the top keyframe)")
+    parser.add_argument("--place", action="store_true", help="with --screenshot: place every unlocked actor first")
+    parser.add_argument("--frame", type=int,
+                        help="with --screenshot: the scene frame to show (default: the selected actor's top keyframe)")
     parser.add_argument("--size", default="1400x900", help="with --screenshot: window size WxH (default 1400x900)")
     args = parser.parse_args(argv)
     try:
@@ -63,7 +65,8 @@ def wait_until(condition: Callable[[], bool], timeout_s: float) -> bool:
 
 
 def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: float = 600) -> int:
-    """Wait for the inputs, optionally place, draw the frame and save the whole window; the exit status."""
+    """Wait for the inputs, optionally place every actor, draw the frame and save the whole window; the exit
+    status."""
     from app.workers import LOADING, TaskKind
 
     model, errors = window.model, []
@@ -72,12 +75,13 @@ def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: floa
                       timeout_s) or errors:
         return 2
     if place:
-        model.run_placement()
+        model.place_all()
         if not wait_until(lambda: not model.placing, timeout_s) or not model.candidates:
             return 2
-        wait_until(lambda: not model.busy(TaskKind.METRICS), timeout_s)
+    wait_until(lambda: not model.busy(TaskKind.METRICS), timeout_s)
     top = (model.used >= 0.9 * model.used.max()).nonzero()[0]
-    model.set_frame(int(top[-1]) if frame is None else frame)  # default: the end of the top keyframes
+    # default: the end of the selected actor's top keyframes
+    model.set_frame(model.actor.start_frame + int(top[-1]) if frame is None else frame)
     serial = window.view.request()
     wait_until(lambda: window.view.shown_serial >= serial, timeout_s)
     wait_until(lambda: False, 0.2)  # let the widgets paint
@@ -88,7 +92,7 @@ def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: floa
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Open the main window on the scene and clip (the demo by default)."""
+    """Open the main window on the scene and clip, one actor (the demo by default), or on a project."""
     args = parse_args(argv)
     configure_environment(offscreen=args.screenshot is not None)
     from PySide6.QtCore import QSettings
@@ -112,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         window.model.open_project(args.scene)
     else:
         window.model.open_scene(args.scene)
-        window.model.open_clip(args.clip)
+        window.model.add_clip(args.clip)
     if args.screenshot:
         status = screenshot(window, args.screenshot, args.place, args.frame)
         window.shutdown()

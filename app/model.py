@@ -1,12 +1,16 @@
-"""The application's state (scene, clip, weights and their edits, placement) with Qt signals for the views.
+"""The application's model: a thin Qt adapter over ``paak.session.Session`` and the selected actor.
 
-Heavy work (scene grids, clip preparation, weights, placement, metrics, export) runs on worker threads;
-the model applies their results in the GUI thread and reports failures through ``error``.
+The session (scene, actors, scene frame) is the one copy of the state; this adds what a desktop editor needs
+around it: signals for the views, undo commands for every edit of an actor (its weights, name, lock, start
+frame; adding and removing actors), and background tasks for heavy work (scene grids, clip preparation,
+weights, placement, metrics, export). Results of tasks are applied in the GUI thread; failures go to ``error``.
+The weights, settings, candidates and metrics the panels show are the selected actor's.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Hashable
 from pathlib import Path
 
 import numpy as np
@@ -15,21 +19,22 @@ import numpy as np
 # gradient with given grad outputs (the active method's W_d): that import pulls sympy, about 0.4 s of which
 # 0.15-0.3 s holds the GIL in one piece, which froze the event loop while a worker weighed a clip.
 import torch.fx.experimental.symbolic_shapes  # noqa: F401
-from PySide6.QtCore import QObject, Signal
+from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
 from app.placement_process import PlacementProcess
-from app.project import Config, Project, read_project, write_project
-from app.workers import Task, TaskKind, TaskRunner
+from app.workers import Job, Task, TaskKind, TaskRunner
 from paak.errors import InputError
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
-from paak.pipeline import PreparedClip, prepare_clip, weigh
-from paak.placement import Candidate, Progress
+from paak.pipeline import PlacementOutcome, PreparedClip, prepare_clip, weigh
+from paak.placement import Candidate, Progress, obstacle
 from paak.scene import Scene, load_scene
+from paak.session import Actor, Config, Session, read_project, write_project
 
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
+INTER_ACTOR_DELAY_MS = 200  # a burst of edits (start-frame spin box steps) is measured once, after it
 
 
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
@@ -48,52 +53,80 @@ def describe(error: Exception) -> str:
 
 
 class SetWeights(QUndoCommand):
-    """Replace the weights in use; drags of one gesture merge.
+    """Replace an actor's weights in use; drags of one gesture merge.
 
     A change of method or lambda also carries the (config, method weights) pairs before and after, so
     that undo brings back the method that the restored weights came from."""
 
-    def __init__(self, model: StudioModel, before: np.ndarray, after: np.ndarray, text: str,
+    def __init__(self, model: StudioModel, actor: Actor, before: np.ndarray, after: np.ndarray, text: str,
                  gesture: int | None = None,
                  methods: tuple[tuple[Config, KeyframeWeights], tuple[Config, KeyframeWeights]] | None = None) -> None:
         super().__init__(text)
-        self.model, self.before, self.after, self.gesture = model, before.copy(), after.copy(), gesture
-        self.methods = methods
+        self.model, self.actor, self.gesture, self.methods = model, actor, gesture, methods
+        self.before, self.after = before.copy(), after.copy()
 
     def id(self) -> int:
         return DRAG_COMMAND if self.gesture is not None else -1
 
     def mergeWith(self, other: QUndoCommand) -> bool:
-        if not isinstance(other, SetWeights) or other.gesture != self.gesture:
+        if not isinstance(other, SetWeights) or other.gesture != self.gesture or other.actor is not self.actor:
             return False
         self.after = other.after
         return True
 
     def redo(self) -> None:
-        if self.methods is not None:
-            self.model._apply_method(*self.methods[1])
-        self.model._apply_used(self.after)
+        self.model._apply_weights(self.actor, self.after, None if self.methods is None else self.methods[1])
 
     def undo(self) -> None:
-        if self.methods is not None:
-            self.model._apply_method(*self.methods[0])
-        self.model._apply_used(self.before)
+        self.model._apply_weights(self.actor, self.before, None if self.methods is None else self.methods[0])
+
+
+class ActorPresence(QUndoCommand):
+    """An actor added to the session (or removed from it, ``adding`` False); undo does the other."""
+
+    def __init__(self, model: StudioModel, actor: Actor, index: int, adding: bool, text: str) -> None:
+        super().__init__(text)
+        self.model, self.actor, self.index, self.adding = model, actor, index, adding
+
+    def redo(self) -> None:
+        self.model._insert(self.actor, self.index) if self.adding else self.model._take(self.actor)
+
+    def undo(self) -> None:
+        self.model._take(self.actor) if self.adding else self.model._insert(self.actor, self.index)
+
+
+class SetActorField(QUndoCommand):
+    """An actor's name, lock or start frame."""
+
+    def __init__(self, model: StudioModel, actor: Actor, name: str, before: object, after: object, text: str) -> None:
+        super().__init__(text)
+        self.model, self.actor, self.name, self.before, self.after = model, actor, name, before, after
+
+    def redo(self) -> None:
+        self.model._set_field(self.actor, self.name, self.after)
+
+    def undo(self) -> None:
+        self.model._set_field(self.actor, self.name, self.before)
 
 
 class StudioModel(QObject):
-    """Scene, clip, weights (method and edited), placement and the current frame."""
+    """The session, the selected actor, the undo stack and the background tasks, with signals for the views."""
 
     sceneChanged = Signal()
-    clipChanged = Signal()
-    weightsChanged = Signal()
-    frameChanged = Signal(int)
-    configChanged = Signal()
-    placementChanged = Signal()  # candidates or the chosen one
-    metricsChanged = Signal()
+    actorsChanged = Signal()  # actors added or removed
+    actorChanged = Signal(object)  # an actor's name, lock or start frame
+    selectionChanged = Signal()  # another actor selected: its weights, settings, candidates and metrics show
+    weightsChanged = Signal()  # the selected actor's weights
+    configChanged = Signal()  # the selected actor's settings (the defaults for new actors when none is)
+    frameChanged = Signal(int)  # the scene frame
+    timelineChanged = Signal()  # the timeline's length may have changed
+    placementChanged = Signal(object)  # an actor's candidates or chosen one changed (None: any number of them)
+    metricsChanged = Signal()  # the selected actor's metrics
+    interActorChanged = Signal()  # ``inter_actor`` measured again
     liveChanged = Signal()  # the best seed so far while a search runs
-    placementStarted = Signal()
-    placementProgress = Signal(object)  # paak.placement.Progress
-    placementEnded = Signal(bool)  # True when a result arrived, False on cancel or failure
+    placementStarted = Signal()  # a search started: one per actor of a Place all
+    placementProgress = Signal(object)  # paak.placement.Progress of ``placing_actor``
+    placementEnded = Signal(bool)  # a Run or Place all ended: True when every result arrived
     taskStarted = Signal(str, str)  # TaskKind, label
     taskProgress = Signal(str, float, str)  # TaskKind, fraction, message
     taskEnded = Signal(str)  # TaskKind
@@ -108,39 +141,95 @@ class StudioModel(QObject):
         self.placer = PlacementProcess()
         self.placer.start()
         self.undo_stack = QUndoStack(self)
-        self.scene_path: str | None = None
-        self.scene: Scene | None = None
-        self.clip_path: str | None = None
-        self.prepared: PreparedClip | None = None
-        self.config = Config()
-        self.weights: KeyframeWeights | None = None  # the method's
-        self.used: np.ndarray | None = None  # the weights in use (edited)
-        self.candidates: list[Candidate] = []
-        self.chosen = -1
-        self.metrics: Metrics | None = None
+        self.session = Session()
+        self.actor: Actor | None = None  # the selected one
+        self.defaults = Config()  # the settings a new actor gets: the last ones set
         self.live: Candidate | None = None
-        self.frame = 0
+        self.placing_actor: Actor | None = None
+        self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
+        self.batch_size = 0  # how many actors the running Run (1) or Place all places
+        self.last_placed: list[Actor] = []  # the actors the last Run or Place all placed
+        self.inter_actor: dict[str, float] | None = None  # Session.inter_actor of the placed actors
         self.modified = False
         self.project_path: str | None = None
         self._placement: Task | None = None
-        self._latest: dict[str, Task] = {}  # the last started task of each name
+        self._latest: dict[Hashable, Task] = {}  # the last started task of each slot
+        self._inter_timer = QTimer(self, singleShot=True, interval=INTER_ACTOR_DELAY_MS,
+                                   timeout=self._measure_inter_actor)
 
     # --- state queries ---------------------------------------------------------------------------
 
     @property
-    def frames(self) -> int:
-        """Frames in the clip (0 without one)."""
-        return 0 if self.prepared is None else len(self.prepared.body.vertices)
+    def scene(self) -> Scene | None:
+        """The session's scene."""
+        return self.session.scene
+
+    @property
+    def frame(self) -> int:
+        """The scene frame shown."""
+        return self.session.frame
+
+    @property
+    def timeline_frames(self) -> int:
+        """Frames of the scene's timeline, until the last actor's clip ends."""
+        return self.session.timeline_frames
 
     @property
     def fps(self) -> float:
-        """The clip's frame rate."""
-        return 30.0 if self.prepared is None else float(self.prepared.body.fps)
+        """The frame rate of the clips (the selected actor's; clips are resampled to one rate)."""
+        actor = self.actor if self.prepared is not None else next(
+            (a for a in self.session.actors if a.prepared is not None), None)
+        return 30.0 if actor is None else float(actor.prepared.body.fps)
+
+    @property
+    def prepared(self) -> PreparedClip | None:
+        """The selected actor's posed clip."""
+        return None if self.actor is None else self.actor.prepared
+
+    @property
+    def frames(self) -> int:
+        """Frames in the selected actor's clip (0 without one)."""
+        return 0 if self.actor is None else self.actor.frames
+
+    @property
+    def clip_frame(self) -> int:
+        """The selected actor's clip frame at the scene frame."""
+        return 0 if self.actor is None else self.actor.clip_frame(self.frame)
+
+    @property
+    def config(self) -> Config:
+        """The selected actor's settings, or the defaults for new actors."""
+        return self.defaults if self.actor is None else self.actor.config
+
+    @property
+    def weights(self) -> KeyframeWeights | None:
+        """The selected actor's method weights."""
+        return None if self.actor is None else self.actor.weights
+
+    @property
+    def used(self) -> np.ndarray | None:
+        """The selected actor's weights in use."""
+        return None if self.actor is None else self.actor.weights_in_use()
 
     @property
     def edited(self) -> bool:
-        """Whether the weights in use differ from the method's."""
-        return self.used is not None and self.weights is not None and not np.array_equal(self.used, self.weights.used)
+        """Whether the selected actor's weights in use differ from its method's."""
+        return self.actor is not None and self.actor.used is not None
+
+    @property
+    def candidates(self) -> list[Candidate]:
+        """The selected actor's candidates."""
+        return [] if self.actor is None else self.actor.candidates
+
+    @property
+    def chosen(self) -> int:
+        """The selected actor's chosen candidate (-1: none)."""
+        return -1 if self.actor is None else self.actor.chosen
+
+    @property
+    def metrics(self) -> Metrics | None:
+        """The selected actor's metrics."""
+        return None if self.actor is None else self.actor.metrics
 
     @property
     def placing(self) -> bool:
@@ -151,36 +240,58 @@ class StudioModel(QObject):
         """Whether a task of that kind is running."""
         return bool(self.runner.running(kind))
 
-    def display_transform(self) -> np.ndarray:
-        """Where the body is drawn: the live seed while searching, else the chosen candidate, else the clip frame."""
-        if self.live is not None:
+    def display_transform(self, actor: Actor | None = None) -> np.ndarray:
+        """Where an actor (default: the selected one) is drawn: the live seed while it is searched, else its
+        chosen candidate, else the clip frame."""
+        actor = self.actor if actor is None else actor
+        if actor is None:
+            return np.eye(4)
+        if actor is self.placing_actor and self.live is not None:
             return self.live.transform
-        if 0 <= self.chosen < len(self.candidates):
-            return self.candidates[self.chosen].transform
-        return np.eye(4)
+        return actor.transform
 
-    # --- loading ---------------------------------------------------------------------------------
+    # --- tasks -----------------------------------------------------------------------------------
 
-    def _start(self, kind: TaskKind, label: str, job, succeeded, failure_title: str, **callbacks) -> Task:
-        """Run ``job`` in a worker; of several tasks of one kind, only the last started one's result counts."""
+    def _start(self, kind: TaskKind, label: str, job: Job, succeeded: Callable[[object], None], failure_title: str,
+               slot: Hashable | None = None, **callbacks: Callable) -> Task:
+        """Run ``job`` in a worker; of several tasks in one slot (default: the kind), only the last started one's
+        result counts."""
+        slot = kind if slot is None else slot
+
         def failed(error: Exception) -> None:
             self.error.emit(failure_title, describe(error))
 
         def latest_succeeded(result: object) -> None:
-            if self._latest.get(kind) is task:
+            if self._latest.get(slot) is task:
                 succeeded(result)
+
+        def ended() -> None:
+            if self._latest.get(slot) is task:
+                del self._latest[slot]
+            self.taskEnded.emit(kind)
 
         self.taskStarted.emit(kind, label)
         task = self.runner.start(kind, job, succeeded=latest_succeeded, failed=callbacks.pop("failed", failed),
-                                 ended=lambda: self.taskEnded.emit(kind), **callbacks)
-        self._latest[kind] = task
+                                 ended=ended, **callbacks)
+        self._latest[slot] = task
         return task
 
-    def _progress(self, kind: TaskKind):
+    def _progress(self, kind: TaskKind) -> Callable[[tuple[float, str]], None]:
         return lambda payload: self.taskProgress.emit(kind, *payload)
 
+    def _send_to_placer(self) -> None:
+        """Hand the scene and the actors' clips to the placement process now rather than when Run is pressed."""
+        if self.placing:
+            return  # the search holds the process; its end sends them
+        scene = self.session.scene
+        clips = list({id(a.prepared): a.prepared for a in self.session.actors if a.prepared is not None}.values())
+        # A failure here is not the user's concern: the next run starts the process afresh and reports.
+        self.runner.start("send", lambda report, cancelled: self.placer.load(scene, clips), failed=lambda error: None)
+
+    # --- loading ---------------------------------------------------------------------------------
+
     def open_scene(self, path: str | Path) -> Task:
-        """Load a scene and its grids in a worker; on success it replaces the scene and clears the placement."""
+        """Load a scene and its grids in a worker; on success it replaces the scene and clears the placements."""
         path = str(path)
 
         def job(report, cancelled):
@@ -190,9 +301,22 @@ class StudioModel(QObject):
                            lambda scene: self._set_scene(path, scene), "Cannot open scene",
                            progressed=self._progress(TaskKind.SCENE))
 
-    def open_clip(self, path: str | Path) -> Task:
-        """Prepare a clip and its weights in a worker; on success it replaces the clip, weights and placement."""
-        path, config = str(path), self.config
+    def _set_scene(self, path: str, scene: Scene) -> None:
+        self.cancel_placement()
+        self.session.scene_path, self.session.scene = path, scene
+        for actor in self.session.actors:
+            actor.clear_placement()
+        self._send_to_placer()
+        self.sceneChanged.emit()
+        self.placementChanged.emit(None)
+        self.metricsChanged.emit()
+        self._inter_timer.start()
+        self._set_modified(self.modified or self.project_path is not None)
+
+    def add_clip(self, path: str | Path) -> Task:
+        """Prepare a clip and its weights in a worker; on success it is a new actor (undoably), selected, with
+        the current settings. The File menu, drag and drop and the command line open clips this way."""
+        path, config = str(path), self.defaults
 
         def job(report, cancelled):
             report((0.1, "posing the body"))
@@ -200,89 +324,164 @@ class StudioModel(QObject):
             report((0.8, "keyframe weights"))
             return prepared, weights_for(prepared, config)
 
-        def apply(result: tuple[PreparedClip, KeyframeWeights]) -> None:
-            self._set_clip(path, *result)
-            if self.config != config:  # the method or a lambda changed while the clip was being prepared
-                self._reweigh(config)
+        def add(result: tuple[PreparedClip, KeyframeWeights]) -> None:
+            actor = self.session.add_actor(path, result[0], config=config)
+            actor.weights = result[1]
+            modified = self.modified
+            self.undo_stack.push(ActorPresence(self, actor, len(self.session.actors) - 1, True, f"Add {actor.name}"))
+            if self.project_path is None:  # as a first clip before: a change only once there is a project file
+                self._set_modified(modified)
 
-        return self._start(TaskKind.CLIP, f"Preparing {Path(path).name}", job, apply, "Cannot open clip",
-                           progressed=self._progress(TaskKind.CLIP))
+        return self._start(TaskKind.CLIP, f"Preparing {Path(path).name}", job, add, "Cannot open clip",
+                           slot=object(), progressed=self._progress(TaskKind.CLIP))  # every clip added counts
 
-    def _set_scene(self, path: str, scene: Scene) -> None:
-        self.cancel_placement()
-        self.scene_path, self.scene = path, scene
-        self._clear_placement()
+    # --- actors ----------------------------------------------------------------------------------
+
+    def select(self, actor: Actor | None) -> None:
+        """Make an actor of the session (or none) the selected one, whose curves, candidates and metrics show."""
+        if actor is self.actor or (actor is not None and actor not in self.session.actors):
+            return
+        self.actor = actor
+        self.selectionChanged.emit()
+
+    def duplicate_actor(self, actor: Actor | None = None) -> Actor | None:
+        """A copy of an actor (default: the selected one), not placed, added undoably and selected."""
+        actor = self.actor if actor is None else actor
+        if actor is None:
+            return None
+        copy = self.session.duplicate(actor)
+        self.undo_stack.push(ActorPresence(self, copy, len(self.session.actors) - 1, True, f"Duplicate {actor.name}"))
+        return copy
+
+    def remove_actor(self, actor: Actor | None = None) -> bool:
+        """Remove an actor (default: the selected one), undoably."""
+        actor = self.actor if actor is None else actor
+        if actor is None or actor not in self.session.actors:
+            return False
+        self.undo_stack.push(ActorPresence(self, actor, self.session.actors.index(actor), False,
+                                           f"Remove {actor.name}"))
+        return True
+
+    def rename_actor(self, actor: Actor, name: str) -> bool:
+        """Rename an actor, undoably; a name another actor has gets a number (``Session.unique_name``)."""
+        name = name.strip()
+        if not name:
+            self.error.emit("Cannot rename", "an actor needs a name")
+            self.actorChanged.emit(actor)  # the views show the name it keeps
+            return False
+        name = self.session.unique_name(name, ignore=actor)
+        if name == actor.name:
+            return False
+        self.undo_stack.push(SetActorField(self, actor, "name", actor.name, name, f"Rename {actor.name} to {name}"))
+        return True
+
+    def set_locked(self, actor: Actor, locked: bool) -> bool:
+        """Lock an actor (Place all keeps it where it is) or unlock it, undoably."""
+        if actor.locked == locked:
+            return False
+        self.undo_stack.push(SetActorField(self, actor, "locked", actor.locked, locked,
+                                           f"{'Lock' if locked else 'Unlock'} {actor.name}"))
+        return True
+
+    def set_start_frame(self, actor: Actor, frame: int) -> bool:
+        """Set the scene frame an actor's clip starts at (0 or later), undoably; its placement stays."""
+        frame = max(0, int(frame))
+        if actor.start_frame == frame:
+            return False
+        self.undo_stack.push(SetActorField(self, actor, "start_frame", actor.start_frame, frame,
+                                           f"Start {actor.name} at frame {frame}"))
+        return True
+
+    def _insert(self, actor: Actor, index: int) -> None:
+        if actor not in self.session.actors:
+            self.session.actors.insert(min(index, len(self.session.actors)), actor)
+        self._actors_edited()
+        self.select(actor)
+
+    def _take(self, actor: Actor) -> None:
+        if actor is self.placing_actor:
+            self.cancel_placement()
+        if actor in self.queue:
+            self.queue.remove(actor)
+        index = self.session.remove(actor)
+        if self.actor is actor:
+            actors = self.session.actors
+            self.actor = actors[min(index, len(actors) - 1)] if actors else None
+            self.selectionChanged.emit()
+        self._actors_edited()
+
+    def _actors_edited(self) -> None:
+        self.actorsChanged.emit()
+        self.timelineChanged.emit()
+        self.set_frame(self.frame)  # within the timeline
+        self.placementChanged.emit(None)
         self._send_to_placer()
-        self.sceneChanged.emit()
-        self._set_modified(self.modified or self.project_path is not None)
+        self._inter_timer.start()
+        self._set_modified(True)
 
-    def _set_clip(self, path: str, prepared: PreparedClip, weights: KeyframeWeights, used: np.ndarray | None = None,
-                  frame: int = 0) -> None:
-        self.cancel_placement()
-        self.clip_path, self.prepared, self.weights = path, prepared, weights
-        self.used = (weights.used if used is None else used).astype(float).copy()
-        self.frame = min(max(frame, 0), self.frames - 1)
-        self.undo_stack.clear()
-        self._clear_placement()
-        self._send_to_placer()
-        self.clipChanged.emit()
-        self.weightsChanged.emit()
-        self.frameChanged.emit(self.frame)
-        self._set_modified(self.project_path is not None)
-
-    def _send_to_placer(self) -> None:
-        """Hand new inputs to the placement process now rather than when Run is pressed."""
-        scene, prepared = self.scene, self.prepared
-        # A failure here is not the user's concern: the next run starts the process afresh and reports.
-        self.runner.start("send", lambda report, cancelled: self.placer.load(scene, prepared),
-                          failed=lambda error: None)
+    def _set_field(self, actor: Actor, name: str, value: object) -> None:
+        setattr(actor, name, value)
+        self.select(actor)
+        self.actorChanged.emit(actor)
+        if name == "start_frame":
+            self.timelineChanged.emit()
+            self.set_frame(self.frame)
+            self._inter_timer.start()
+        self._set_modified(True)
 
     # --- settings and weights --------------------------------------------------------------------
 
     def set_config(self, **changes: object) -> None:
-        """Change settings; a new method or lambda recomputes the method's weights (in use, undoably)."""
-        if self._replace_config(dataclasses.replace(self.config, **changes)):
+        """Change the selected actor's settings (and so the defaults for new actors); a new method or lambda
+        recomputes its method weights (in use, undoably)."""
+        actor, old = self.actor, self.config
+        config = self.defaults = dataclasses.replace(old, **changes)
+        if actor is not None:
+            actor.config = config
+        if config == old:
+            return
+        self.configChanged.emit()
+        if actor is not None:
             self._set_modified(True)
+            self._reweigh(actor, old)
 
     def restore_config(self, config: Config) -> None:
-        """Settings remembered from an earlier run: applied like ``set_config`` but not an unsaved change."""
-        self._replace_config(config)
-
-    def _replace_config(self, config: Config) -> bool:
-        """Take ``config``, reweighing if the method or a lambda changed; whether anything changed."""
-        old, self.config = self.config, config
-        if config == old:
-            return False
-        self.configChanged.emit()
-        self._reweigh(old)
-        return True
-
-    def _reweigh(self, old: Config) -> None:
-        """Recompute the method's weights in a worker if the method or a lambda differs from ``old``'s."""
-        if self.prepared is None or _weighing(self.config) == _weighing(old):
-            return
-        prepared, config, before = self.prepared, self.config, (old, self.weights)
-
-        def applied(weights: KeyframeWeights) -> None:
-            if self.prepared is prepared and _weighing(self.config) == _weighing(config):
-                self.undo_stack.push(SetWeights(self, self.used, weights.used, f"{config.method} weights",
-                                                methods=(before, (config, weights))))
-
-        self._start(TaskKind.WEIGH, f"Weighing frames ({config.method})", lambda report, cancelled:
-                    weights_for(prepared, config), applied, "Cannot compute the weights")
-
-    def _apply_method(self, config: Config, weights: KeyframeWeights) -> None:
-        """Put back a method's settings and weights (undo and redo of a method change)."""
-        changed = _weighing(config) != _weighing(self.config)
-        self.config = dataclasses.replace(self.config, method=config.method, lambda_s=config.lambda_s,
-                                          lambda_m=config.lambda_m)
-        self.weights = weights
-        if changed:
+        """Settings remembered from an earlier run, for the actors added from now on: not an unsaved change."""
+        self.defaults = config
+        if self.actor is None:
             self.configChanged.emit()
 
-    def _apply_used(self, used: np.ndarray) -> None:
-        self.used = used.copy()
-        self.weightsChanged.emit()
+    def _reweigh(self, actor: Actor, old: Config) -> None:
+        """Recompute an actor's method weights in a worker if the method or a lambda differs from ``old``'s."""
+        if actor.prepared is None or _weighing(actor.config) == _weighing(old):
+            return
+        prepared, config, before = actor.prepared, actor.config, (old, actor.weights)
+
+        def applied(weights: KeyframeWeights) -> None:
+            if actor in self.session.actors and actor.prepared is prepared and \
+                    _weighing(actor.config) == _weighing(config):
+                self.undo_stack.push(SetWeights(self, actor, actor.weights_in_use(), weights.used,
+                                                f"{config.method} weights", methods=(before, (config, weights))))
+
+        self._start(TaskKind.WEIGH, f"Weighing frames ({config.method})",
+                    lambda report, cancelled: weights_for(prepared, config), applied, "Cannot compute the weights",
+                    slot=(TaskKind.WEIGH, id(actor)))
+
+    def _apply_weights(self, actor: Actor, used: np.ndarray,
+                       method: tuple[Config, KeyframeWeights] | None = None) -> None:
+        """Put an actor's weights in use (and the method they came from) back: undo and redo of weight edits."""
+        self.select(actor)
+        if method is not None:
+            config, actor.weights = method
+            changed = _weighing(config) != _weighing(actor.config)
+            actor.config = dataclasses.replace(actor.config, method=config.method, lambda_s=config.lambda_s,
+                                               lambda_m=config.lambda_m)
+            if changed and actor is self.actor:
+                self.configChanged.emit()
+        # None stands for the method's own weights, as in the project file
+        actor.used = None if actor.weights is not None and np.array_equal(used, actor.weights.used) else used.copy()
+        if actor is self.actor:
+            self.weightsChanged.emit()
         self._set_modified(True)
 
     def _edit(self, after: np.ndarray, text: str, gesture: int | None = None) -> bool:
@@ -291,11 +490,11 @@ class StudioModel(QObject):
         if after.sum() <= 0:
             self.error.emit("Cannot edit the weights", "at least one frame must keep a weight above zero")
             return False
-        self.undo_stack.push(SetWeights(self, self.used, after, text, gesture))
+        self.undo_stack.push(SetWeights(self, self.actor, self.used, after, text, gesture))
         return True
 
     def pin_frame(self, frame: int) -> bool:
-        """Make a frame a keyframe: its weight becomes 1 or the current maximum, whichever is larger."""
+        """Make a frame of the selected actor's clip a keyframe: its weight becomes 1 or the current maximum."""
         if self.used is None or not 0 <= frame < self.frames:
             return False
         after = self.used.copy()
@@ -303,7 +502,7 @@ class StudioModel(QObject):
         return self._edit(after, f"Pin frame {frame}")
 
     def drag_weight(self, frame: int, value: float, gesture: int) -> bool:
-        """Set one frame's weight (not below 0); calls with the same gesture are one undo step."""
+        """Set one clip frame's weight (not below 0); calls with the same gesture are one undo step."""
         if self.used is None or not 0 <= frame < self.frames:
             return False
         after = self.used.copy()
@@ -311,7 +510,7 @@ class StudioModel(QObject):
         return self._edit(after, f"Set weight of frame {frame}", gesture)
 
     def zero_range(self, first: int, last: int) -> bool:
-        """Set the weights of frames first..last (inclusive) to zero."""
+        """Set the weights of clip frames first..last (inclusive) to zero."""
         if self.used is None:
             return False
         first, last = sorted((max(first, 0), min(last, self.frames - 1)))
@@ -320,51 +519,83 @@ class StudioModel(QObject):
         return self._edit(after, f"Zero frames {first}-{last}")
 
     def reset_weights(self) -> bool:
-        """Back to the method's weights."""
+        """The selected actor back to its method's weights."""
         if self.weights is None or not self.edited:
             return False
         return self._edit(self.weights.used.copy(), "Reset weights")
 
     def set_frame(self, frame: int) -> None:
-        """Show another frame of the clip."""
-        frame = int(min(max(frame, 0), max(self.frames - 1, 0)))
-        if frame != self.frame:
-            self.frame = frame
+        """Show another scene frame (every actor at its clip frame for it)."""
+        frame = int(min(max(frame, 0), max(self.timeline_frames - 1, 0)))
+        if frame != self.session.frame:
+            self.session.frame = frame
             self.frameChanged.emit(frame)
+
+    def set_clip_frame(self, frame: int) -> None:
+        """Show the scene frame at which the selected actor plays its clip frame ``frame``."""
+        if self.actor is not None:
+            self.set_frame(self.actor.start_frame + int(min(max(frame, 0), max(self.frames - 1, 0))))
 
     # --- placement -------------------------------------------------------------------------------
 
     def run_placement(self) -> Task | None:
-        """Start the search in a worker with the weights in use; live seeds arrive through ``liveChanged``."""
-        if self.scene is None or self.prepared is None or self.used is None:
+        """Place the selected actor against the other placed actors, in a worker; live seeds arrive through
+        ``liveChanged``."""
+        actor = self.actor
+        if self.scene is None or actor is None or actor.prepared is None or actor.weights is None:
             self.error.emit("Cannot place", "open a scene and a clip first")
             return None
         if self.placing:
             return self._placement
-        scene, prepared, settings = self.scene, self.prepared, self.config.search_settings()
-        weights = with_overrides(self.weights, self.used)
+        self.queue, self.batch_size, self.last_placed = [], 1, []
+        return self._place(actor)
+
+    def place_all(self) -> Task | None:
+        """Place every unlocked actor in turn, most constrained first (``Session.placement_order``), each against
+        the locked actors and those placed before it in this run."""
+        if self.scene is None or not self.session.actors:
+            self.error.emit("Cannot place", "open a scene and a clip first")
+            return None
+        if self.placing:
+            return self._placement
+        order = [a for a in self.session.placement_order() if a.prepared is not None and a.weights is not None]
+        if not order:
+            self.error.emit("Cannot place", "every actor is locked: unlock the ones to place")
+            return None
+        self.queue, self.batch_size, self.last_placed = order[1:], len(order), []
+        return self._place(order[0])
+
+    def _place(self, actor: Actor) -> Task:
+        scene, prepared, start_frame = self.scene, actor.prepared, actor.start_frame
+        weights, settings = with_overrides(actor.weights, actor.weights_in_use()), actor.config.search_settings()
+        # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
+        others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
+                  if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
 
         def job(report, cancelled):
-            return self.placer.place(scene, prepared, weights, settings, report, cancelled)
+            obstacles = [obstacle(*other) for other in others]
+            return self.placer.place(scene, prepared, weights, settings, report, cancelled, obstacles, start_frame)
 
         def failed(error: Exception) -> None:
             self._placement_over(False)
             self.error.emit("Placement failed", describe(error))
 
-        def placed(outcome) -> None:
-            if self.scene is scene and self.prepared is prepared:
-                self._placed(outcome)
-            else:  # finished just as another scene or clip came in: it belongs to the old ones
+        def placed(outcome: PlacementOutcome) -> None:
+            if self.scene is scene and actor in self.session.actors and actor.prepared is prepared:
+                self._placed(actor, outcome)
+            else:  # finished just as another scene or clip came in, or the actor went: it belongs to the old ones
                 self._placement_over(False)
 
-        self._placement = self._start(TaskKind.PLACE, "Placing", job, placed, "Placement failed",
+        self.placing_actor, self.live = actor, None
+        self._placement = self._start(TaskKind.PLACE, f"Placing {actor.name}", job, placed, "Placement failed",
                                       progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
                                       failed=failed)
         self.placementStarted.emit()
         return self._placement
 
     def cancel_placement(self) -> None:
-        """Stop a running search at its next check."""
+        """Stop a running search at its next check, and a Place all with it."""
+        self.queue = []
         if self._placement is not None:
             self._placement.cancel()
 
@@ -376,66 +607,102 @@ class StudioModel(QObject):
             self.live = progress.best
             self.liveChanged.emit()
 
-    def _placed(self, outcome) -> None:
-        self.candidates = list(outcome.result.candidates)
-        self.chosen = 0
-        self.metrics = outcome.metrics
+    def _placed(self, actor: Actor, outcome: PlacementOutcome) -> None:
+        Session.install(actor, outcome)
+        self.last_placed.append(actor)
+        self.live = None
         self._set_modified(True)
-        self._placement_over(True)
+        self.placementChanged.emit(actor)
+        if actor is self.actor:
+            self.metricsChanged.emit()
+        if self.queue:
+            self._place(self.queue.pop(0))
+        else:
+            self._placement_over(True)
 
     def _placement_over(self, succeeded: bool) -> None:
-        self._placement, self.live = None, None
-        if succeeded:
-            self.placementChanged.emit()
-            self.metricsChanged.emit()
-        else:
-            self.liveChanged.emit()
+        self._placement, self.live, self.placing_actor, self.queue = None, None, None, []
+        self.liveChanged.emit()
         self.placementEnded.emit(succeeded)
-
-    def _clear_placement(self) -> None:
-        self.candidates, self.chosen, self.metrics, self.live = [], -1, None, None
-        self.placementChanged.emit()
-        self.metricsChanged.emit()
+        self._send_to_placer()
+        self._inter_timer.start()
 
     def choose(self, index: int) -> None:
-        """Preview and pick a candidate; its metrics are recomputed in a worker."""
-        if not 0 <= index < len(self.candidates) or index == self.chosen:
+        """Preview and pick one of the selected actor's candidates; its metrics are measured in a worker."""
+        actor = self.actor
+        if actor is None or not 0 <= index < len(actor.candidates) or index == actor.chosen:
             return
-        self.chosen = index
-        self.placementChanged.emit()
+        actor.chosen = index
+        self.placementChanged.emit(actor)
         self._set_modified(True)
-        self._measure()
+        self._measure(actor)
+        self._inter_timer.start()
 
-    def _measure(self) -> None:
-        """Recompute the chosen candidate's metrics in a worker."""
-        self.metrics = None
-        self.metricsChanged.emit()
-        scene, prepared, index = self.scene, self.prepared, self.chosen
-        candidate = self.candidates[index]
+    def _measure(self, actor: Actor) -> None:
+        """Measure an actor's chosen candidate in the placement process (from a worker)."""
+        actor.metrics = None
+        if actor is self.actor:
+            self.metricsChanged.emit()
+        scene, prepared, index = self.scene, actor.prepared, actor.chosen
+        candidate = actor.candidates[index]
 
         def measured(metrics: Metrics) -> None:
-            if self.chosen == index and self.candidates and self.candidates[index] is candidate:
-                self.metrics = metrics
-                self.metricsChanged.emit()
+            if actor.chosen == index and actor.candidates and actor.candidates[index] is candidate:
+                actor.metrics = metrics
+                if actor is self.actor:
+                    self.metricsChanged.emit()
 
         self._start(TaskKind.METRICS, "Measuring", lambda report, cancelled: self.placer.measure(
-            scene, prepared, candidate.transform), measured, "Cannot measure")
+            scene, prepared, candidate.transform), measured, "Cannot measure", slot=(TaskKind.METRICS, id(actor)))
+
+    def _measure_inter_actor(self) -> None:
+        """``Session.inter_actor`` of the placed actors in a worker (on copies: the session may change meanwhile)."""
+        placed = [dataclasses.replace(a) for a in self.session.actors if a.placed and a.prepared is not None]
+        if len(placed) < 2:
+            self._latest.pop("inter_actor", None)  # a measurement still running is out of date
+            self.inter_actor = None
+            self.interActorChanged.emit()
+            return
+        snapshot = Session(actors=placed)
+
+        def measured(result: dict[str, float]) -> None:
+            self.inter_actor = result
+            self.interActorChanged.emit()
+
+        self._start(TaskKind.METRICS, "Measuring between actors", lambda report, cancelled: snapshot.inter_actor(),
+                    measured, "Cannot measure between actors", slot="inter_actor")
 
     # --- project and export ----------------------------------------------------------------------
 
-    def project(self) -> Project:
-        """The current session as a project."""
-        return Project(scene=self.scene_path or "", clip=self.clip_path or "", config=self.config,
-                       used=self.used if self.edited else None, candidates=tuple(self.candidates),
-                       chosen=self.chosen, metrics=self.metrics, frame=self.frame)
+    def set_session(self, session: Session, project_path: str | None = None) -> None:
+        """Replace the session with one whose scene and actors' clips and weights are loaded (an opened project,
+        or a new one): the first actor selected, the undo history and unsaved changes cleared."""
+        self.cancel_placement()
+        self.session, self.project_path = session, project_path
+        self.actor = session.actors[0] if session.actors else None
+        self.live, self.inter_actor = None, None
+        self.undo_stack.clear()
+        self.sceneChanged.emit()
+        self.actorsChanged.emit()
+        self.selectionChanged.emit()
+        self.timelineChanged.emit()
+        self.placementChanged.emit(None)
+        session.frame = int(min(max(session.frame, 0), max(self.timeline_frames - 1, 0)))
+        self.frameChanged.emit(session.frame)
+        self._send_to_placer()
+        for actor in session.actors:
+            if actor.placed and actor.metrics is None:  # saved while they were being measured
+                self._measure(actor)
+        self._measure_inter_actor()
+        self._set_modified(False)
 
     def save_project(self, path: str | Path) -> bool:
-        """Write the project file atomically (small: done in the GUI thread)."""
-        if self.scene_path is None or self.clip_path is None:
-            self.error.emit("Cannot save the project", "open a scene and a clip first")
+        """Write the session as a project file atomically (small: done in the GUI thread)."""
+        if self.session.scene_path is None:
+            self.error.emit("Cannot save the project", "open a scene first")
             return False
         try:
-            write_project(path, self.project())
+            write_project(path, self.session)
         except OSError as error:
             self.error.emit("Cannot save the project", f"{path}: {error.strerror or error}")
             return False
@@ -445,53 +712,58 @@ class StudioModel(QObject):
         return True
 
     def open_project(self, path: str | Path) -> Task | None:
-        """Read a project and load its scene and clip in a worker; the current state stays until that succeeds."""
+        """Read a project (version 2, or 1 as one actor) and load its scene and clips in a worker; the current
+        session stays until that succeeds."""
         path = str(path)
         try:
-            project = read_project(path)
+            session = read_project(path)
         except InputError as error:
             self.error.emit("Cannot open project", describe(error))
             return None
 
         def job(report, cancelled):
-            scene = load_scene(project.scene, progress=lambda fraction, message: report((0.7 * fraction, message)))
-            report((0.7, "preparing the clip"))
-            prepared = prepare_clip(project.clip)
-            weights = weights_for(prepared, project.config)
-            if project.used is not None and len(project.used) != len(weights.used):
-                raise InputError(path, f"the project has {len(project.used)} weights but the clip "
-                                       f"{project.clip} has {len(weights.used)} frames")
-            return scene, prepared, weights
+            if session.scene_path is None:
+                raise InputError(path, "the project names no scene")
+            scene = load_scene(session.scene_path,
+                               progress=lambda fraction, message: report((0.7 * fraction, message)))
+            prepared: dict[str, PreparedClip] = {}
+            weighed: dict[tuple, KeyframeWeights] = {}
+            inputs = []
+            for index, actor in enumerate(session.actors):  # actors of one clip share its posed body
+                report((0.7 + 0.3 * index / len(session.actors), f"preparing {actor.name}"))
+                if actor.clip_path not in prepared:
+                    prepared[actor.clip_path] = prepare_clip(actor.clip_path)
+                clip, key = prepared[actor.clip_path], (actor.clip_path, *_weighing(actor.config))
+                if key not in weighed:
+                    weighed[key] = weights_for(clip, actor.config)
+                weights = weighed[key]
+                if actor.used is not None and len(actor.used) != len(weights.used):
+                    raise InputError(path, f"actor {actor.name!r} has {len(actor.used)} weights but its clip "
+                                           f"{actor.clip_path} has {len(weights.used)} frames")
+                inputs.append((clip, weights))
+            return scene, inputs
 
-        def loaded(result: tuple) -> None:
-            scene, prepared, weights = result
-            self._set_scene(project.scene, scene)
-            self.config = project.config
-            self.configChanged.emit()
-            self._set_clip(project.clip, prepared, weights, project.used, project.frame)
-            if project.candidates:
-                self.candidates, self.chosen, self.metrics = list(project.candidates), project.chosen, project.metrics
-                self.placementChanged.emit()
-                self.metricsChanged.emit()
-                if self.metrics is None:  # saved while they were being measured
-                    self._measure()
-            self.project_path = path
-            self._set_modified(False)
+        def loaded(result: tuple[Scene, list[tuple[PreparedClip, KeyframeWeights]]]) -> None:
+            session.scene = result[0]
+            for actor, (prepared, weights) in zip(session.actors, result[1], strict=True):
+                actor.prepared, actor.weights = prepared, weights
+            self.set_session(session, path)
 
         return self._start(TaskKind.PROJECT, f"Opening {Path(path).name}", job, loaded, "Cannot open project",
                            progressed=self._progress(TaskKind.PROJECT))
 
     def export_glb(self, path: str | Path) -> Task | None:
-        """Write the scene with the body at the chosen placement (or the clip frame) as GLB, in a worker."""
-        if self.scene is None or self.prepared is None:
+        """Write the scene with every actor at its chosen placement (or the clip frame) as GLB, in a worker: one
+        animation, "populated", each actor in its colour from its start frame."""
+        actors = [a for a in self.session.actors if a.prepared is not None]
+        if self.scene is None or not actors:
             self.error.emit("Cannot export", "open a scene and a clip first")
             return None
-        path, mesh, body = str(path), self.scene.mesh, self.prepared.body
-        transform = self.display_transform()
-        name = Path(self.clip_path or "body").stem
+        path, mesh = str(path), self.scene.mesh
+        bodies = [PlacedBody(a.name, a.prepared.body, a.transform, (*a.colour, 1.0), a.start_frame) for a in actors]
 
         def job(report, cancelled):
-            export_glb(path, scene_export_meshes(mesh), [PlacedBody(name, body, transform)])
+            export_glb(path, scene_export_meshes(mesh), bodies, one_animation="populated")
             return path
 
         return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")

@@ -1,4 +1,5 @@
-"""The placement panel: method, lambdas and search settings, Run/Cancel with progress, candidates, metrics."""
+"""The placement panel, for the selected actor: method, lambdas and search settings, Run/Cancel with progress,
+candidates, metrics."""
 
 from __future__ import annotations
 
@@ -21,12 +22,27 @@ from PySide6.QtWidgets import (
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
 from paak.placement import Progress
+from paak.session import Actor
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
                  "foot_floor": "Foot-floor", "pass_through": "Pass-through"}
 PASS_THROUGH_WARNING = ("<b style='color:#c0392b'>⚠ Body passes through furniture in {share:.0%} of the "
                         "frames</b> (a bone crosses a surface). Pick another candidate, pin the frames that "
                         "matter, or Run again.")
+
+
+def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
+    """The fraction of an actor's search done and a line saying which phase it is in."""
+    if progress.phase == "score":
+        fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
+        text = f"Scoring {progress.candidates_scored} / {progress.candidates_total} candidates"
+    else:
+        seeds, iterations = actor.config.seeds, actor.config.iterations
+        fraction = 0.5 + 0.5 * min(progress.iteration / max(iterations, 1), 1.0)
+        text = f"Refining {seeds} seeds: iteration {progress.iteration} / {iterations}"
+    if progress.best is not None:
+        text += f"   best E = {progress.best.energy:.2f}"
+    return fraction, text
 
 
 def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:
@@ -36,7 +52,7 @@ def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox
 
 
 class PlacementPanel(QWidget):
-    """Settings in, candidates and metrics out; every change goes through the model."""
+    """The selected actor's settings in, its candidates and metrics out; every change goes through the model."""
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -47,7 +63,7 @@ class PlacementPanel(QWidget):
         self.grid_step = _spin(0.05, 1.0, 0.05, 2)
         self.grid_step.setSuffix(" m")
         self.seeds = QSpinBox(minimum=1, maximum=50)
-        settings = QGroupBox("Keyframes and search")
+        self.settings = settings = QGroupBox("Keyframes and search")
         form = QFormLayout(settings)
         form.addRow("Method", self.method)
         form.addRow("λ_s (semantic)", self.lambda_s)
@@ -55,13 +71,14 @@ class PlacementPanel(QWidget):
         form.addRow("Grid step", self.grid_step)
         form.addRow("Refined seeds", self.seeds)
         self.run_button, self.cancel_button = QPushButton("Run placement"), QPushButton("Cancel")
+        self.run_button.setToolTip("Place the selected actor, clear of the other placed actors (Ctrl+Return)")
         self.progress = QProgressBar(maximum=1000, textVisible=True)
         self.status = QLabel("Ready")
         # Wrapped, not widening the panel: a wider panel would shrink the 3D view, and a new view size
         # means a new render process.
         self.status.setWordWrap(True)
         self.status.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
-        self.candidates = QListWidget()
+        self.candidates = QListWidget(minimumHeight=48)  # three rows: room for the actors panel in a short window
         self.metrics = QLabel("No placement yet")
         self.metrics.setWordWrap(True)
         buttons = QHBoxLayout()
@@ -88,21 +105,31 @@ class PlacementPanel(QWidget):
         model.configChanged.connect(self._show_config)
         model.placementProgress.connect(self._show_progress)
         model.placementEnded.connect(self._ended)
-        model.placementChanged.connect(self._show_placement)
+        model.placementChanged.connect(lambda actor: actor in (None, model.actor) and self._show_placement())
         model.metricsChanged.connect(self._show_metrics)
-        model.placementStarted.connect(self._enable)
+        model.placementStarted.connect(self._started)
+        model.selectionChanged.connect(self._show_actor)
+        model.actorsChanged.connect(self._enable)
+        self._show_actor()
+
+    def _show_actor(self) -> None:
         self._show_config()
         self._show_placement()
         self._show_metrics()
         self._enable()
 
     def _enable(self) -> None:
-        placing = self.model.placing
-        self.run_button.setEnabled(not placing)
+        placing, selected = self.model.placing, self.model.actor is not None
+        self.settings.setEnabled(selected)
+        self.run_button.setEnabled(selected and not placing)
         self.cancel_button.setEnabled(placing)
-        if placing:
-            self.status.setText("Scoring candidates...")
-            self.progress.setValue(0)
+
+    def _started(self) -> None:
+        actor, model = self.model.placing_actor, self.model
+        batch = f" ({model.batch_size - len(model.queue)} / {model.batch_size})" if model.batch_size > 1 else ""
+        self.status.setText(f"Placing {actor.name}{batch}: scoring candidates...")
+        self.progress.setValue(0)
+        self._enable()
 
     def _show_config(self) -> None:
         config = self.model.config
@@ -117,15 +144,9 @@ class PlacementPanel(QWidget):
             widget.blockSignals(False)
 
     def _show_progress(self, progress: Progress) -> None:
-        if progress.phase == "score":
-            fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
-            self.status.setText(f"Scoring {progress.candidates_scored} / {progress.candidates_total} candidates")
-        else:
-            seeds, iterations = self.model.config.seeds, self.model.config.iterations
-            fraction = 0.5 + 0.5 * min(progress.iteration / max(iterations, 1), 1.0)
-            self.status.setText(f"Refining {seeds} seeds: iteration {progress.iteration} / {iterations}")
-        if progress.best is not None:
-            self.status.setText(self.status.text() + f"   best E = {progress.best.energy:.2f}")
+        actor = self.model.placing_actor
+        fraction, text = describe_progress(progress, actor)
+        self.status.setText(f"{actor.name}: {text}")
         self.progress.setValue(round(1000 * fraction))
 
     def _ended(self, succeeded: bool) -> None:

@@ -3,15 +3,16 @@
 Two measurements put the search out of the GUI process. Torch's parallel CPU kernels run about twice
 as slowly from a Python worker thread as from a process's main thread (the demo search: 4.8-5.2 s in a
 thread, 2.3-2.5 s in a main thread, this 2-core machine); and the search's Python and numpy parts hold
-the GIL, which the GUI thread needs. The child keeps the last scene and clip it was sent, so a new run
-on the same inputs only sends the weights and settings.
+the GIL, which the GUI thread needs. The child keeps the last scene and the actors' clips it was sent, so
+a run only sends the weights, the settings and the other actors as obstacles (a few small arrays each).
 
-Messages to the child: ``("scene", Scene)``, ``("clip", PreparedClip)``, ``("place", KeyframeWeights,
-SearchSettings)``, ``("measure", transform)``, ``("stop",)``; it answers a placement with ``("progress",
-Progress)`` messages and then one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed",
-Exception)``, and a measurement with ``("measured", Metrics)`` or ``("failed", Exception)``. Metrics are
-measured here too: their pass-through test needs Open3D, whose import (about 1.5 s, mostly holding the GIL)
-the GUI process is spared; the child imports it when it starts, before the first Run.
+Messages to the child: ``("scene", Scene)``, ``("clip", key, PreparedClip)``, ``("keep", keys)`` (forget the
+other clips), ``("place", key, KeyframeWeights, SearchSettings, obstacles, start_frame)``, ``("measure", key,
+transform)``, ``("stop",)``; it answers a placement with ``("progress", Progress)`` messages and then one of
+``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed", Exception)``, and a measurement with
+``("measured", Metrics)`` or ``("failed", Exception)``. Metrics are measured here too: their pass-through test
+needs Open3D, whose import (about 1.5 s, mostly holding the GIL) the GUI process is spared; the child imports
+it when it starts, before the first Run.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from __future__ import annotations
 import os
 import pickle
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -28,7 +29,7 @@ from app.pipes import SPAWN, messages, send_large, start_child, stop_child
 from paak.keyframes.weights import KeyframeWeights
 from paak.metrics import Metrics, evaluate
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
-from paak.placement import Cancelled, Progress, SearchSettings
+from paak.placement import Cancelled, Obstacle, Progress, SearchSettings
 from paak.scene import Scene
 
 POLL_S = 0.05  # how often the driving thread looks for messages and for a cancel request
@@ -43,19 +44,21 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
     import open3d  # noqa: F401 (the metrics' pass-through test needs it: imported now, not after the first Run)
 
-    scene, prepared = None, None
+    scene, clips = None, {}
     for message in messages(connection):
         kind = message[0]
         if kind == "scene":
             scene = message[1]
         elif kind == "clip":
-            prepared = message[1]
+            clips[message[1]] = message[2]
+        elif kind == "keep":
+            clips = {key: clips[key] for key in message[1] if key in clips}
         elif kind == "place":
-            weights, settings = message[1], message[2]
+            key, weights, settings, obstacles, start_frame = message[1:]
             try:
-                outcome = run_placement(scene, prepared, weights, settings,
+                outcome = run_placement(scene, clips[key], weights, settings,
                                         progress=lambda progress: connection.send(("progress", progress)),
-                                        cancel=cancel.is_set)
+                                        cancel=cancel.is_set, obstacles=obstacles, start_frame=start_frame)
             except Cancelled:
                 connection.send(("cancelled", None))
             except Exception as error:
@@ -64,7 +67,8 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
                 connection.send(("done", outcome))
         elif kind == "measure":
             try:
-                connection.send(("measured", evaluate(scene, prepared.body, prepared.interactions, message[1])))
+                prepared = clips[message[1]]
+                connection.send(("measured", evaluate(scene, prepared.body, prepared.interactions, message[2])))
             except Exception as error:
                 connection.send(("failed", _picklable(error)))
 
@@ -86,7 +90,9 @@ class PlacementProcess:
         self._process = None
         self._connection: Connection | None = None
         self._cancel = SPAWN.Event()
-        self._sent: tuple[Scene | None, PreparedClip | None] = (None, None)
+        self._scene: Scene | None = None
+        # The clips the child holds, by key. Holding them here keeps each key (an id) from being reused.
+        self._clips: dict[int, PreparedClip] = {}
 
     def start(self) -> None:
         """Start the child now (it imports torch and the core: a few seconds best spent before the first Run)."""
@@ -97,24 +103,33 @@ class PlacementProcess:
         if self._process is not None and self._process.is_alive():
             return
         self._process, self._connection = start_child(serve, "paak-placement", self._cancel)
-        self._sent = (None, None)
+        self._scene, self._clips = None, {}
 
-    def load(self, scene: Scene | None, prepared: PreparedClip | None) -> None:
-        """Send new inputs ahead of a run (from a worker thread), so that Run only sends the weights."""
+    def load(self, scene: Scene | None, clips: Sequence[PreparedClip]) -> None:
+        """Send the scene and the actors' clips ahead of a run and let the child forget other clips (from a
+        worker thread), so that Run only sends the weights and the obstacles."""
         with self._lock:
-            self._send_inputs(scene, prepared)
+            connection = self._send_inputs(scene, *clips)
+            keep = {id(prepared) for prepared in clips}
+            if set(self._clips) - keep:
+                try:
+                    connection.send(("keep", sorted(keep)))
+                except (EOFError, OSError) as error:
+                    raise self._lost(error) from error
+                self._clips = {key: self._clips[key] for key in keep}
 
-    def _send_inputs(self, scene: Scene | None, prepared: PreparedClip | None) -> Connection:
-        """Start the child if needed and send it the scene and clip it does not have yet; its connection."""
+    def _send_inputs(self, scene: Scene | None, *clips: PreparedClip) -> Connection:
+        """Start the child if needed and send it the scene and clips it does not have yet; its connection."""
         self._ensure_started()
         connection = self._connection
         try:
-            if scene is not None and scene is not self._sent[0]:
+            if scene is not None and scene is not self._scene:
                 send_large(connection, ("scene", scene))
-                self._sent = (scene, self._sent[1])
-            if prepared is not None and prepared is not self._sent[1]:
-                send_large(connection, ("clip", prepared))
-                self._sent = (self._sent[0], prepared)
+                self._scene = scene
+            for prepared in clips:
+                if id(prepared) not in self._clips:
+                    send_large(connection, ("clip", id(prepared), prepared))
+                    self._clips[id(prepared)] = prepared
         except (EOFError, OSError) as error:
             raise self._lost(error) from error
         return connection
@@ -131,13 +146,16 @@ class PlacementProcess:
         settings: SearchSettings,
         report: Callable[[Progress], None],
         cancelled: Callable[[], bool],
+        obstacles: Sequence[Obstacle] = (),
+        start_frame: int = 0,
     ) -> PlacementOutcome:
-        """``paak.pipeline.run_placement`` in the child: progress through ``report``, ``cancelled`` polled."""
+        """``paak.pipeline.run_placement`` in the child, clear of ``obstacles`` (other actors): progress through
+        ``report``, ``cancelled`` polled."""
         with self._lock:
             connection = self._send_inputs(scene, prepared)
             try:
                 self._cancel.clear()
-                connection.send(("place", weights, settings))
+                connection.send(("place", id(prepared), weights, settings, list(obstacles), start_frame))
                 while True:
                     if cancelled():
                         self._cancel.set()
@@ -162,7 +180,7 @@ class PlacementProcess:
         with self._lock:
             connection = self._send_inputs(scene, prepared)
             try:
-                connection.send(("measure", transform))
+                connection.send(("measure", id(prepared), transform))
                 while not connection.poll(POLL_S):
                     if not self._process.is_alive():
                         raise EOFError

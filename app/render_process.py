@@ -1,9 +1,10 @@
-"""The process that owns Open3D's offscreen renderer: it keeps the scene and body and renders view requests.
+"""The process that owns Open3D's offscreen renderer: it keeps the scene and bodies and renders view requests.
 
 Open3D's ``render_to_image`` holds Python's GIL for the whole frame (0.2-0.5 s on this CPU), so a renderer
 in the GUI process would freeze the interface however it is threaded; in its own process it cannot.
-Messages in: ``("scene", SceneArrays | None)``, ``("body", BodyArrays | None)``, ``("render", Frame)``,
-``("stop",)``; each render is answered with the RGB image [H, W, 3] uint8, or a message if it failed.
+Messages in: ``("scene", SceneArrays | None)``, ``("body", key, BodyArrays | None)`` (a body the actors use,
+or None to forget it), ``("render", Frame)``, ``("stop",)``; each render is answered with the RGB image
+[H, W, 3] uint8, or a message if it failed. A ``Frame`` names each actor's body by its key.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ class _Content:
         self.renderer = rendering.OffscreenRenderer(*size)
         self.keys: dict[str, object] = {}
         self.walls: list[tuple[str, np.ndarray]] = []
+        self.actors = 0  # actor geometries in the Open3D scene: actor0, actor1, ...
         self.lit = rendering.MaterialRecord()
         self.lit.shader = "defaultLit"
         self.points = rendering.MaterialRecord()
@@ -46,13 +48,13 @@ class _Content:
             self.renderer.scene.remove_geometry(name)
         return True
 
-    def render(self, scene, body, versions: tuple[int, int], request: Frame) -> np.ndarray:
-        """Bring the geometry up to the request and draw it."""
+    def render(self, scene, bodies: dict, versions: dict, request: Frame) -> np.ndarray:
+        """Bring the geometry up to the request and draw it (``versions``: of the scene and of each body key)."""
         from app import drawing
 
         view = self.renderer.scene
         options = request.options
-        if self._changed("scene", (versions[0], options.colour_by_class)):
+        if self._changed("scene", (versions["scene"], options.colour_by_class)):
             for name, _ in self.walls:
                 view.remove_geometry(name)
             self.walls = []
@@ -62,14 +64,25 @@ class _Content:
                 for index, (box, mesh) in enumerate(walls):
                     view.add_geometry(f"wall{index}", mesh, self.lit)
                     self.walls.append((f"wall{index}", box))
-        placed = (versions[1], request.frame, request.transform.tobytes())
-        if self._changed("body", placed) and body is not None:
-            view.add_geometry("body", drawing.body_mesh(body, request.frame, request.transform), self.lit)
-        if self._changed("contacts", (*placed, options.show_contacts)) and options.show_contacts and body is not None:
-            cloud = drawing.contact_points(body, request.frame, request.transform)
+        for index in range(len(request.actors), self.actors):  # actors no longer in the request
+            self._changed(f"actor{index}", None)
+        self.actors = len(request.actors)
+        for index, actor in enumerate(request.actors):
+            body = bodies.get(actor.body)
+            key = (actor.body, versions.get(actor.body), actor.frame, actor.transform.tobytes(), actor.colour)
+            if self._changed(f"actor{index}", key) and body is not None:
+                view.add_geometry(f"actor{index}", drawing.body_mesh(body, actor.frame, actor.transform, actor.colour),
+                                  self.lit)
+        selected = request.actors[request.selected] if 0 <= request.selected < len(request.actors) else None
+        body = None if selected is None else bodies.get(selected.body)
+        placed = None if selected is None else (selected.body, versions.get(selected.body), selected.frame,
+                                                selected.transform.tobytes())
+        if self._changed("contacts", (placed, options.show_contacts)) and options.show_contacts and body is not None:
+            cloud = drawing.contact_points(body, selected.frame, selected.transform)
             if cloud is not None:
                 view.add_geometry("contacts", cloud, self.points)
-        markers = (versions[1], tuple(t.tobytes() for t in request.candidates), request.chosen, options.show_candidates)
+        markers = (placed and placed[:2], tuple(t.tobytes() for t in request.candidates), request.chosen,
+                   options.show_candidates)
         if self._changed("markers", markers) and options.show_candidates and request.candidates and body is not None:
             view.add_geometry("markers", drawing.candidate_markers(body.anchor, list(request.candidates),
                                                                     request.chosen), self.lit)
@@ -86,18 +99,22 @@ def serve(connection: Connection) -> None:
     """The render process's loop (its entry point)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
-    content, scene, body, versions = None, None, None, [0, 0]
+    content, scene, bodies, versions = None, None, {}, {"scene": 0}
     for message in messages(connection):
         kind = message[0]
         if kind == "scene":
-            scene, versions[0] = message[1], versions[0] + 1
+            scene, versions["scene"] = message[1], versions["scene"] + 1
         elif kind == "body":
-            body, versions[1] = message[1], versions[1] + 1
+            key, arrays = message[1], message[2]
+            if arrays is None:
+                bodies.pop(key, None)
+            else:
+                bodies[key], versions[key] = arrays, versions.get(key, 0) + 1
         elif kind == "render":
             request: Frame = message[1]
             if content is None:  # one size per process: the render thread starts another for a new size
                 content = _Content(request.size)
             try:
-                connection.send(content.render(scene, body, tuple(versions), request))
+                connection.send(content.render(scene, bodies, versions, request))
             except Exception as error:
                 connection.send(f"cannot draw the view ({type(error).__name__}: {error})")

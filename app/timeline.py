@@ -1,4 +1,4 @@
-"""Play, pause and scrub through the clip at its frame rate, with a frame counter."""
+"""Play, pause and scrub through the scene's timeline (every actor together) with a frame counter."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from app.model import StudioModel
 
 
 class Timeline(QWidget):
-    """A play button, a frame slider and ``frame / frames  time s @ fps``."""
+    """A play button, a scene-frame slider and ``frame / frames  time s @ fps``."""
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -26,19 +26,19 @@ class Timeline(QWidget):
         layout.addWidget(self.label)
         self.play_button.toggled.connect(self.set_playing)
         self.slider.valueChanged.connect(model.set_frame)
-        model.clipChanged.connect(self._clip_changed)
+        model.timelineChanged.connect(self._timeline_changed)
         model.frameChanged.connect(self._frame_changed)
         self.set_playing(False)
-        self._clip_changed()
+        self._timeline_changed()
 
     @property
     def playing(self) -> bool:
-        """Whether the clip is playing."""
+        """Whether the timeline is playing."""
         return self.timer.isActive()
 
     def set_playing(self, playing: bool) -> None:
-        """Start or stop playback at the clip's frame rate."""
-        if playing and self.model.frames > 1:
+        """Start or stop playback at the clips' frame rate."""
+        if playing and self.model.timeline_frames > 1:
             self.timer.start(round(1000 / self.model.fps))
         else:
             self.timer.stop()
@@ -53,17 +53,21 @@ class Timeline(QWidget):
         self.set_playing(not self.playing)
 
     def _tick(self) -> None:
-        self.model.set_frame((self.model.frame + 1) % max(self.model.frames, 1))
+        self.model.set_frame((self.model.frame + 1) % max(self.model.timeline_frames, 1))
 
-    def _clip_changed(self) -> None:
-        self.set_playing(False)
-        self.slider.setRange(0, max(self.model.frames - 1, 0))
-        self.slider.setEnabled(self.model.frames > 0)
+    def _timeline_changed(self) -> None:
+        frames = self.model.timeline_frames
+        if frames <= 1:
+            self.set_playing(False)
+        self.slider.blockSignals(True)
+        self.slider.setRange(0, max(frames - 1, 0))
+        self.slider.blockSignals(False)
+        self.slider.setEnabled(frames > 0)
         self._frame_changed(self.model.frame)
 
     def _frame_changed(self, frame: int) -> None:
         self.slider.blockSignals(True)
         self.slider.setValue(frame)
         self.slider.blockSignals(False)
-        frames, fps = self.model.frames, self.model.fps
+        frames, fps = self.model.timeline_frames, self.model.fps
         self.label.setText(f"frame {frame + 1 if frames else 0} / {frames}   {frame / fps:5.2f} s @ {fps:g} fps")

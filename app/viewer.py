@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
@@ -19,13 +19,14 @@ from PySide6.QtWidgets import QWidget
 
 from app import geometry
 from app.camera import OrbitCamera
-from app.geometry import Frame, ViewOptions
+from app.geometry import ActorFrame, Frame, ViewOptions
 from app.model import StudioModel
 from app.pipes import send_large, start_child, stop_child
 from app.render_process import serve
 from paak.body import BodySequence
 from paak.interaction import Interactions
 from paak.io.scenes import SceneMesh
+from paak.session import Actor
 from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
@@ -34,17 +35,17 @@ LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to
 
 @dataclass(frozen=True, eq=False)
 class RenderState:
-    """Everything one frame depends on: the request and the scene and body (compared by identity)."""
+    """Everything one frame depends on: the request, the scene and the actors' bodies (by key, compared by
+    identity; the request's ``ActorFrame.body`` names them)."""
 
     request: Frame
     scene: SceneMesh | None = None
-    body: BodySequence | None = None
-    interactions: Interactions | None = None
+    bodies: dict[int, tuple[BodySequence, Interactions]] = field(default_factory=dict)
     serial: int = 0
 
 
 class RenderThread(QThread):
-    """Feeds the render process the latest state, sending scene and body only when they change."""
+    """Feeds the render process the latest state, sending the scene and bodies only when they change."""
 
     rendered = Signal(QImage, int, float)  # image, state serial, seconds spent
     failed = Signal(str)
@@ -84,14 +85,17 @@ class RenderThread(QThread):
                     # 75 MB at this size): a new size gets a new process rather than a new renderer.
                     stop_child(process, ours)
                     process, ours = start_child(serve, "paak-render")
-                    size, sent_scene, sent_body = state.request.size, None, None
+                    size, sent_scene, sent_bodies = state.request.size, None, {}
                 if state.scene is not sent_scene:
                     send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
                     sent_scene = state.scene
-                if state.body is not sent_body:
-                    arrays = None if state.body is None else geometry.BodyArrays.of(state.body, state.interactions)
-                    send_large(ours, ("body", arrays))
-                    sent_body = state.body
+                for key in [key for key in sent_bodies if key not in state.bodies]:
+                    ours.send(("body", key, None))
+                    del sent_bodies[key]
+                for key, (body, interactions) in state.bodies.items():
+                    if sent_bodies.get(key) is not body:
+                        send_large(ours, ("body", key, geometry.BodyArrays.of(body, interactions)))
+                        sent_bodies[key] = body  # held, so that its key (an id) is not reused while sent
                 ours.send(("render", state.request))
                 pixels = ours.recv()
                 if isinstance(pixels, str):  # the renderer failed on this frame; it keeps serving
@@ -131,11 +135,13 @@ class ViewWidget(QWidget):
         self._failure = ""
         self.render_thread.start()
         self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self.request)
-        for signal in (model.sceneChanged, model.clipChanged, model.frameChanged, model.placementChanged):
+        for signal in (model.sceneChanged, model.actorsChanged, model.actorChanged, model.selectionChanged,
+                       model.frameChanged, model.placementChanged):
             signal.connect(self.request)
         model.liveChanged.connect(lambda: self._live.isActive() or self._live.start())
         model.sceneChanged.connect(self.fit_scene)
         model.placementChanged.connect(self._on_placement)
+        model.placementEnded.connect(lambda succeeded: succeeded and self.frame_actors(model.last_placed))
 
     def sizeHint(self) -> QSize:
         return QSize(960, 600)
@@ -150,17 +156,20 @@ class ViewWidget(QWidget):
         return max(int(self.width() * ratio) // 2 * 2, 64), max(int(self.height() * ratio) // 2 * 2, 48)
 
     def state(self) -> RenderState:
-        """The state the view would render now."""
+        """The state the view would render now: every prepared actor at its clip frame for the scene frame."""
         model = self.model
-        prepared = model.prepared
-        request = Frame(size=self.render_size(), camera=self.camera, options=self.options, frame=model.frame,
-                        transform=model.display_transform(), candidates=tuple(c.transform for c in model.candidates),
-                        chosen=model.chosen)
-        return RenderState(
-            request=request, scene=model.scene.mesh if model.scene is not None else None,
-            body=prepared.body if prepared is not None else None,
-            interactions=prepared.interactions if prepared is not None else None, serial=self._serial,
-        )
+        drawn = [actor for actor in model.session.actors if actor.prepared is not None]
+        actors = tuple(ActorFrame(id(actor.prepared.body), actor.clip_frame(model.frame),
+                                  model.display_transform(actor), actor.colour) for actor in drawn)
+        selected = model.actor
+        request = Frame(size=self.render_size(), camera=self.camera, options=self.options, actors=actors,
+                        selected=drawn.index(selected) if selected in drawn else -1,
+                        candidates=tuple(c.transform for c in selected.candidates) if selected is not None else (),
+                        chosen=selected.chosen if selected is not None else -1)
+        bodies = {id(actor.prepared.body): (actor.prepared.body, actor.prepared.interactions) for actor in drawn}
+        scene = model.session.scene
+        return RenderState(request=request, scene=scene.mesh if scene is not None else None, bodies=bodies,
+                           serial=self._serial)
 
     def request(self) -> int:
         """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
@@ -192,19 +201,25 @@ class ViewWidget(QWidget):
         self.set_camera(camera.fitted(vertices.min(axis=0), vertices.max(axis=0), self.width() / max(self.height(), 1)))
 
     def frame_body(self) -> None:
-        """Look at the placed body over the clip from in front of it, slightly above."""
-        prepared = self.model.prepared
-        if prepared is None:
+        """Look at the selected actor's placed body over the clip from in front of it, slightly above."""
+        if self.model.actor is not None:
+            self.frame_actors([self.model.actor])
+
+    def frame_actors(self, actors: list[Actor]) -> None:
+        """Look at these actors' bodies over their clips from in front of the first, slightly above."""
+        actors = [actor for actor in actors if actor.prepared is not None]
+        if not actors:
             return
-        transform = self.model.display_transform()
-        points = transform_points(prepared.body.joints.reshape(-1, 3), transform)
+        points = np.concatenate([transform_points(actor.prepared.body.joints.reshape(-1, 3),
+                                                  self.model.display_transform(actor)) for actor in actors])
+        transform = self.model.display_transform(actors[0])
         heading = np.degrees(np.arctan2(transform[1, 0], transform[0, 0]))
         camera = replace(self.camera, azimuth=heading + 35.0, elevation=38.0)
         lower, upper = points.min(axis=0) - 0.2, points.max(axis=0) + 0.2
         self.set_camera(camera.fitted(lower, upper, self.width() / max(self.height(), 1)).zoomed(0.9))
 
-    def _on_placement(self) -> None:
-        if self.model.candidates:
+    def _on_placement(self, actor: Actor | None) -> None:
+        if actor is not None and actor is self.model.actor and not self.model.placing:  # a candidate chosen
             self.frame_body()
 
     def _on_failed(self, message: str) -> None:

@@ -1,4 +1,5 @@
-"""The main window: 3D view over the timeline and weight curves, the placement panel, menus and settings."""
+"""The main window: 3D view over the timeline and weight curves, the actors and placement panels, menus and
+settings."""
 
 from __future__ import annotations
 
@@ -7,28 +8,31 @@ from dataclasses import asdict, fields
 from pathlib import Path
 
 from PySide6.QtCore import QSettings, Qt
-from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence
+from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence, QShowEvent
 from PySide6.QtWidgets import (
     QDockWidget,
+    QFrame,
     QLabel,
     QMainWindow,
     QProgressBar,
+    QScrollArea,
     QSplitter,
     QVBoxLayout,
     QWidget,
 )
 
 from app import dialogs
+from app.actors import ActorsPanel
 from app.curves import WeightCurves
 from app.geometry import ViewOptions
 from app.model import StudioModel
 from app.panel import PlacementPanel
-from app.project import SUFFIX, Config
 from app.timeline import Timeline
 from app.viewer import ViewWidget
 from app.workers import TaskKind
 from paak.io.formats import is_clip, is_scene, suffix_list
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS
+from paak.session import SUFFIX, Config
 
 MAX_RECENT = 8
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
@@ -43,10 +47,12 @@ class MainWindow(QMainWindow):
         self.model = model if model is not None else StudioModel()
         self.settings = settings if settings is not None else QSettings()
         self.setAcceptDrops(True)
+        self._shown = False
         self.view = ViewWidget(self.model)
         self.timeline = Timeline(self.model)
         self.curves = WeightCurves(self.model)
         self.panel = PlacementPanel(self.model)
+        self.actors = ActorsPanel(self.model, lambda: self.choose_and_open("Add clip", dialogs.CLIP_FILTER))
         lower = QWidget()
         lower_layout = QVBoxLayout(lower)
         lower_layout.setContentsMargins(0, 0, 0, 0)
@@ -58,11 +64,20 @@ class MainWindow(QMainWindow):
         self.splitter.setStretchFactor(0, 3)
         self.splitter.setStretchFactor(1, 1)
         self.setCentralWidget(self.splitter)
-        dock = QDockWidget("Placement", self, objectName="placement")
+        # The actors panel scrolls in a short window rather than adding its height to the placement panel's
+        # minimum (the window could no longer be made as small as before).
+        scroll = QScrollArea(widgetResizable=True, frameShape=QFrame.Shape.NoFrame)
+        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        scroll.setWidget(self.actors)
+        scroll.setMinimumWidth(self.actors.sizeHint().width() + scroll.verticalScrollBar().sizeHint().width())
         features = QDockWidget.DockWidgetFeature
-        dock.setFeatures(features.DockWidgetMovable | features.DockWidgetFloatable)
-        dock.setWidget(self.panel)
-        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+        for title, name, widget in (("Actors", "actors", scroll), ("Placement", "placement", self.panel)):
+            dock = QDockWidget(title, self, objectName=name)
+            dock.setFeatures(features.DockWidgetMovable | features.DockWidgetFloatable)
+            dock.setWidget(widget)
+            self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, dock)
+            if name == "actors":
+                self.actors_dock = dock
         self.task_label, self.task_bar = QLabel(), QProgressBar(maximum=1000, maximumWidth=220)
         self.statusBar().addPermanentWidget(self.task_label)
         self.statusBar().addPermanentWidget(self.task_bar)
@@ -79,7 +94,6 @@ class MainWindow(QMainWindow):
         model.error.connect(lambda title, message: dialogs.show_error(self, title, message))
         model.modifiedChanged.connect(lambda _: self._update_title())
         model.sceneChanged.connect(self._update_title)
-        model.clipChanged.connect(self._update_title)
         model.projectSaved.connect(lambda path: (self._add_recent(path), self._update_title()))
         model.exported.connect(lambda path: self.statusBar().showMessage(f"Exported {path}", 8000))
         model.taskStarted.connect(self._task_started)
@@ -102,7 +116,7 @@ class MainWindow(QMainWindow):
         file = bar.addMenu("&File")
         self._action(file, "Open &Scene...", lambda: self.choose_and_open("Open scene", dialogs.SCENE_FILTER),
                      "Ctrl+Shift+O")
-        self._action(file, "Open &Clip...", lambda: self.choose_and_open("Open clip", dialogs.CLIP_FILTER), "Ctrl+L")
+        self._action(file, "Add &Clip...", lambda: self.choose_and_open("Add clip", dialogs.CLIP_FILTER), "Ctrl+L")
         self._action(file, "&Open Project...", lambda: self.choose_and_open("Open project", dialogs.PROJECT_FILTER),
                      QKeySequence.StandardKey.Open)
         self.recent_menu = file.addMenu("&Recent Files")
@@ -120,7 +134,10 @@ class MainWindow(QMainWindow):
         redo.setShortcuts([QKeySequence("Ctrl+Shift+Z"), QKeySequence("Ctrl+Y")])
         edit.addActions([undo, redo])
         edit.addSeparator()
-        self._action(edit, "&Pin Current Frame", lambda: self.model.pin_frame(self.model.frame), "K")
+        self._action(edit, "&Duplicate Actor", lambda: self.model.duplicate_actor(), "Ctrl+D")
+        self._action(edit, "Re&move Actor", lambda: self.model.remove_actor())
+        edit.addSeparator()
+        self._action(edit, "&Pin Current Frame", lambda: self.model.pin_frame(self.model.clip_frame), "K")
         self._action(edit, "&Zero Selected Frames", self.curves.zero_selection, QKeySequence.StandardKey.Delete)
         self._action(edit, "&Reset Weights to Method", self.model.reset_weights, "Ctrl+R")
 
@@ -141,7 +158,8 @@ class MainWindow(QMainWindow):
         toolbar.addAction(self._action(view, "&Play / Pause", self.timeline.toggle, "Space"))
 
         placement = bar.addMenu("&Placement")
-        self._action(placement, "&Run", self.model.run_placement, "Ctrl+Return")
+        self._action(placement, "&Run (Selected Actor)", self.model.run_placement, "Ctrl+Return")
+        self._action(placement, "Place &All", self.model.place_all, "Ctrl+Shift+Return")
         self._action(placement, "&Cancel", self.model.cancel_placement, "Escape")
 
     # --- files -----------------------------------------------------------------------------------
@@ -177,19 +195,17 @@ class MainWindow(QMainWindow):
         return answer == "discard" or (answer == "save" and self.save())
 
     def open_path(self, path: str) -> None:
-        """Open a scene, clip or project by its file type."""
+        """Open a scene or project by its file type, or add a clip as a new actor (undoable: nothing is lost)."""
         if path.lower().endswith(".json"):
             if not self._may_discard("opening another project"):
                 return
             self.model.open_project(path)
         elif is_scene(path):
-            if self.model.candidates and not self._may_discard("replacing the scene"):
+            if any(a.placed for a in self.model.session.actors) and not self._may_discard("replacing the scene"):
                 return
             self.model.open_scene(path)
         elif is_clip(path):
-            if not self._may_discard("replacing the clip"):
-                return
-            self.model.open_clip(path)
+            self.model.add_clip(path)
         else:
             dialogs.show_error(self, "Cannot open file", f"{path}: not a scene ({suffix_list('scene')}), "
                                                          f"clip ({suffix_list('clip')}) or project (.json)")
@@ -210,7 +226,7 @@ class MainWindow(QMainWindow):
 
     def save_as(self) -> bool:
         """Ask for a project file and save to it."""
-        default = str(Path(self._folder()) / f"{Path(self.model.clip_path or 'untitled').stem}{SUFFIX}")
+        default = str(Path(self._folder()) / f"{self._stem('untitled')}{SUFFIX}")
         path = dialogs.save_path(self, "Save project", default, dialogs.PROJECT_FILTER)
         if not path:
             return False
@@ -219,9 +235,15 @@ class MainWindow(QMainWindow):
         self.settings.setValue("last_folder", str(Path(path).parent))
         return self.model.save_project(path)
 
+    def _stem(self, default: str) -> str:
+        """The project's file name without its suffix, else the scene's, else ``default``."""
+        if self.model.project_path is not None:
+            return Path(self.model.project_path).name.removesuffix(SUFFIX).removesuffix(".json")
+        return Path(self.model.session.scene_path or default).stem
+
     def choose_export(self) -> None:
-        """Ask for a GLB file and export the scene with the placed body to it."""
-        default = str(Path(self._folder()) / f"{Path(self.model.clip_path or 'scene').stem}.glb")
+        """Ask for a GLB file and export the scene with every actor to it."""
+        default = str(Path(self._folder()) / f"{self._stem('scene')}.glb")
         path = dialogs.save_path(self, "Export GLB", default, dialogs.GLB_FILTER)
         if path:
             self.model.export_glb(path)
@@ -255,7 +277,7 @@ class MainWindow(QMainWindow):
 
     def _update_title(self) -> None:
         model = self.model
-        parts = [Path(p).name for p in (model.project_path, model.scene_path, model.clip_path) if p]
+        parts = [Path(p).name for p in (model.project_path, model.session.scene_path) if p]
         self.setWindowTitle(f"{' - '.join(parts) or 'untitled'}{' *' if model.modified else ''} - PAAK Studio")
 
     def _restore_settings(self) -> None:
@@ -279,9 +301,15 @@ class MainWindow(QMainWindow):
         self.settings.setValue("window/geometry", self.saveGeometry())
         for name, action in self.option_actions.items():
             self.settings.setValue(f"view/{name}", action.isChecked())
-        for name, value in asdict(self.model.config).items():
+        for name, value in asdict(self.model.defaults).items():
             self.settings.setValue(f"config/{name}", value)
         self.settings.sync()
+
+    def showEvent(self, event: QShowEvent) -> None:
+        super().showEvent(event)
+        if not self._shown:  # sized once the window has its size: the actors panel all it asks, the rest below
+            self._shown = True
+            self.resizeDocks([self.actors_dock], [self.actors.sizeHint().height()], Qt.Orientation.Vertical)
 
     def closeEvent(self, event: QCloseEvent) -> None:
         if not self._may_discard("closing"):

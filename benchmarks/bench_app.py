@@ -1,4 +1,5 @@
-"""Responsiveness of the desktop application on the demo: view frame rate while orbiting, Run to first live seed.
+"""Responsiveness of the desktop application on the demo: view frame rate while orbiting (one actor, then three),
+a weight edit, Run to first live seed, Place all of three actors.
 
 Run: .venv/bin/python benchmarks/bench_app.py [--size 1400x900] [--seconds 6]
 Offscreen (QT_QPA_PLATFORM=offscreen, EGL_PLATFORM=surfaceless). Also reports the longest stall of the
@@ -67,7 +68,7 @@ def main() -> None:
     started = time.perf_counter()
     meter.start()
     model.open_scene(DEMO_SCENE)
-    model.open_clip(DEMO_CLIP)
+    model.add_clip(DEMO_CLIP)
     wait_until(lambda: model.scene is not None and model.prepared is not None, 300)
     loaded = time.perf_counter() - started
     shown = view.request()
@@ -79,17 +80,22 @@ def main() -> None:
     size = view.render_size()
     frames: list[float] = []
     view.frameShown.connect(lambda serial: frames.append(time.perf_counter()))
-    orbit = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
-    meter.start()
-    orbit.start()
-    wait_until(lambda: False, args.seconds)
-    orbit.stop()
-    stall = meter.stop()
-    count = len(frames)
-    fps = (count - 1) / (frames[-1] - frames[0]) if count > 1 else 0.0
-    print(f"orbiting (a camera move every 16 ms) at {size[0]}x{size[1]} render size: {fps:.1f} frames/s "
-          f"({count} frames in {args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
-          f"longest GUI stall {stall:.0f} ms")
+
+    def orbit(label: str) -> None:
+        frames.clear()
+        timer = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
+        meter.start()
+        timer.start()
+        wait_until(lambda: False, args.seconds)
+        timer.stop()
+        stall = meter.stop()
+        count = len(frames)
+        fps = (count - 1) / (frames[-1] - frames[0]) if count > 1 else 0.0
+        print(f"orbiting {label} (a camera move every 16 ms) at {size[0]}x{size[1]} render size: {fps:.1f} frames/s "
+              f"({count} frames in {args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
+              f"longest GUI stall {stall:.0f} ms")
+
+    orbit("one actor")
 
     meter.start()
     edits = 40
@@ -114,6 +120,22 @@ def main() -> None:
     seed = first_seed[0] - run_started if first_seed else float("nan")
     print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({len(frames)} live frames "
           f"drawn); longest GUI stall {meter.stop():.0f} ms; metrics {model.metrics}")
+
+    model.duplicate_actor(model.session.actors[0])
+    model.duplicate_actor(model.session.actors[0])
+    wait_until(lambda: False, 1.0)  # the duplicates' bodies are the first's: nothing new to send
+    view.fit_scene()
+    orbit("three actors")
+
+    meter.start()
+    frames.clear()
+    run_started = time.perf_counter()
+    model.place_all()
+    wait_until(lambda: not model.placing, 600)
+    total = time.perf_counter() - run_started
+    inter = model.session.inter_actor()
+    print(f"Place all, three actors: {total:.2f} s ({len(frames)} live frames drawn); longest GUI stall "
+          f"{meter.stop():.0f} ms; closest approach between bodies {inter['closest_m']:.3f} m")
     window.shutdown()
 
 

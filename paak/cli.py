@@ -304,8 +304,11 @@ def _populate(args: argparse.Namespace) -> int:
               f"({seconds:.1f} s)")
     inter = session.inter_actor()
     print(f"{len(session.actors)} actors in {Path(args.scene).name}: closest approach between bodies "
-          f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of shared frames "
+          f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames "
           f"({time.perf_counter() - started:.1f} s)")
+    if inter["penetration_m"] > 0:
+        sys.stderr.write(f"paak: warning: two bodies intersect by up to {inter['penetration_m']:.3f} m; try --seed, "
+                         "or fewer actors in this room\n")
     if args.json_out:
         from paak import __version__
 

@@ -219,7 +219,8 @@ class Session:
         return order
 
     def inter_actor(self) -> dict[str, float]:
-        """``closest_m`` and ``touching_frames`` between the placed actors (``paak.placement.obstacles``)."""
+        """``closest_m``, ``penetration_m`` and ``touching_frames`` between the placed actors over the timeline
+        (``paak.placement.obstacles.inter_actor_metrics``)."""
         placed = [a for a in self.actors if a.placed and a.prepared is not None]
         spheres = []
         for actor in placed:

@@ -1,4 +1,9 @@
-"""The desktop application (design 6), headless: one window on the demo shared by the module."""
+"""The desktop application (design 6, issue 11), headless.
+
+Each test gets the shared window reset to a known state through the model's public API (``set_session``: the
+demo scene and one actor on the demo clip, or that actor already placed), so no test depends on another's order
+and the scene, clip and child processes are loaded once.
+"""
 
 from __future__ import annotations
 
@@ -14,32 +19,53 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
 import numpy as np
+import pygltflib
 import pytest
 
 pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
-from PySide6.QtCore import QSettings, QTimer
+from PySide6.QtCore import QSettings, Qt, QTimer
 
 from app import dialogs
 from app.camera import OrbitCamera
 from app.geometry import sight_blocked
-from app.project import read_project
 from app.window import MainWindow
 from app.workers import TaskKind
 from paak.errors import InputError
 from paak.keyframes import geometric_weights
+from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
-from paak.pipeline import DEMO_CLIP, DEMO_SCENE
+from paak.pipeline import DEMO_CLIP, DEMO_SCENE, RESOURCES, PlacementOutcome, PreparedClip
+from paak.placement import Candidate
+from paak.scene import Scene
+from paak.session import Config, Session, read_project, write_project
+from paak.transforms import transform_points
 
 ROOT = Path(__file__).resolve().parents[1]
+WALK = RESOURCES / "clips" / "walk.npz"
 QUICK = {"grid_step": 0.4, "iterations": 10}
 LOAD_MS = 120_000
+PLACE_MS = 120_000
+VALIDATOR = ROOT / "tools/gltf/validate.mjs"
+needs_validator = pytest.mark.skipif(shutil.which("node") is None or not (ROOT / "tools/gltf/node_modules").exists(),
+                                     reason="node or the glTF validator is missing")
+
+
+@dataclasses.dataclass(frozen=True)
+class Studio:
+    """The module's window and the demo inputs it loaded first, for resetting it."""
+
+    window: MainWindow
+    scene: Scene
+    prepared: PreparedClip
+    weights: KeyframeWeights
 
 
 @pytest.fixture(scope="module")
-def window(qapp, tmp_path_factory):
-    """The main window on the demo scene and clip, with quick search settings and throwaway QSettings."""
+def studio(qapp, tmp_path_factory):
+    """One main window for the module, opened on the demo scene and clip, with throwaway QSettings; tests use it
+    through ``window`` or ``placed_window``, which reset it."""
     folder = tmp_path_factory.mktemp("settings")
     settings = QSettings(str(folder / "studio.ini"), QSettings.Format.IniFormat)
     main = MainWindow(settings=settings)
@@ -47,12 +73,49 @@ def window(qapp, tmp_path_factory):
     main.show()
     main.model.set_config(**QUICK)
     main.model.open_scene(DEMO_SCENE)
-    main.model.open_clip(DEMO_CLIP)
+    main.model.add_clip(DEMO_CLIP)
     _wait(qapp, lambda: main.model.scene is not None and main.model.prepared is not None, LOAD_MS)
-    yield main
+    yield Studio(main, main.model.scene, main.model.prepared, main.model.weights)
     main.model.modified = False
     main.shutdown()
     main.deleteLater()
+
+
+@pytest.fixture(scope="module")
+def demo_placement(studio):
+    """The demo actor's placement with the quick settings, computed once (in the placement process)."""
+    return studio.window.model.placer.place(studio.scene, studio.prepared, studio.weights,
+                                            Config(**QUICK).search_settings(), lambda progress: None, lambda: False)
+
+
+def _reset(qtbot, studio: Studio, placement: PlacementOutcome | None = None) -> MainWindow:
+    """The window on a fresh session: the demo scene and one actor on the demo clip (placed if given)."""
+    main = studio.window
+    model = main.model
+    model.cancel_placement()
+    qtbot.waitUntil(lambda: not model.placing and not any(model.busy(kind) for kind in TaskKind), timeout=PLACE_MS)
+    session = Session(scene_path=str(DEMO_SCENE), scene=studio.scene)
+    actor = session.add_actor(DEMO_CLIP, studio.prepared, config=Config(**QUICK))
+    actor.weights = studio.weights
+    if placement is not None:
+        Session.install(actor, placement)
+    model.restore_config(Config(**QUICK))
+    model.set_session(session)
+    main.timeline.set_playing(False)
+    main.curves.clear_selection()
+    return main
+
+
+@pytest.fixture
+def window(qtbot, studio):
+    """The module's window reset to the demo scene with one unplaced actor on the demo clip."""
+    return _reset(qtbot, studio)
+
+
+@pytest.fixture
+def placed_window(qtbot, studio, demo_placement):
+    """The module's window reset to the demo scene with the demo actor placed."""
+    return _reset(qtbot, studio, demo_placement)
 
 
 @pytest.fixture
@@ -77,20 +140,44 @@ def _frame(qtbot, window) -> np.ndarray:
     return np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine())
 
 
-def _placed(qtbot, window) -> None:
-    model = window.model
-    if not model.candidates:
-        with qtbot.waitSignal(model.placementEnded, timeout=120_000):
-            model.run_placement()
+def _place(qtbot, model, start) -> list:
+    """Run ``start`` (run_placement or place_all) to its end; the placementEnded arguments."""
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
+        assert start() is not None
+    return ended.args
 
 
-def test_window_opens_on_demo(window):
-    model = window.model
-    assert Path(model.scene_path) == DEMO_SCENE and Path(model.clip_path) == DEMO_CLIP
-    assert model.frames == 86 and model.used.shape == (86,)
-    assert "living_room.glb" in window.windowTitle()
-    assert len(window.curves.used.yData) == 86 and len(window.curves.lines["K_g"].yData) == 86
-    assert window.timeline.slider.maximum() == 85
+def _names(window) -> list[str]:
+    return [window.actors.table.item(row, 0).text() for row in range(window.actors.table.rowCount())]
+
+
+def _seated_pelvis(actor) -> np.ndarray:
+    return transform_points(actor.prepared.body.joints[-1, 0], actor.transform)
+
+
+# --- opening, the view ------------------------------------------------------------------------------
+
+
+def test_window_opens_the_demo_with_one_actor(qtbot, tmp_path):
+    settings = QSettings(str(tmp_path / "studio.ini"), QSettings.Format.IniFormat)
+    main = MainWindow(settings=settings)
+    try:
+        main.show()
+        model = main.model
+        model.open_scene(DEMO_SCENE)
+        model.add_clip(DEMO_CLIP)  # what `paak-studio SCENE CLIP` does
+        qtbot.waitUntil(lambda: model.scene is not None and model.prepared is not None, timeout=LOAD_MS)
+        assert Path(model.session.scene_path) == DEMO_SCENE and len(model.session.actors) == 1
+        actor = model.actor
+        assert actor is model.session.actors[0] and Path(actor.clip_path) == DEMO_CLIP and actor.name == "sit_down"
+        assert model.frames == 86 and model.used.shape == (86,) and model.timeline_frames == 86
+        assert "living_room.glb" in main.windowTitle() and not model.modified
+        assert len(main.curves.used.yData) == 86 and len(main.curves.lines["K_g"].yData) == 86
+        assert main.timeline.slider.maximum() == 85
+        assert _names(main) == ["sit_down"] and main.actors.table.currentRow() == 0
+    finally:
+        main.shutdown()
+        main.deleteLater()
 
 
 def test_view_renders_and_changes_when_orbiting(qtbot, window):
@@ -117,6 +204,9 @@ def test_walls_between_camera_and_body_are_cut_away():
     assert not sight_blocked(wall, np.array([-5.0, 0.0, 1.0]), np.array([[0.0, 0.0, 1.0]]))
 
 
+# --- placement of one actor ---------------------------------------------------------------------------
+
+
 def test_placement_runs_in_worker_with_live_seeds(qtbot, window):
     model = window.model
     ticks, progress, live = [], [], []
@@ -124,23 +214,25 @@ def test_placement_runs_in_worker_with_live_seeds(qtbot, window):
     model.placementProgress.connect(progress.append)
     model.liveChanged.connect(lambda: model.live is not None and live.append(model.live))
     timer.start()
-    with qtbot.waitSignal(model.placementEnded, timeout=120_000) as ended:
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
         assert model.run_placement() is not None
-        assert model.placing
+        assert model.placing and model.placing_actor is model.actor
     timer.stop()
     assert ended.args == [True]
     assert len(ticks) > 10, "the event loop stalled during the search"
     assert progress and {p.phase for p in progress} == {"score", "refine"}
     assert live and live[0].transform.shape == (4, 4)
-    assert len(model.candidates) == model.config.seeds and model.chosen == 0
+    assert len(model.candidates) == model.config.seeds and model.chosen == 0 and model.actor.placed
     assert model.metrics is not None and 0 <= model.metrics.non_collision <= 1
     assert window.panel.candidates.count() == len(model.candidates)
+    assert window.actors.table.item(0, 3).text().startswith("E ")
     frame = _frame(qtbot, window)
     assert frame.std() > 10
 
 
 def test_cancel_stops_the_search(qtbot, window):
     model = window.model
+    model.actor.candidates, model.actor.chosen = [Candidate(np.array([1.0, 2.0, 0.0]), 0.5, 3.0)], 0
     before = list(model.candidates)
     with qtbot.waitSignal(model.placementEnded, timeout=60_000) as ended:
         window.panel.run_button.click()
@@ -151,9 +243,6 @@ def test_cancel_stops_the_search(qtbot, window):
 
 
 def test_placement_process_reports_a_failure_and_serves_the_next_run(window):
-    from app.project import Config
-    from paak.keyframes.weights import with_overrides
-
     model = window.model
     settings = Config(**QUICK).search_settings()
     wrong = with_overrides(model.weights, np.ones(model.frames + 5))  # one weight per frame is required
@@ -165,31 +254,38 @@ def test_placement_process_reports_a_failure_and_serves_the_next_run(window):
     assert np.allclose(outcome.result.best.transform[3], [0, 0, 0, 1])
 
 
-def test_choosing_a_candidate_updates_metrics(qtbot, window):
-    _placed(qtbot, window)
-    model = window.model
-    window.panel.candidates.setCurrentRow(1)
+def test_choosing_a_candidate_updates_metrics(qtbot, placed_window):
+    model = placed_window.model
+    placed_window.panel.candidates.setCurrentRow(1)
     assert model.chosen == 1 and np.allclose(model.display_transform(), model.candidates[1].transform)
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)
-    window.panel.candidates.setCurrentRow(0)
+    placed_window.panel.candidates.setCurrentRow(0)
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)
 
 
 def test_metrics_panel_shows_pass_through_and_warns(window):
     model = window.model
-    saved = model.metrics
-    try:
-        model.metrics = Metrics(non_collision=0.97, contact=1.0, semantic_match=0.9, foot_floor=1.0, pass_through=0.25)
-        model.metricsChanged.emit()
-        text = window.panel.metrics.text()
-        assert "Pass-through: 0.250" in text and "passes through furniture in 25% of the frames" in text
-        model.metrics = dataclasses.replace(model.metrics, pass_through=0.0)
-        model.metricsChanged.emit()
-        assert "Pass-through: 0.000" in window.panel.metrics.text()
-        assert "passes through" not in window.panel.metrics.text()
-    finally:
-        model.metrics = saved
-        model.metricsChanged.emit()
+    model.actor.metrics = Metrics(non_collision=0.97, contact=1.0, semantic_match=0.9, foot_floor=1.0,
+                                  pass_through=0.25)
+    model.metricsChanged.emit()
+    text = window.panel.metrics.text()
+    assert "Pass-through: 0.250" in text and "passes through furniture in 25% of the frames" in text
+    model.actor.metrics = dataclasses.replace(model.metrics, pass_through=0.0)
+    model.metricsChanged.emit()
+    assert "Pass-through: 0.000" in window.panel.metrics.text()
+    assert "passes through" not in window.panel.metrics.text()
+
+
+def test_a_result_for_replaced_inputs_is_dropped(qtbot, window):
+    model = window.model
+    before = list(model.candidates)
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
+        model.run_placement()
+        model.actor.prepared = dataclasses.replace(model.actor.prepared)  # another clip came in meanwhile
+    assert ended.args == [False] and model.candidates == before
+
+
+# --- weights ---------------------------------------------------------------------------------------
 
 
 def test_pin_changes_weights_and_undo_restores(window):
@@ -199,10 +295,9 @@ def test_pin_changes_weights_and_undo_restores(window):
     window.curves.box.clicked.emit(float(frame))  # a click on the curves at that frame
     assert model.used[frame] == max(1.0, original.max()) and model.edited
     model.undo_stack.undo()
-    assert np.array_equal(model.used, original)
+    assert np.array_equal(model.used, original) and not model.edited
     model.undo_stack.redo()
     assert model.used[frame] == max(1.0, original.max())
-    model.undo_stack.undo()
 
 
 def test_drag_is_one_undo_step_and_range_zero_and_reset(window, errors):
@@ -242,8 +337,6 @@ def test_method_and_lambdas_change_weights_undoably(qtbot, window):
     assert np.allclose(model.weights.K_g, original_K_g) and not model.edited
     model.undo_stack.redo()
     assert model.config.lambda_m == 0.0 and np.allclose(model.weights.K_g, expected.K_g)
-    with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
-        model.set_config(lambda_m=0.2)
 
 
 def test_only_the_latest_weighing_counts(qtbot, window):
@@ -254,61 +347,238 @@ def test_only_the_latest_weighing_counts(qtbot, window):
     qtbot.waitUntil(lambda: not model.busy(TaskKind.WEIGH), timeout=30_000)
     expected = geometric_weights(model.prepared.interactions.class_labels, model.prepared.body.joints[:, 0])
     assert np.allclose(model.weights.K_g, expected.K_g)
-    assert not window.task_bar.isVisible()  # the status bar's progress hides once nothing runs
+    qtbot.waitUntil(lambda: not window.task_bar.isVisible(), timeout=5_000)  # hidden once nothing runs
 
 
-def test_a_result_for_replaced_inputs_is_dropped(qtbot, window):
+# --- actors ----------------------------------------------------------------------------------------
+
+
+def test_adding_a_clip_adds_a_selected_actor_undoably(qtbot, window):
     model = window.model
-    before = list(model.candidates)
-    with qtbot.waitSignal(model.placementEnded, timeout=120_000) as ended:
+    first = model.actor
+    with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
+        window.open_path(str(WALK))  # File > Add Clip, drag and drop and recent files come here
+    assert [a.name for a in model.session.actors] == ["sit_down", "walk"] and _names(window) == ["sit_down", "walk"]
+    walk = model.actor
+    assert walk.name == "walk" and walk.frames == 82 and walk.colour != first.colour and not walk.placed
+    assert window.actors.table.currentRow() == 1 and len(window.curves.used.yData) == 82
+    assert walk.config == Config(**QUICK)  # the settings in use when it was added
+    assert model.timeline_frames == 86
+    model.select(first)
+    assert model.frames == 86 and len(window.curves.used.yData) == 86 and window.actors.table.currentRow() == 0
+    window.actors.table.setCurrentCell(1, 0)  # selecting a row selects the actor
+    assert model.actor is walk
+    model.undo_stack.undo()
+    assert model.session.actors == [first] and model.actor is first and _names(window) == ["sit_down"]
+    model.undo_stack.redo()
+    assert model.session.actors == [first, walk] and model.actor is walk
+
+
+def test_duplicate_rename_lock_start_and_remove_are_undoable(qtbot, window, errors):
+    model, panel = window.model, window.actors
+    first = model.actor
+    panel.duplicate_button.click()
+    copy = model.actor
+    assert model.session.actors == [first, copy] and copy.name == "sit_down 2" and copy.colour != first.colour
+    assert copy.prepared is first.prepared and np.array_equal(copy.weights_in_use(), first.weights_in_use())
+
+    panel.table.item(1, 0).setText("guest")  # renamed in place
+    assert copy.name == "guest" and _names(window) == ["sit_down", "guest"]
+    assert model.rename_actor(copy, "sit_down") and copy.name == "sit_down 2"  # names stay distinct
+    assert not model.rename_actor(copy, "  ") and errors and copy.name == "sit_down 2"
+    model.undo_stack.undo()
+    assert copy.name == "guest"
+    model.undo_stack.undo()
+    assert copy.name == "sit_down 2" and _names(window) == ["sit_down", "sit_down 2"]
+    model.undo_stack.redo()
+    assert copy.name == "guest"
+
+    panel.table.item(1, 1).setCheckState(Qt.CheckState.Checked)
+    assert copy.locked and model.session.placement_order() == [first]
+    model.undo_stack.undo()
+    assert not copy.locked and panel.table.item(1, 1).checkState() == Qt.CheckState.Unchecked
+    model.undo_stack.redo()
+    assert copy.locked
+
+    model.select(copy)
+    panel.start.setValue(30)
+    assert copy.start_frame == 30 and panel.table.item(1, 2).text() == "30" and model.timeline_frames == 116
+    model.undo_stack.undo()
+    assert copy.start_frame == 0 and panel.start.value() == 0 and model.timeline_frames == 86
+    model.undo_stack.redo()
+
+    model.select(first)  # undo selects the actor it changes
+    model.undo_stack.undo()
+    assert copy.start_frame == 0 and model.actor is copy
+    model.undo_stack.redo()
+
+    panel.remove_button.click()
+    assert model.session.actors == [first] and model.actor is first and _names(window) == ["sit_down"]
+    model.undo_stack.undo()
+    assert model.session.actors == [first, copy] and model.actor is copy
+    assert copy.name == "guest" and copy.locked and copy.start_frame == 30
+    model.undo_stack.redo()
+    assert model.session.actors == [first]
+    while model.undo_stack.canUndo():  # back to where the test started
+        model.undo_stack.undo()
+    assert model.session.actors == [first] and model.modified
+
+
+def test_selecting_an_actor_shows_its_weights_candidates_and_metrics(placed_window):
+    model, panel = placed_window.model, placed_window.panel
+    first = model.actor
+    copy = model.duplicate_actor()
+    assert model.actor is copy and panel.candidates.count() == 0 and "No placement" in panel.metrics.text()
+    model.pin_frame(3)
+    assert copy.used is not None and first.used is None
+    model.select(first)
+    assert panel.candidates.count() == len(first.candidates) and "Non-collision" in panel.metrics.text()
+    assert not np.array_equal(placed_window.curves.used.yData, copy.weights_in_use())
+    model.set_config(seeds=4)
+    assert first.config.seeds == 4 and copy.config.seeds == Config().seeds
+    model.select(copy)
+    assert panel.seeds.value() == copy.config.seeds
+    model.undo_stack.undo()  # the pin on the copy
+    assert copy.used is None
+
+
+def test_timeline_spans_every_actor_and_plays_them_together(qtbot, placed_window):
+    model, view = placed_window.model, placed_window.view
+    first = model.actor
+    copy = model.duplicate_actor()
+    model.set_start_frame(copy, 40)
+    assert model.timeline_frames == 40 + 86 and placed_window.timeline.slider.maximum() == 125
+    model.set_frame(100)
+    assert first.clip_frame(100) == 85 and copy.clip_frame(100) == 60
+    request = view.state().request
+    assert [a.frame for a in request.actors] == [85, 60]
+    assert [a.colour for a in request.actors] == [first.colour, copy.colour]
+    assert request.selected == 1 and placed_window.curves.cursor.value() == 60
+    assert np.allclose(request.actors[0].transform, first.transform)
+    assert len(view.state().bodies) == 1  # one body for actors of one clip: sent to the render process once
+    frames = []
+    model.frameChanged.connect(frames.append)
+    model.set_frame(model.timeline_frames - 2)
+    placed_window.timeline.set_playing(True)
+    qtbot.waitUntil(lambda: len(frames) >= 3, timeout=10_000)
+    placed_window.timeline.set_playing(False)
+    assert frames[1:3] == [model.timeline_frames - 1, 0]  # the whole timeline, looping
+    assert _frame(qtbot, placed_window).std() > 10
+
+
+def test_second_actor_is_placed_clear_of_the_first(qtbot, placed_window):
+    model = placed_window.model
+    first = model.actor
+    second = model.duplicate_actor()
+    assert _place(qtbot, model, model.run_placement) == [True]
+    assert first.placed and second.placed and model.last_placed == [second]
+    assert np.linalg.norm(_seated_pelvis(first)[:2] - _seated_pelvis(second)[:2]) > 0.4  # not one seat
+    inter = model.session.inter_actor()
+    assert inter["closest_m"] > 0 and inter["touching_frames"] == 0
+    qtbot.waitUntil(lambda: model.inter_actor is not None, timeout=30_000)
+    assert model.inter_actor["closest_m"] == pytest.approx(inter["closest_m"])
+    assert "closest" in placed_window.actors.inter.text()
+
+
+def test_place_all_places_every_unlocked_actor_in_turn(qtbot, window):
+    model, panel = window.model, window.actors
+    sitter = model.actor
+    model.duplicate_actor()
+    locked = model.duplicate_actor()
+    locked.candidates, locked.chosen = [Candidate(np.array([0.5, 0.5, 0.0]), 0.0, 1.0)], 0
+    model.set_locked(locked, True)
+    guest = model.session.actors[1]
+    started, statuses = [], []
+    model.placementStarted.connect(lambda: started.append(model.placing_actor))
+    model.placementProgress.connect(lambda progress: statuses.append(panel.status.text()))
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
+        panel.place_all_button.click()
+    assert ended.args == [True]
+    assert started == [sitter, guest] == model.last_placed
+    assert sitter.placed and guest.placed and locked.candidates[0].energy == 1.0 and len(locked.candidates) == 1
+    assert any(s.startswith("Placing 1 / 2: sit_down,") for s in statuses)
+    assert any(s.startswith("Placing 2 / 2: sit_down 2,") and "Refining" in s for s in statuses)
+    assert panel.status.text() == "Placed sit_down, sit_down 2" and panel.progress.value() == 1000
+    inter = model.session.inter_actor()
+    assert inter["closest_m"] > 0
+
+
+def test_cancel_stops_place_all(qtbot, window):
+    model = window.model
+    copy = model.duplicate_actor()
+    with qtbot.waitSignal(model.placementEnded, timeout=60_000) as ended:
+        model.place_all()
+        assert window.actors.cancel_button.isEnabled()
+        window.actors.cancel_button.click()
+    assert ended.args == [False] and not model.placing and not model.queue
+    assert not model.actor.placed and not copy.placed and model.last_placed == []
+
+
+def test_removing_the_actor_being_placed_stops_its_search(qtbot, window):
+    model = window.model
+    copy = model.duplicate_actor()
+    with qtbot.waitSignal(model.placementEnded, timeout=60_000) as ended:
         model.run_placement()
-        model.prepared = dataclasses.replace(model.prepared)  # another clip came in meanwhile
-    assert ended.args == [False] and model.candidates == before
+        model.remove_actor(copy)
+    assert ended.args == [False] and copy not in model.session.actors and not copy.placed
 
 
-def test_project_saves_and_reopens_to_the_same_state(qtbot, window, tmp_path):
-    _placed(qtbot, window)
-    model = window.model
+# --- projects and export ------------------------------------------------------------------------------
+
+
+def test_project_round_trip_with_two_actors(qtbot, placed_window, tmp_path):
+    model = placed_window.model
+    first = model.actor
+    copy = model.duplicate_actor()
+    model.select(first)
     model.pin_frame(5)
-    window.panel.candidates.setCurrentRow(2)
+    placed_window.panel.candidates.setCurrentRow(2)
+    model.rename_actor(copy, "guest")
+    model.set_locked(copy, True)
+    model.set_start_frame(copy, 12)
     model.set_frame(40)
-    saved = model.used.copy(), [c.translation.copy() for c in model.candidates], model.chosen, model.config
+    saved = (first.used.copy(), [c.translation.copy() for c in first.candidates], first.chosen, first.config)
     path = tmp_path / "demo.paak.json"
     assert model.save_project(path) and not model.modified
-    assert json.loads(path.read_text())["weights"][5] == pytest.approx(saved[0][5])
-    assert read_project(path).chosen == 2
+    data = json.loads(path.read_text())
+    assert data["version"] == 2 and [a["name"] for a in data["actors"]] == ["sit_down", "guest"]
+    assert data["actors"][0]["weights"][5] == pytest.approx(saved[0][5]) and data["actors"][1]["weights"] is None
+    assert read_project(path).actors[0].chosen == 2
+    model.select(first)
     model.reset_weights()
     model.choose(0)
+    model.remove_actor(copy)
     model.set_frame(0)
-    with qtbot.waitSignal(model.clipChanged, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
         model.open_project(path)
-    assert np.allclose(model.used, saved[0]) and model.chosen == saved[2] and model.config == saved[3]
-    assert all(np.allclose(a.translation, b) for a, b in zip(model.candidates, saved[1], strict=True))
-    assert model.frame == 40 and not model.modified and model.project_path == str(path)
+    first, copy = model.session.actors
+    assert np.allclose(first.used, saved[0]) and first.chosen == saved[2] and first.config == saved[3]
+    assert all(np.allclose(a.translation, b) for a, b in zip(first.candidates, saved[1], strict=True))
+    assert (copy.name, copy.locked, copy.start_frame, copy.placed) == ("guest", True, 12, False)
+    assert copy.prepared is first.prepared  # one clip, posed once
+    assert model.actor is first and model.frame == 40 and not model.modified and model.project_path == str(path)
+    assert _names(placed_window) == ["sit_down", "guest"] and not model.undo_stack.canUndo()
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)  # measured again if saved without them
 
 
-@pytest.mark.skipif(shutil.which("node") is None or not (ROOT / "tools/gltf/node_modules").exists(),
-                    reason="node or the glTF validator is missing")
-def test_export_produces_a_valid_glb(qtbot, window, tmp_path):
-    _placed(qtbot, window)
-    out = tmp_path / "demo.glb"
-    with qtbot.waitSignal(window.model.exported, timeout=120_000):
-        window.model.export_glb(out)
-    report = json.loads(subprocess.run(["node", str(ROOT / "tools/gltf/validate.mjs"), str(out)], check=True,
-                                       capture_output=True, text=True).stdout)
-    assert report["issues"]["numErrors"] == 0
-
-
-def test_corrupt_clip_gives_a_dialog_not_a_crash(qtbot, window, errors, tmp_path):
+def test_version_1_project_opens_as_one_actor(qtbot, window, tmp_path):
     model = window.model
-    clip, used = model.prepared, model.used.copy()
-    bad = tmp_path / "broken.npz"
-    bad.write_bytes(b"PK\x03\x04 this is not a zip archive")
-    with qtbot.waitSignal(model.taskEnded, timeout=30_000):
-        model.open_clip(bad)
-    assert errors and str(bad) in errors[-1][1]
-    assert model.prepared is clip and np.array_equal(model.used, used)
+    path = tmp_path / "old.paak.json"
+    weights = np.linspace(0.0, 1.0, 86)
+    path.write_text(json.dumps({
+        "format": "paak-studio-project", "version": 1, "scene": str(DEMO_SCENE), "clip": str(DEMO_CLIP),
+        "settings": {"method": "geometric", "lambda_m": 0.3, "grid_step": 0.4},
+        "weights": weights.tolist(),
+        "placement": {"candidates": [{"translation": [3.0, 3.9, 0.0], "yaw": 4.7, "energy": 600.0},
+                                     {"translation": [1.0, 3.7, 0.0], "yaw": 0.0, "energy": 900.0}], "chosen": 1},
+        "frame": 30}))
+    with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
+        model.open_project(path)
+    assert len(model.session.actors) == 1 and model.actor.name == "sit_down" and model.frame == 30
+    assert model.config.method == "geometric" and model.config.lambda_m == 0.3 and model.weights.method == "geometric"
+    assert np.allclose(model.used, weights) and model.chosen == 1 and len(model.candidates) == 2
+    assert _names(window) == ["sit_down"] and window.panel.candidates.currentRow() == 1 and not model.modified
+    qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)
 
 
 @pytest.mark.parametrize("settings, problem", [(None, None), ({"method": "magic"}, "unknown method"),
@@ -318,10 +588,46 @@ def test_project_settings_are_checked(tmp_path, settings, problem):
     path.write_text(json.dumps({"format": "paak-studio-project", "version": 1, "scene": "s.glb", "clip": "c.npz",
                                 "settings": settings, "weights": None, "placement": None, "frame": 0}))
     if problem is None:
-        assert read_project(path).config.method == "active"
+        assert read_project(path).actors[0].config.method == "active"
     else:
         with pytest.raises(InputError, match=problem):
             read_project(path)
+
+
+@needs_validator
+def test_export_with_two_actors_is_a_valid_glb(qtbot, placed_window, tmp_path):
+    model = placed_window.model
+    first = model.actor
+    copy = model.duplicate_actor()
+    copy.candidates, copy.chosen = [Candidate(np.array([1.0, 3.5, 0.0]), 0.0, 1.0)], 0
+    model.set_start_frame(copy, 10)
+    out = tmp_path / "demo.glb"
+    with qtbot.waitSignal(model.exported, timeout=120_000):
+        model.export_glb(out)
+    report = json.loads(subprocess.run(["node", str(VALIDATOR), str(out)], check=True, capture_output=True,
+                                       text=True).stdout)
+    assert report["issues"]["numErrors"] == 0
+    gltf = pygltflib.GLTF2().load(str(out))
+    assert [a.name for a in gltf.animations] == ["populated"]
+    colours = {m.name: m.pbrMetallicRoughness.baseColorFactor for m in gltf.materials}
+    assert colours["sit_down_material"][:3] == pytest.approx(first.colour)
+    assert colours["sit_down 2_material"][:3] == pytest.approx(copy.colour)
+    times = [gltf.accessors[s.input].min[0] for s in gltf.animations[0].samplers]
+    assert min(times) == 0 and max(times) == pytest.approx(10 / 30)  # the second starts 10 frames later
+
+
+# --- errors and unsaved work --------------------------------------------------------------------------
+
+
+def test_corrupt_clip_gives_a_dialog_not_a_crash(qtbot, window, errors, tmp_path):
+    model = window.model
+    actors, used = list(model.session.actors), model.used.copy()
+    bad = tmp_path / "broken.npz"
+    bad.write_bytes(b"PK\x03\x04 this is not a zip archive")
+    with qtbot.waitSignal(model.taskEnded, timeout=30_000):
+        model.add_clip(bad)
+    assert errors and str(bad) in errors[-1][1]
+    assert model.session.actors == actors and np.array_equal(model.used, used) and not model.undo_stack.canUndo()
 
 
 def test_corrupt_project_and_scene_give_dialogs(qtbot, window, errors, tmp_path):
@@ -333,20 +639,29 @@ def test_corrupt_project_and_scene_give_dialogs(qtbot, window, errors, tmp_path)
     with qtbot.waitSignal(window.model.taskEnded, timeout=30_000):
         window.model.open_scene(scene)
     assert [str(bad) in errors[0][1], str(scene) in errors[1][1]] == [True, True]
-    assert Path(window.model.scene_path) != scene
+    assert Path(window.model.session.scene_path) == DEMO_SCENE
 
 
-def test_unsaved_work_is_not_replaced_without_asking(window, monkeypatch):
-    model = window.model
+def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monkeypatch, tmp_path):
+    model = placed_window.model
+    project = tmp_path / "other.paak.json"
+    write_project(project, model.session)
     model.pin_frame(7)
     asked = []
     monkeypatch.setattr(dialogs, "ask_save_changes", lambda parent, action: asked.append(action) or "cancel")
-    clip, recent = model.prepared, window.recent_files()
-    window.open_path(str(DEMO_CLIP))
-    assert asked and model.prepared is clip and model.used[7] >= 1
-    assert window.recent_files() == recent  # declined: not a recent file either
-    assert not model.busy(TaskKind.CLIP)
-    model.undo_stack.undo()
+    session, recent = model.session, placed_window.recent_files()
+    placed_window.open_path(str(project))
+    placed_window.open_path(str(DEMO_SCENE))  # a new scene would drop the placement
+    assert asked == ["opening another project", "replacing the scene"]
+    assert model.session is session and model.used[7] >= 1 and model.actor.placed
+    assert placed_window.recent_files() == recent  # declined: not a recent file either
+    assert not model.busy(TaskKind.PROJECT) and not model.busy(TaskKind.SCENE)
+    with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
+        placed_window.open_path(str(DEMO_CLIP))  # adding a clip loses nothing: no question
+    assert len(asked) == 2 and len(model.session.actors) == 2 and model.session.actors[0].used[7] >= 1
+
+
+# --- the command line and settings ------------------------------------------------------------------
 
 
 def test_screenshot_command(tmp_path):

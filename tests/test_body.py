@@ -11,6 +11,7 @@ import pytest
 from paak.body import PART_INDEX, MannequinBody, farthest_point_sample, pose_clip, smplx
 from paak.errors import InputError
 from paak.io.clips import load_clip, save_mesh_clip_npz
+from paak.joints import BODY_JOINT_NAMES, NUM_BODY_JOINTS
 
 CLIPS = Path(__file__).resolve().parents[1] / "paak" / "resources" / "clips"
 SMPLX_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15]
@@ -181,3 +182,13 @@ def test_smplx_model_errors(tmp_path: Path) -> None:
 def test_real_smplx_model() -> None:
     body = pose_clip(load_clip(CLIPS / "sit_down.npz"), body_model=os.environ["SMPLX_MODEL_PATH"])
     assert body.vertices.shape[1] == 10475 and body.vertices[0, :, 2].min() > -0.05
+
+
+def test_joint_table_matches_the_mannequin_skeleton() -> None:
+    """paak.joints names the body joints in the skeleton's own order (``L_Hip`` is ``left_hip``)."""
+    spelled = {"L": "left", "R": "right"}
+    names = [
+        "_".join(spelled.get(word, word) for word in name.split("_")).lower()
+        for name in MannequinBody().joint_names[:NUM_BODY_JOINTS]
+    ]
+    assert tuple(names) == BODY_JOINT_NAMES

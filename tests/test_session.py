@@ -5,6 +5,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import igl
 import numpy as np
 import pygltflib
 import pytest
@@ -53,6 +54,15 @@ def test_a_walk_placed_after_a_sitter_never_intersects_it(scene):
     inter = session.inter_actor()
     assert inter["closest_m"] > 0 and inter["touching_frames"] == 0
     assert session.timeline_frames == 20 + walker.frames
+    # Checked on the meshes too, as a player shows them (each holding its first and last pose): no vertex of the
+    # walker inside the sitter at any frame of the timeline.
+    sitter_body, walker_body = sitter.ready.body, walker.ready.body
+    for frame in range(session.timeline_frames):
+        inside = igl.fast_winding_number(
+            transform_points(sitter_body.vertices[sitter.clip_frame(frame)], sitter.transform).astype(np.float64),
+            sitter_body.faces,
+            transform_points(walker_body.vertices[walker.clip_frame(frame)], walker.transform).astype(np.float64))
+        assert (np.abs(inside) < 0.5).all(), f"scene frame {frame}"
 
 
 def test_place_all_keeps_locked_actors_and_places_the_most_constrained_first(scene):
@@ -125,7 +135,8 @@ def test_populate_writes_json_glb_and_project(tmp_path, capsys):
                 "frames", "fps"} <= set(actor)
         assert np.asarray(actor["transform"]).shape == (4, 4) and actor["metrics"]["pass_through"] == 0.0
     inter = record["metrics"]["inter_actor"]
-    assert set(inter) == {"closest_m", "touching_frames"} and inter["closest_m"] > 0
+    assert set(inter) == {"closest_m", "penetration_m", "touching_frames"}
+    assert inter["closest_m"] > 0 and inter["penetration_m"] == 0
     gltf = pygltflib.GLTF2().load(str(out / "pop.glb"))
     assert [a.name for a in gltf.animations] == ["populated"]
     animated = {gltf.nodes[c.target.node].name.split("_", 1)[0] for c in gltf.animations[0].channels}

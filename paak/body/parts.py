@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from paak.joints import JOINT
+
 PART_NAMES: tuple[str, ...] = (
     "pelvis",
     "thigh_l",
@@ -23,32 +25,31 @@ PART_NAMES: tuple[str, ...] = (
 )
 PART_INDEX: dict[str, int] = {name: index for index, name in enumerate(PART_NAMES)}
 
-# Bone segments between SMPL-X body joints (0 pelvis, 1/2 hips, 3/6/9 spine, 4/5 knees, 7/8 ankles,
-# 10/11 feet, 12 neck, 13/14 collars, 15 head, 16/17 shoulders, 18/19 elbows, 20/21 wrists).
-_SEGMENTS: tuple[tuple[int, int, str], ...] = (
-    (0, 1, "pelvis"),
-    (0, 2, "pelvis"),
-    (0, 3, "pelvis"),
-    (1, 4, "thigh_l"),
-    (2, 5, "thigh_r"),
-    (4, 7, "shin_l"),
-    (5, 8, "shin_r"),
-    (7, 10, "foot_l"),
-    (8, 11, "foot_r"),
-    (3, 6, "torso"),
-    (6, 9, "torso"),
-    (9, 12, "torso"),
-    (9, 13, "torso"),
-    (9, 14, "torso"),
-    (13, 16, "torso"),
-    (14, 17, "torso"),
-    (12, 15, "head"),
-    (16, 18, "upper_arm_l"),
-    (17, 19, "upper_arm_r"),
-    (18, 20, "forearm_l"),
-    (19, 21, "forearm_r"),
-    (20, 20, "hand_l"),
-    (21, 21, "hand_r"),
+# The bone segment of each part, between SMPL-X body joints; a hand runs on from its wrist along the forearm.
+_SEGMENTS: tuple[tuple[str, str, str], ...] = (
+    ("pelvis", "left_hip", "pelvis"),
+    ("pelvis", "right_hip", "pelvis"),
+    ("pelvis", "spine1", "pelvis"),
+    ("left_hip", "left_knee", "thigh_l"),
+    ("right_hip", "right_knee", "thigh_r"),
+    ("left_knee", "left_ankle", "shin_l"),
+    ("right_knee", "right_ankle", "shin_r"),
+    ("left_ankle", "left_foot", "foot_l"),
+    ("right_ankle", "right_foot", "foot_r"),
+    ("spine1", "spine2", "torso"),
+    ("spine2", "spine3", "torso"),
+    ("spine3", "neck", "torso"),
+    ("spine3", "left_collar", "torso"),
+    ("spine3", "right_collar", "torso"),
+    ("left_collar", "left_shoulder", "torso"),
+    ("right_collar", "right_shoulder", "torso"),
+    ("neck", "head", "head"),
+    ("left_shoulder", "left_elbow", "upper_arm_l"),
+    ("right_shoulder", "right_elbow", "upper_arm_r"),
+    ("left_elbow", "left_wrist", "forearm_l"),
+    ("right_elbow", "right_wrist", "forearm_r"),
+    ("left_wrist", "left_wrist", "hand_l"),
+    ("right_wrist", "right_wrist", "hand_r"),
 )
 # Shins stop short of the ankle so heel and ankle-bone vertices go to the foot; feet, hands and the
 # head are extended past their last joint (toes, fingers, skull) since only 22 joints are known.
@@ -61,9 +62,9 @@ def segment_endpoints(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     """Start points, end points [S, 3] and part index [S] of every bone segment for 22 joints [22, 3]."""
     starts, ends, labels = [], [], []
     for first, second, name in _SEGMENTS:
-        start, end = joints[first].astype(np.float64), joints[second].astype(np.float64)
-        if first == second:
-            elbow = joints[first - 2]
+        start, end = joints[JOINT[first]].astype(np.float64), joints[JOINT[second]].astype(np.float64)
+        if first == second:  # a hand: on from the wrist, in the forearm's direction
+            elbow = joints[JOINT[first.replace("wrist", "elbow")]]
             end = start + _HAND_LENGTH * (start - elbow)
         end = end + _EXTEND.get(name, 0.0) * (end - start)
         end = end - _SHORTEN_END.get(name, 0.0) * (end - start)

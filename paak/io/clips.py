@@ -11,13 +11,13 @@ import numpy as np
 
 from paak.errors import InputError
 from paak.io.atomic import write_npz
+from paak.joints import NUM_BODY_JOINTS
 from paak.rotations import slerp
 
 POSE_DIM = 165
 SMPLH_DIM = 156
 BODY_DIM = 66
 NUM_BETAS = 10
-NUM_BODY_JOINTS = 22
 DEFAULT_FPS = 30.0
 F32 = np.float32
 MIN_FRAMES = 2

@@ -15,10 +15,10 @@ from paak.body import BodySequence
 from paak.classes import NUM_CLASSES
 from paak.errors import InputError
 from paak.interaction import Interactions
+from paak.joints import JOINT
 from paak.resources import resource
 
 DEFAULT_MODEL = resource("keyframes", "keyframe_net.pt")
-L_HIP, R_HIP = 1, 2
 
 
 @dataclass(frozen=True)
@@ -65,11 +65,11 @@ class ClipFeatures:
 
 def heading_frame(joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Origin (the first pelvis) and the z rotation [3, 3] that turns the first frame to face +x."""
-    left = joints[0, L_HIP] - joints[0, R_HIP]
+    left = joints[0, JOINT["left_hip"]] - joints[0, JOINT["right_hip"]]
     forward = np.cross(left, [0.0, 0.0, 1.0])
     angle = np.arctan2(forward[1], forward[0])
     c, s = np.cos(-angle), np.sin(-angle)
-    return joints[0, 0], np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return joints[0, JOINT["pelvis"]], np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def clip_features(body: BodySequence, interactions: Interactions) -> ClipFeatures:

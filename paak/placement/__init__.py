@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from paak.errors import InputError
 from paak.interaction import Interactions
 from paak.placement.anchors import contact_targets
 from paak.placement.objective import ObjectiveTerms, make_terms
-from paak.placement.obstacles import Obstacle, body_spheres, obstacle, obstacle_spheres
+from paak.placement.obstacles import Obstacle, body_spheres, held_poses, obstacle, obstacle_spheres
 from paak.placement.search import (
     Cancelled,
     Candidate,
@@ -50,10 +51,15 @@ def place(
     plays at scene frame ``start_frame + t``."""
     weights = check_weights(weights, body.num_frames)
     bone, fraction = bone_fractions(rest_joints(body))
-    others = obstacle_spheres(list(obstacles), start_frame + np.arange(body.num_frames))
-    terms = make_terms(body.sampled_vertices, interactions.contact, interactions.contact_gap, interactions.class_probs,
-                       weights, bone_points(body.joints, bone, fraction), body_bone_radii(body)[bone],
-                       body_spheres(body), others[:2])
+    held_scene, held_clip = held_poses(body.num_frames, start_frame, list(obstacles))
+    clip_frames = np.concatenate([np.arange(body.num_frames), held_clip])
+    others = obstacle_spheres(list(obstacles), np.concatenate([start_frame + np.arange(body.num_frames), held_scene]))
+    spheres = body_spheres(body)
+    terms = make_terms(body.sampled_vertices[clip_frames], interactions.contact[clip_frames],
+                       interactions.contact_gap[clip_frames], interactions.class_probs[clip_frames], weights,
+                       bone_points(body.joints, bone, fraction)[clip_frames], body_bone_radii(body)[bone],
+                       replace(spheres, centres=spheres.centres[clip_frames], pelvis=spheres.pelvis[clip_frames]),
+                       others[:2], held_frames=len(held_clip))
     pelvis = body.joints[:, 0]
     anchor = (pelvis * (weights / weights.sum())[:, None]).sum(axis=0)
     targets = contact_targets(body.sampled_vertices, interactions.contact, interactions.class_probs, weights,

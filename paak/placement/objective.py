@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from paak.placement.obstacles import SPHERE_SPACING, BodySpheres, ObstacleField
+from paak.placement.obstacles import SPHERE_SPACING, TOUCH_GAP, BodySpheres, ObstacleField
 from paak.scene import Scene
 from paak.trilinear import corners, inside_grid
 
@@ -35,6 +35,9 @@ COLLISION_FLOOR = 1.0
 DEEP_INTRUSION = 0.02
 # Another actor's body costs like the scene's furniture does to bones: bodies never pass through each other.
 W_ACTOR = W_BONE
+# Bodies keep this far apart (metres), twice the gap at which the inter-actor metric calls two bodies touching,
+# so a placement the objective is content with never reads as touching.
+ACTOR_CLEARANCE = 2 * TOUCH_GAP
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,7 @@ class ObjectiveTerms:
     class_cost: torch.Tensor  # [T, M, C] -log p(class) relative to the most expected class, per contact
     weights: torch.Tensor  # [T] keyframe weights of the affordance terms, mean 1
     collision_weights: torch.Tensor  # [T] weights of the collision terms: max(weights, COLLISION_FLOOR)
+    actor_weights: torch.Tensor  # [T] weights of the body-to-body term: the collision weights, on held poses the floor
     vertex_weights: torch.Tensor  # [M] how many points of the full set each one stands for
     clearance: torch.Tensor  # [M] metres a scene surface must stay away (bone capsule radius; 0 for vertices)
     collision_scale: torch.Tensor  # [M] cost per metre of intrusion: W_PEN for vertices, W_BONE for bone points
@@ -65,7 +69,8 @@ class ObjectiveTerms:
         return dataclasses.replace(
             self, vertices=self.vertices[frames], contact=self.contact[frames], gap=self.gap[frames],
             class_cost=self.class_cost[frames], weights=self.weights[frames],
-            collision_weights=self.collision_weights[frames], spheres=self.spheres[frames],
+            collision_weights=self.collision_weights[frames], actor_weights=self.actor_weights[frames],
+            spheres=self.spheres[frames],
             obstacles=self.obstacles[frames], obstacle_field=None)
 
     @property
@@ -73,13 +78,14 @@ class ObjectiveTerms:
         """[M] which points lie on bones."""
         return self.clearance > 0
 
-    def select(self, frames: np.ndarray, frame_weights: np.ndarray, collision_weights: np.ndarray, spread: int,
-               contacts: int, bone_stride: int = 1, sphere_stride: int = 1) -> ObjectiveTerms:
-        """A subset of frames (carrying the given affordance and collision weights) and of points: the first
-        ``contacts`` vertices in contact in one of those frames, the first ``spread`` of the other vertices (the
-        sample is in farthest-point order, so any prefix covers its region) and every ``bone_stride``-th bone
-        point (and every ``sphere_stride``-th body sphere, each a little larger to keep covering the body),
-        weighted to stand for all of them."""
+    def select(self, frames: np.ndarray, frame_weights: np.ndarray, collision_weights: np.ndarray,
+               actor_weights: np.ndarray, spread: int, contacts: int, bone_stride: int = 1,
+               sphere_stride: int = 1) -> ObjectiveTerms:
+        """A subset of frames (carrying the given affordance, collision and body-to-body weights) and of points:
+        the first ``contacts`` vertices in contact in one of those frames, the first ``spread`` of the other
+        vertices (the sample is in farthest-point order, so any prefix covers its region) and every
+        ``bone_stride``-th bone point (and every ``sphere_stride``-th body sphere, each a little larger to keep
+        covering the body), weighted to stand for all of them."""
         f = torch.as_tensor(frames)
         bone = self.is_bone
         in_contact = (self.contact[f].amax(dim=0) > 0.05) & ~bone
@@ -102,6 +108,7 @@ class ObjectiveTerms:
             class_cost=self.class_cost[f][:, v],
             weights=torch.as_tensor(frame_weights, dtype=torch.float32),
             collision_weights=torch.as_tensor(collision_weights, dtype=torch.float32),
+            actor_weights=torch.as_tensor(actor_weights, dtype=torch.float32),
             vertex_weights=vertex_weights[v],
             clearance=self.clearance[v],
             collision_scale=self.collision_scale[v],
@@ -122,11 +129,15 @@ def make_terms(
     bone_clearance: np.ndarray | None = None,
     spheres: BodySpheres | None = None,
     obstacles: tuple[np.ndarray, np.ndarray] | None = None,
+    held_frames: int = 0,
 ) -> ObjectiveTerms:
     """Objective inputs from the sampled body [T, M, 3], contact [T, M] and its expected gap [T, M], classes
-    [T, M, C], weights [T], and optionally points along the bones [T, P, 3] with their capsule radii [P], the
-    body's spheres and other actors' spheres at the clip's frames on the scene timeline (centres [T, Q, 3],
-    radii [Q])."""
+    [T, M, C], weights [T - held_frames], and optionally points along the bones [T, P, 3] with their capsule
+    radii [P], the body's spheres and other actors' spheres at the body's frames on the scene timeline (centres
+    [T, Q, 3], radii [Q]).
+
+    The last ``held_frames`` frames are poses the body holds before its clip starts or after it ends while
+    another actor moves (``paak.placement.obstacles.held_poses``): only the body-to-body term counts them."""
     weights = np.asarray(weights, np.float64)  # checked by paak.placement.place: one per frame, sum > 0
     peak = class_probs.max(axis=-1, keepdims=True)
     relative = np.where(peak > 0, class_probs / np.maximum(peak, 1e-12), 1.0)
@@ -143,13 +154,17 @@ def make_terms(
         clearance = np.concatenate([clearance, np.asarray(bone_clearance, np.float32)])
         scale = np.concatenate([scale, np.full(bones, W_BONE, np.float32)])
     normalised = weights / weights.mean()
+    collision_weights = np.maximum(normalised, COLLISION_FLOOR)
+    held = np.zeros(held_frames)
     return ObjectiveTerms(
         vertices=torch.as_tensor(vertices, dtype=torch.float32),
         contact=torch.as_tensor(contact, dtype=torch.float32),
         gap=torch.as_tensor(gap, dtype=torch.float32),
         class_cost=torch.as_tensor(class_cost),
-        weights=torch.as_tensor(normalised, dtype=torch.float32),
-        collision_weights=torch.as_tensor(np.maximum(normalised, COLLISION_FLOOR), dtype=torch.float32),
+        weights=torch.as_tensor(np.concatenate([normalised, held]), dtype=torch.float32),
+        collision_weights=torch.as_tensor(np.concatenate([collision_weights, held]), dtype=torch.float32),
+        actor_weights=torch.as_tensor(np.concatenate([collision_weights, held + COLLISION_FLOOR]),
+                                      dtype=torch.float32),
         vertex_weights=torch.ones(vertices.shape[1]),
         clearance=torch.as_tensor(clearance),
         collision_scale=torch.as_tensor(scale),
@@ -254,21 +269,22 @@ class FieldLookup:
 
 
 def actor_overlap(terms: ObjectiveTerms, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
-    """The body-to-body term [B]: sum_t wc_t * W_ACTOR * sum over sphere pairs of the overlap shaped as the other
-    collisions (d + d^2 / DEEP_INTRUSION), for placements (rotation [B, 3, 3], translation [B, 3])."""
+    """The body-to-body term [B]: sum_t wa_t * W_ACTOR * sum over sphere pairs of the overlap (of spheres grown
+    by ACTOR_CLEARANCE) shaped as the other collisions (d + d^2 / DEEP_INTRUSION), for placements (rotation
+    [B, 3, 3], translation [B, 3])."""
     if terms.obstacle_radii.numel() == 0 or terms.sphere_radii.numel() == 0:
         return torch.zeros(rotation.shape[0])
     centres = torch.einsum("bij,tsj->tbsi", rotation, terms.spheres) + translation[None, :, None, :]  # [T, B, S, 3]
     frames, batch, count = centres.shape[:3]
     if terms.obstacle_field is not None:
         lookup = terms.obstacle_field.trilinear if centres.requires_grad else terms.obstacle_field.nearest
-        overlap = torch.relu(terms.sphere_radii - lookup(centres))  # [T, B, S]
+        overlap = torch.relu(terms.sphere_radii + ACTOR_CLEARANCE - lookup(centres))  # [T, B, S]
     else:
         distance = torch.cdist(centres.reshape(frames, batch * count, 3), terms.obstacles)  # [T, B*S, Q]
-        reach = (terms.sphere_radii[:, None] + terms.obstacle_radii[None]).repeat(batch, 1)  # [B*S, Q]
+        reach = (terms.sphere_radii[:, None] + terms.obstacle_radii[None] + ACTOR_CLEARANCE).repeat(batch, 1)
         overlap = torch.relu(reach - distance)
     per_frame = (overlap + overlap.square() / DEEP_INTRUSION).reshape(frames, batch, -1).sum(dim=-1)
-    return W_ACTOR * (per_frame * terms.collision_weights[:, None]).sum(dim=0)
+    return W_ACTOR * (per_frame * terms.actor_weights[:, None]).sum(dim=0)
 
 
 def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:

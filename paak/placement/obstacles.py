@@ -78,6 +78,18 @@ def obstacle_spheres(obstacles: list[Obstacle], scene_frames: np.ndarray) -> tup
             np.stack([pelvis for _, pelvis in placed], axis=1))
 
 
+def held_poses(frames: int, start_frame: int, obstacles: list[Obstacle]) -> tuple[np.ndarray, np.ndarray]:
+    """The scene frames [H] at which a new actor of ``frames`` frames starting at ``start_frame`` holds its first
+    or last pose while some obstacle is in the scene (from frame 0 to the last frame any of them plays), and the
+    clip frame it holds at each [H]: a player shows those poses too, so they must keep clear of the others."""
+    if not obstacles:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    end = max(start_frame + frames, max(o.start_frame + len(o.spheres.centres) for o in obstacles))
+    scene_frames = np.arange(end)
+    held = (scene_frames < start_frame) | (scene_frames >= start_frame + frames)
+    return scene_frames[held], np.clip(scene_frames[held] - start_frame, 0, frames - 1)
+
+
 @dataclass(frozen=True)
 class ObstacleField:
     """Per frame, the distance from a grid of points to the surface of the union of other actors' spheres
@@ -106,24 +118,26 @@ def obstacle_field(centres: np.ndarray, radii: np.ndarray, cell: float = FIELD_C
 
 
 def inter_actor_metrics(spheres: list[BodySpheres], start_frames: list[int]) -> dict[str, float]:
-    """Closest approach between any two bodies over the frames they share (metres; negative: the depth by
-    which their spheres overlap) and the share of those frames in which some pair touches (closer than 1 cm).
+    """Closest approach between any two bodies over the scene's timeline (metres; negative: the depth by which
+    their spheres overlap), that depth (``penetration_m``, 0 when clear) and the share of frames in which some
+    pair touches (closer than TOUCH_GAP).
 
-    ``spheres`` are the actors' spheres in the world frame, each starting at its scene frame."""
-    closest, touching, shared = np.inf, 0, 0
-    for a in range(len(spheres)):
-        for b in range(a + 1, len(spheres)):
-            first = max(start_frames[a], start_frames[b])
-            last = min(start_frames[a] + len(spheres[a].centres), start_frames[b] + len(spheres[b].centres))
-            if last <= first:
-                continue
-            frames = np.arange(first, last)
-            pa = spheres[a].centres[frames - start_frames[a]]
-            pb = spheres[b].centres[frames - start_frames[b]]
-            gap = (np.linalg.norm(pa[:, :, None] - pb[:, None], axis=-1)
+    ``spheres`` are the actors' spheres in the world frame, each starting at its scene frame; the timeline runs
+    from frame 0 to the end of the last clip, each actor holding its first and last pose outside its own
+    frames, as the application and a glTF player show them."""
+    if len(spheres) < 2:
+        return {"closest_m": float("nan"), "penetration_m": 0.0, "touching_frames": 0.0}
+    end = max(start + len(s.centres) for s, start in zip(spheres, start_frames, strict=True))
+    scene_frames = np.arange(end)
+    placed = [Obstacle(s, start) for s, start in zip(spheres, start_frames, strict=True)]
+    gaps = np.full(end, np.inf)
+    for a in range(len(placed)):
+        centres_a = placed[a].at(scene_frames)[0]
+        for b in range(a + 1, len(placed)):
+            centres_b = placed[b].at(scene_frames)[0]
+            gap = (np.linalg.norm(centres_a[:, :, None] - centres_b[:, None], axis=-1)
                    - spheres[a].radii[:, None] - spheres[b].radii[None]).min(axis=(1, 2))
-            closest = min(closest, float(gap.min()))
-            touching += int((gap < TOUCH_GAP).sum())
-            shared += len(frames)
-    return {"closest_m": closest if shared else float("nan"), "touching_frames": touching / shared if shared else 0.0}
-
+            gaps = np.minimum(gaps, gap)
+    closest = float(gaps.min())
+    return {"closest_m": closest, "penetration_m": max(0.0, -closest),
+            "touching_frames": float((gaps < TOUCH_GAP).mean())}

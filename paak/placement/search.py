@@ -139,17 +139,18 @@ def systematic_frames(weights: np.ndarray, count: int) -> tuple[np.ndarray, np.n
     return unique, repeats * cumulative[-1] / count
 
 
-def frame_subset(terms: ObjectiveTerms, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Frames [F] for a cheaper pass with the affordance and collision weights [F] they carry.
+def frame_subset(terms: ObjectiveTerms, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Frames [F] for a cheaper pass with the affordance, collision and body-to-body weights [F] they carry.
 
-    The frames are drawn systematically from the sum of both weights (every frame has at least the collision
-    floor, keyframes more), and each term's weight is divided by that mixture (importance sampling), so both
-    weighted sums are estimated from one set of ``count`` frames."""
-    afford, collide = terms.weights.numpy().astype(np.float64), terms.collision_weights.numpy().astype(np.float64)
-    mixture = afford + collide
+    The frames are drawn systematically from the affordance weight plus the larger collision weight (every
+    frame has at least the collision floor, keyframes more), and each term's weight is divided by that mixture
+    (importance sampling), so every weighted sum is estimated from one set of ``count`` frames."""
+    afford, collide, actor = (w.numpy().astype(np.float64)
+                              for w in (terms.weights, terms.collision_weights, terms.actor_weights))
+    mixture = afford + np.maximum(collide, actor)
     frames, carried = systematic_frames(mixture, count)
     share = carried / mixture[frames]
-    return frames, afford[frames] * share, collide[frames] * share
+    return frames, afford[frames] * share, collide[frames] * share, actor[frames] * share
 
 
 def floor_under_furniture(floor_height: np.ndarray, cell: float) -> np.ndarray:
@@ -248,8 +249,8 @@ def search(
     heights = floor_under_furniture(scene.floor_height, scene.cell)
     positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
-    frames, afford, collide = frame_subset(terms, settings.coarse_frames)
-    coarse = terms.select(frames, afford, collide, settings.coarse_vertices, settings.coarse_contacts,
+    frames, afford, collide, actor = frame_subset(terms, settings.coarse_frames)
+    coarse = terms.select(frames, afford, collide, actor, settings.coarse_vertices, settings.coarse_contacts,
                           settings.coarse_bone_stride, settings.coarse_sphere_stride)
     coarse = with_obstacle_field(coarse)
     grid_yaws = np.tile(yaws, len(positions))
@@ -363,8 +364,8 @@ def refine(
     total: int,
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
-    frames, afford, collide = frame_subset(terms, settings.refine_frames)
-    subset = with_obstacle_field(terms.select(frames, afford, collide, settings.refine_vertices,
+    frames, afford, collide, actor = frame_subset(terms, settings.refine_frames)
+    subset = with_obstacle_field(terms.select(frames, afford, collide, actor, settings.refine_vertices,
                                               settings.refine_contacts))
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)

@@ -3,7 +3,7 @@
 VENV := .venv
 STAMP := $(VENV)/.setup-done
 
-.PHONY: setup run test test-all lint types bench clean
+.PHONY: setup run test test-all test-x11 lint types bench clean
 
 setup: $(STAMP)
 
@@ -20,11 +20,18 @@ test: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
-# Everything, as CI runs it (.ci/run).
+# Everything, as CI runs it (.ci/run): then the application's tests once more on a real X server (Xvfb, Qt's
+# xcb platform), as a designer runs it; `make setup` installs Xvfb when run as root.
 test-all: setup
 	$(VENV)/bin/pytest -q
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
+	$(MAKE) test-x11
+
+test-x11: setup
+	@command -v xvfb-run >/dev/null || { echo "test-x11: needs Xvfb (sudo apt-get install -y xvfb)"; exit 1; }
+	XDG_RUNTIME_DIR=$${XDG_RUNTIME_DIR:-$$(mktemp -d)} xvfb-run -a -s "-screen 0 1600x1000x24" \
+		env QT_QPA_PLATFORM=xcb $(VENV)/bin/pytest -q tests/test_app.py
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -4,7 +4,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 SYSTEM_PACKAGES=(libgl1 libegl1 libgl1-mesa-dri libusb-1.0-0 libgomp1 libxkbcommon0 libxcb-cursor0
-                 libdbus-1-3 fontconfig libfontconfig1 libxrender1 libglib2.0-0)
+                 libdbus-1-3 fontconfig libfontconfig1 libxrender1 libglib2.0-0
+                 libxcb-icccm4 libxcb-keysyms1  # Qt's xcb platform (a real X display)
+                 xvfb)  # the application's tests on a virtual X server (make test-x11)
 command -v node >/dev/null || SYSTEM_PACKAGES+=(nodejs npm)
 
 missing=()

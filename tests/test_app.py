@@ -676,6 +676,11 @@ def test_screenshot_command(tmp_path):
     assert (image.width(), image.height()) == (960, 640)
 
 
+def test_runs_on_the_platform_asked_for(qapp):
+    """``make test-x11`` runs these tests again on Xvfb: they must really use the xcb platform there."""
+    assert qapp.platformName() == os.environ["QT_QPA_PLATFORM"]
+
+
 def test_version_option():
     done = subprocess.run([sys.executable, "-m", "app.main", "--version"], cwd=ROOT, capture_output=True, text=True,
                           timeout=120)

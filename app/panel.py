@@ -34,15 +34,12 @@ PASS_THROUGH_WARNING = ("<b style='color:#c0392b'>⚠ Body passes through furnit
 def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
     """The fraction of an actor's search done and a line saying which phase it is in."""
     if progress.phase == "score":
-        fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
         text = f"Scoring {progress.candidates_scored} / {progress.candidates_total} candidates"
     else:
-        seeds, iterations = actor.config.seeds, actor.config.iterations
-        fraction = 0.5 + 0.5 * min(progress.iteration / max(iterations, 1), 1.0)
-        text = f"Refining {seeds} seeds: iteration {progress.iteration} / {iterations}"
+        text = f"Refining {actor.config.seeds} seeds: iteration {progress.iteration + 1} / {progress.iterations}"
     if progress.best is not None:
         text += f"   best E = {progress.best.energy:.2f}"
-    return fraction, text
+    return progress.fraction, text
 
 
 def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:

@@ -13,6 +13,7 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
@@ -109,17 +110,21 @@ def main() -> None:
     print(f"one weight drag step (model, undo stack, curves redraw): {per_edit:.1f} ms; longest GUI stall "
           f"{meter.stop():.0f} ms")
 
-    first_seed: list[float] = []
-    model.liveChanged.connect(lambda: first_seed or first_seed.append(time.perf_counter()))
-    meter.start()
-    frames.clear()
-    run_started = time.perf_counter()
-    model.run_placement()
-    wait_until(lambda: not model.placing, 300)
-    total = time.perf_counter() - run_started
-    seed = first_seed[0] - run_started if first_seed else float("nan")
-    print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({len(frames)} live frames "
-          f"drawn); longest GUI stall {meter.stop():.0f} ms; metrics {model.metrics}")
+    def placing(start: Callable[[], object], timeout_s: float) -> tuple[float, float, int, float]:
+        """Seconds from ``start()`` to its first live seed and to its end, live frames drawn, longest stall."""
+        first_seed: list[float] = []
+        model.liveChanged.connect(lambda: first_seed or first_seed.append(time.perf_counter()))
+        meter.start()
+        frames.clear()
+        started = time.perf_counter()
+        start()
+        wait_until(lambda: not model.placing, timeout_s)
+        total = time.perf_counter() - started
+        return (first_seed[0] - started if first_seed else float("nan")), total, len(frames), meter.stop()
+
+    seed, total, drawn, stall = placing(model.run_placement, 300)
+    print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({drawn} live frames "
+          f"drawn); longest GUI stall {stall:.0f} ms; metrics {model.metrics}")
 
     model.duplicate_actor(model.session.actors[0])
     model.duplicate_actor(model.session.actors[0])
@@ -127,15 +132,10 @@ def main() -> None:
     view.fit_scene()
     orbit("three actors")
 
-    meter.start()
-    frames.clear()
-    run_started = time.perf_counter()
-    model.place_all()
-    wait_until(lambda: not model.placing, 600)
-    total = time.perf_counter() - run_started
+    _, total, drawn, stall = placing(model.place_all, 600)
     inter = model.session.inter_actor()
-    print(f"Place all, three actors: {total:.2f} s ({len(frames)} live frames drawn); longest GUI stall "
-          f"{meter.stop():.0f} ms; closest approach between bodies {inter['closest_m']:.3f} m")
+    print(f"Place all, three actors: {total:.2f} s ({drawn} live frames drawn); longest GUI stall "
+          f"{stall:.0f} ms; closest approach between bodies {inter['closest_m']:.3f} m")
     window.shutdown()
 
 

@@ -207,13 +207,8 @@ class _TerminalProgress:
                          bar_format="{l_bar}{bar}| {elapsed} {postfix}", leave=False)
 
     def __call__(self, progress) -> None:
-        if progress.phase == "score":
-            fraction = 0.5 * progress.candidates_scored / max(progress.candidates_total, 1)
-            self._bar.set_description("scoring candidates")
-        else:
-            fraction = 0.5 + 0.5 * (progress.iteration + 1) / 60
-            self._bar.set_description("refining seeds")
-        self._bar.n = min(100, round(100 * fraction))
+        self._bar.set_description("scoring candidates" if progress.phase == "score" else "refining seeds")
+        self._bar.n = min(100, round(100 * progress.fraction))
         if progress.best is not None:
             self._bar.set_postfix_str(f"best E={progress.best.energy:.3g}", refresh=False)
         self._bar.refresh()

@@ -109,6 +109,8 @@ def test_progress_reports_scoring_then_refinement(scene):
     scored = [event.candidates_scored for event in scoring]
     assert scored == sorted(scored) and scored[-1] == scoring[-1].candidates_total
     assert all(event.best is not None and np.isfinite(event.best.energy) for event in events)
+    fractions = [event.fraction for event in events]  # what the progress bars show: never backwards
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and 0.4 < scoring[-1].fraction <= 0.5
 
 
 def test_adam_follows_torch_adam():

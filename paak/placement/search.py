@@ -95,6 +95,15 @@ class Progress:
     seed: int  # index of the seed being refined (-1 while scoring)
     iteration: int
     best: Candidate | None
+    iterations: int = 1  # of the refinement
+
+    @property
+    def fraction(self) -> float:
+        """How much of the search is done, in [0, 1]: scoring the first half, refining the second; it never
+        goes back (the scoring total counts the local pass's candidates from the start)."""
+        if self.phase == "score":
+            return 0.5 * self.candidates_scored / max(self.candidates_total, 1)
+        return 0.5 + 0.5 * min((self.iteration + 1) / max(self.iterations, 1), 1.0)
 
 
 @dataclass(frozen=True)
@@ -261,7 +270,14 @@ def search(
     first_translations = np.concatenate([grid_translations, object_translations])
     first_yaws = np.concatenate([grid_yaws, object_yaws])
     anchored = np.arange(len(first_yaws)) >= len(grid_yaws)
-    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0)
+    # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
+    # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
+    step, turn = settings.grid_step / 2, np.pi / settings.yaws
+    offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
+                       axis=-1).reshape(-1, 3)
+    most_local = (settings.local_leaders + settings.anchored_leaders) * len(offsets)  # the local pass, at most
+    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
+                      len(first_yaws) + most_local)
     order = np.argsort(energies, kind="stable")
     pelvis_xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
     leaders = _distinct(order, pelvis_xy, first_yaws, settings, settings.local_leaders)
@@ -269,17 +285,13 @@ def search(
     leaders = list(dict.fromkeys(leaders + _distinct(anchored_order, pelvis_xy, first_yaws, settings,
                                                       settings.anchored_leaders)))
 
-    # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
-    # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
-    step, turn = settings.grid_step / 2, np.pi / settings.yaws
-    offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
-                       axis=-1).reshape(-1, 3)
     moves = np.pad(offsets[:, :2], ((0, 0), (0, 1)))
     local_translations = (first_translations[leaders][:, None, :] + moves[None]).reshape(-1, 3)
     local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
-    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws))
+    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws),
+                            len(first_yaws) + len(local_yaws))
     total = len(first_yaws) + len(local_yaws)
     all_translations = np.concatenate([first_translations, local_translations])
     all_yaws = np.concatenate([first_yaws, local_yaws])
@@ -329,10 +341,11 @@ def _score(
     report: Callable[[Progress], None],
     cancelled: Callable[[], bool],
     scored_before: int,
+    expected_total: int,
 ) -> np.ndarray:
     """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups.
 
-    Progress counts continue from ``scored_before`` (the grid pass) and end at this pass's total."""
+    Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``."""
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
@@ -350,7 +363,7 @@ def _score(
             best_index = int(np.argmin(energies[:done]))
             best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
                              float(energies[best_index]))
-            report(Progress("score", scored_before + done, scored_before + len(yaws), -1, 0, best))
+            report(Progress("score", scored_before + done, expected_total, -1, 0, best))
     return energies
 
 
@@ -382,7 +395,7 @@ def refine(
             leader = int(torch.argmin(values))
             best = Candidate(translation[leader].detach().numpy().astype(np.float64),
                              float(yaw[leader].detach()), float(values[leader]))
-            report(Progress("refine", total, total, leader, iteration, best))
+            report(Progress("refine", total, total, leader, iteration, best, settings.iterations))
     translation, yaw = translation.detach(), yaw.detach()
     final = exact_energy(field_, terms, translation, yaw).numpy()
     candidates = [

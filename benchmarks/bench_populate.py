@@ -53,8 +53,8 @@ def main() -> None:
     single = sum(alone[name] for name in CLIPS)
     print(f"total {total:.1f} s for {len(CLIPS)} actors; the same clips placed alone: {single:.1f} s "
           f"({total / single:.2f} times)")
-    print(f"inter-actor: closest approach {inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} "
-          "of shared frames")
+    print(f"inter-actor over the timeline (held poses included): closest approach {inter['closest_m']:.3f} m, "
+          f"penetration {inter['penetration_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames")
 
 
 if __name__ == "__main__":

@@ -152,6 +152,8 @@ def _info(args: argparse.Namespace) -> int:
     print(f"body: {body.vertices.shape[1]} vertices, {len(body.sample)} sampled")
     print(f"bounding box (m, z up): min {np.round(low, 3).tolist()}  max {np.round(high, 3).tolist()}")
     print("postures: " + ", ".join(f"{name} x{count}" for name, count in postures.most_common()))
+    for warning in clip.warnings:
+        print(f"warning: {warning}")
     return 0
 
 

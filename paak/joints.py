@@ -32,6 +32,8 @@ BODY_JOINT_NAMES: tuple[str, ...] = (
 )
 NUM_BODY_JOINTS = len(BODY_JOINT_NAMES)
 JOINT: dict[str, int] = {name: index for index, name in enumerate(BODY_JOINT_NAMES)}
+# The parent of each body joint (-1 for the pelvis); a parent always comes before its children.
+BODY_PARENTS: tuple[int, ...] = (-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19)
 
 # The SMPL-X pose vector's body part (``poses[:, 3:66]``) holds joints 1..21 in this order.
 BODY_POSE_JOINTS: tuple[str, ...] = BODY_JOINT_NAMES[1:]

@@ -425,7 +425,7 @@ def test_sidecar_must_map_patterns_to_known_classes(tmp_path: Path) -> None:
 
 
 def test_every_suffix_has_a_reader(tmp_path: Path) -> None:
-    assert {f.suffix for f in formats.FORMATS} == {".glb", ".gltf", ".ply", ".obj", ".npz"}
+    assert {f.suffix for f in formats.FORMATS} == {".glb", ".gltf", ".ply", ".obj", ".npz", ".bvh"}
     assert formats.scene_suffixes() == (".glb", ".gltf", ".ply", ".obj")
     for fmt in formats.FORMATS:
         assert fmt.suffix == fmt.suffix.lower() and fmt.description and callable(fmt.reader)
@@ -467,4 +467,5 @@ def test_file_dialog_filters_list_every_suffix() -> None:
                                                        if len(formats.suffixes(kind)) > 1 else [])
         assert last == "All files (*)"
     assert dialogs.SCENE_FILTER.startswith("Scenes (*.glb *.gltf *.ply *.obj);;glTF binary (*.glb);;")
-    assert dialogs.CLIP_FILTER == "Clips (*.npz);;All files (*)"
+    assert dialogs.CLIP_FILTER == ("Clips (*.npz *.bvh);;SMPL-X parameters or mesh sequence (*.npz);;"
+                                   "BVH motion capture (*.bvh);;All files (*)")

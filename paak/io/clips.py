@@ -1,4 +1,4 @@
-"""Clip readers: AMASS-style SMPL-X parameter .npz and mesh-sequence .npz, resampled to a common rate."""
+"""Clip readers: AMASS-style SMPL-X parameter .npz, mesh-sequence .npz and BVH, resampled to a common rate."""
 
 from __future__ import annotations
 
@@ -42,6 +42,7 @@ class Clip:
     faces: np.ndarray | None = None
     joints: np.ndarray | None = None
     parts: np.ndarray | None = None
+    warnings: tuple[str, ...] = ()  # what the reader changed or guessed, one line each (``paak info`` shows them)
 
     @property
     def num_frames(self) -> int:
@@ -62,7 +63,11 @@ class Clip:
 
 
 def load_clip(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> Clip:
-    """Read a SMPL-X parameter or mesh-sequence .npz and resample it to ``fps``."""
+    """Read a SMPL-X parameter or mesh-sequence .npz, or a BVH file (retargeted), and resample it to ``fps``."""
+    if Path(path).suffix.lower() == ".bvh":
+        from paak.io.bvh import load_bvh  # it poses the mannequin, whose module imports this one
+
+        return load_bvh(path, fps)
     data = _read_npz(path)
     if "poses" in data:
         return _smplx_clip(path, data, fps)

@@ -53,6 +53,7 @@ FORMATS: tuple[FileFormat, ...] = (
     FileFormat(".ply", "scene", "PLY mesh", _read_scene),
     FileFormat(".obj", "scene", "Wavefront OBJ", _read_scene),
     FileFormat(".npz", "clip", "SMPL-X parameters or mesh sequence", _read_clip),
+    FileFormat(".bvh", "clip", "BVH motion capture", _read_clip),
 )
 _BY_SUFFIX = {f.suffix: f for f in FORMATS}
 

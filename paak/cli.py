@@ -1,4 +1,4 @@
-"""The ``paak`` command (design 5): info, weights, place, evaluate, demo."""
+"""The ``paak`` command (design 5): info, weights, place, populate, evaluate, export-bvh, demo."""
 
 from __future__ import annotations
 
@@ -68,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--body-model")
     evaluate.add_argument("--scale", type=float, default=1.0)
 
+    export_bvh = commands.add_parser("export-bvh", help="a placement's clip as BVH in the world frame (y up, cm)")
+    export_bvh.add_argument("placement", help="a placement JSON (place --json): its clip and transform")
+    export_bvh.add_argument("out", help="the BVH file to write")
+
     demo = commands.add_parser("demo", help="place the demo clip in the demo scene, headless")
     demo.add_argument("--out", default="paak-demo")
 
@@ -107,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
         return int(exit_.code or 0)
     handlers = {"info": _info, "weights": _weights, "place": _place, "populate": _populate, "evaluate": _evaluate,
-                "demo": _demo, "train": _train}
+                "export-bvh": _export_bvh, "demo": _demo, "train": _train}
     try:
         return handlers[args.command](args)
     except InputError as error:
@@ -345,6 +349,22 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.json_out:
         write_json(args.json_out, {"scene": args.scene, "clip": args.clip, "metrics": metrics})
     print("  ".join(f"{name} {value:.3f}" for name, value in metrics.items()))
+    return 0
+
+
+def _export_bvh(args: argparse.Namespace) -> int:
+    from paak.io.bvh_export import write_bvh
+    from paak.io.clips import load_clip
+
+    transform = _read_placement(args.placement)
+    clip_path = read_json(args.placement).get("clip")
+    if not isinstance(clip_path, str):
+        raise InputError(args.placement, 'expected a placement JSON naming its "clip"')
+    clip = load_clip(clip_path)
+    if clip.kind != "smplx":
+        raise InputError(clip_path, "a mesh sequence has no skeleton to write as BVH")
+    write_bvh(args.out, clip, transform)
+    print(f"wrote {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, 22 SMPL-X joints, y up, centimetres")
     return 0
 
 

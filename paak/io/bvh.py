@@ -44,6 +44,7 @@ ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 MOTION_HEADER = re.compile(r"\s*Frames:\s*(\S+)\s+Frame\s+Time:\s*(\S+)")
 DEGENERATE_M = 1e-3  # a source bone shorter than this (scaled to the body) has no direction
 FLOOR_WINDOW_S = 1.0
+FPS_SNAP = 1e-4  # relative
 
 # Source names (lower case, namespace such as ``mixamorig:`` removed) of each SMPL-X joint, best first: the
 # project's own (what ``paak export-bvh`` writes and mannequin-x calls them), Mixamo, CMU (cgspeed and the
@@ -96,8 +97,9 @@ class Bvh:
 
     @property
     def fps(self) -> float:
-        """Frames per second."""
-        return 1.0 / self.frame_time
+        """Frames per second; a whole number when Frame Time is one rounded (.0083333 is 120 fps)."""
+        rate = 1.0 / self.frame_time
+        return float(round(rate)) if abs(rate - round(rate)) < FPS_SNAP * rate else rate
 
     def rotation_columns(self) -> np.ndarray:
         """Indices of the motion columns that hold rotations."""

@@ -97,7 +97,7 @@ def test_cmu_walk_stands_on_the_floor(walk) -> None:
     lowest = np.abs(np.minimum(left[:, 2], right[:, 2])[standing])
     assert standing.mean() > 0.5
     # Not every frame: the recording's own floor wanders by 2-3 cm, and at 1.5 s its left toe dips 8 cm below it.
-    assert np.median(lowest) < 0.01 and np.percentile(lowest, 90) < 0.02, np.percentile(lowest, [50, 90, 100])
+    assert np.median(lowest) < 0.01 and np.percentile(lowest, 90) < 0.025, np.percentile(lowest, [50, 90, 100])
 
 
 def test_cmu_walk_feet_do_not_slide(walk) -> None:

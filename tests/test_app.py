@@ -44,6 +44,7 @@ from paak.transforms import transform_points
 
 ROOT = Path(__file__).resolve().parents[1]
 WALK = RESOURCES / "clips" / "walk.npz"
+CMU_WALK = ROOT / "tests" / "data" / "mocap" / "cmu_131_02_start_walk_stop.bvh"
 QUICK = {"grid_step": 0.4, "iterations": 10}
 LOAD_MS = 120_000
 PLACE_MS = 120_000
@@ -372,6 +373,22 @@ def test_adding_a_clip_adds_a_selected_actor_undoably(qtbot, window):
     assert model.session.actors == [first] and model.actor is first and _names(window) == ["sit_down"]
     model.undo_stack.redo()
     assert model.session.actors == [first, walk] and model.actor is walk
+
+
+def test_a_dropped_bvh_recording_becomes_an_actor(qtbot, window):
+    """The CMU recording dropped on the window: a BVH clip is an actor like any other (issue 12)."""
+    from PySide6.QtCore import QMimeData, QPointF, QUrl
+    from PySide6.QtGui import QDropEvent
+
+    assert "*.bvh" in dialogs.CLIP_FILTER
+    data = QMimeData()
+    data.setUrls([QUrl.fromLocalFile(str(CMU_WALK))])
+    drop = QDropEvent(QPointF(10, 10), Qt.DropAction.CopyAction, data, Qt.MouseButton.NoButton,
+                      Qt.KeyboardModifier.NoModifier)
+    with qtbot.waitSignal(window.model.actorsChanged, timeout=LOAD_MS):
+        window.dropEvent(drop)
+    actor = window.model.actor
+    assert actor.name == CMU_WALK.stem and actor.frames == 312 and _names(window)[-1] == CMU_WALK.stem
 
 
 def test_duplicate_rename_lock_start_and_remove_are_undoable(qtbot, window, errors):

@@ -34,16 +34,38 @@ def _contact_points(prepared, transform, posture, parts):
     return transform_points(body.sampled_vertices[in_contact], transform)
 
 
+@pytest.fixture(scope="module")
+def sit_down_bvh(tmp_path_factory):
+    """The demo sit-down written as a BVH file, turned 120 deg and moved 2 m from where the clip has it."""
+    from paak.io.bvh_export import write_bvh
+    from paak.io.clips import load_clip
+
+    transform = np.eye(4)
+    transform[:3, :3] = [[-0.5, -0.866, 0.0], [0.866, -0.5, 0.0], [0.0, 0.0, 1.0]]
+    transform[:3, 3] = [2.0, 0.5, 0.0]
+    path = tmp_path_factory.mktemp("bvh") / "sit_down.bvh"
+    write_bvh(path, load_clip(RESOURCES / "clips" / "sit_down.npz"), transform)
+    return path
+
+
 @pytest.mark.parametrize("method", ["geometric", "active"])
 def test_sit_down_lands_on_a_seat(scene, method):
     prepared = clip("sit_down")
-    outcome = run_placement(scene, prepared, weigh(prepared, method))
+    _assert_on_a_seat(scene, prepared, run_placement(scene, prepared, weigh(prepared, method)))
+
+
+def test_a_bvh_sit_down_lands_on_a_seat_as_the_demo_clip_does(scene, sit_down_bvh):
+    prepared = prepare_clip(sit_down_bvh)
+    _assert_on_a_seat(scene, prepared, run_placement(scene, prepared, weigh(prepared, "active")))
+
+
+def _assert_on_a_seat(scene, prepared, outcome):
     seat = _contact_points(prepared, outcome.transform, "sitting", ["pelvis"])
     classes = scene.class_at(seat)
     on_seat = np.isin(classes, [CLASS_INDEX[c] for c in SEAT_DISTRIBUTION]) & (np.abs(scene.sdf_at(seat)) < 0.05)
     assert on_seat.mean() > 0.9
     assert outcome.metrics.non_collision >= 0.95
-    assert outcome.metrics.foot_floor >= 0.9
+    assert outcome.metrics.foot_floor >= 0.9 and outcome.metrics.pass_through == 0
 
 
 def test_walk_stays_clear_with_feet_on_the_floor(scene):
@@ -82,6 +104,24 @@ def test_same_seed_same_result_and_seed_changes_the_grid(scene):
     np.testing.assert_array_equal(first.best.translation, again.best.translation)
     assert first.best.energy == again.best.energy
     assert len(first.candidates) == 10
+
+
+def test_the_result_does_not_depend_on_the_thread_count(scene, monkeypatch):
+    """The search runs on the free cores (paak.threads): one thread or two must give the same placement."""
+    import torch
+
+    from paak import threads
+
+    prepared = clip("sit_down")
+    weights = weigh(prepared, "active").used
+    settings = SearchSettings(grid_step=0.4, iterations=20)
+    torch.set_num_threads(2)
+    results = []
+    for count in (1, 2):
+        monkeypatch.setattr(threads, "free_cores", lambda count=count: count)
+        results.append(place(scene, prepared.body, prepared.interactions, weights, settings).best)
+    assert np.array_equal(results[0].translation, results[1].translation)
+    assert results[0].yaw == results[1].yaw and results[0].energy == results[1].energy
 
 
 def test_cancel_stops_the_search_within_half_a_second(scene):

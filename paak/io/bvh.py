@@ -28,16 +28,9 @@ from scipy.spatial.transform import Rotation
 
 from paak.body.model import MannequinBody
 from paak.errors import InputError
-from paak.io.clips import (
-    DEFAULT_FPS,
-    MIN_FRAMES,
-    POSE_DIM,
-    Clip,
-    _lerp,
-    _resample_times,
-    _slerp_axis_angles,
-)
+from paak.io.clips import DEFAULT_FPS, MIN_FRAMES, POSE_DIM, Clip
 from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
+from paak.resample import lerp_frames, resample_times, slerp_frames
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -146,9 +139,9 @@ def import_bvh(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> BvhImp
     owners = _owners(bvh, sources, chain)
     globals_ = _solve(targets, rest_targets, body_rest, world_rotations, owners, chain)
     poses, trans = _parameters(globals_, targets, body_rest)
-    times, source_frames = _resample_times(len(poses), bvh.fps, fps)
-    poses = _slerp_axis_angles(poses.reshape(len(poses), -1, 3), times).reshape(-1, POSE_DIM)
-    trans, targets = _lerp(trans, times), _lerp(targets, times)
+    times, source_frames = resample_times(len(poses), bvh.fps, fps)
+    poses = slerp_frames(poses.reshape(len(poses), -1, 3), times).reshape(-1, POSE_DIM)
+    trans, targets = lerp_frames(trans, times), lerp_frames(targets, times)
     floor = _lowest_point(poses, trans, fps)
     trans[:, 2] -= floor
     targets[..., 2] -= floor

@@ -12,7 +12,7 @@ import numpy as np
 from paak.errors import InputError
 from paak.io.atomic import write_npz
 from paak.joints import NUM_BODY_JOINTS
-from paak.rotations import slerp
+from paak.resample import lerp_frames, resample_times, slerp_frames
 
 POSE_DIM = 165
 SMPLH_DIM = 156
@@ -148,15 +148,15 @@ def _smplx_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: 
     for key, values in (("poses", poses), ("trans", trans), ("betas", betas[None])):
         _check_finite(path, key, values)
     _check_extent(path, "trans", trans)
-    times, source_frames = _resample_times(frames, source_fps, fps)
+    times, source_frames = resample_times(frames, source_fps, fps)
     return Clip(
         path=str(path),
         kind="smplx",
         fps=float(fps),
         source_fps=source_fps,
         source_frames=source_frames,
-        poses=_slerp_axis_angles(poses.reshape(frames, -1, 3), times).reshape(-1, POSE_DIM).astype(F32),
-        trans=_lerp(trans, times).astype(np.float32),
+        poses=slerp_frames(poses.reshape(frames, -1, 3), times).reshape(-1, POSE_DIM).astype(F32),
+        trans=lerp_frames(trans, times).astype(np.float32),
         betas=betas.astype(np.float32),
         gender=_gender(data),
     )
@@ -183,16 +183,16 @@ def _mesh_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: f
     for key, values in (("vertices", vertices), ("joints", joints)):
         _check_finite(path, key, values)
         _check_extent(path, key, values)
-    times, source_frames = _resample_times(frames, source_fps, fps)
+    times, source_frames = resample_times(frames, source_fps, fps)
     return Clip(
         path=str(path),
         kind="mesh",
         fps=float(fps),
         source_fps=source_fps,
         source_frames=source_frames,
-        vertices=_lerp(vertices, times).astype(np.float32),
+        vertices=lerp_frames(vertices, times).astype(np.float32),
         faces=faces.astype(np.int64),
-        joints=_lerp(joints, times).astype(np.float32),
+        joints=lerp_frames(joints, times).astype(np.float32),
         parts=_parts(path, data, count),
     )
 
@@ -266,28 +266,3 @@ def _gender(data: dict[str, np.ndarray]) -> str:
     value = data["gender"]
     text = value.item() if value.size == 1 else "neutral"
     return (text.decode() if isinstance(text, bytes) else str(text)).strip().lower() or "neutral"
-
-
-def _resample_times(frames: int, source_fps: float, fps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Output times in source-frame units and the nearest source frame of each."""
-    count = int(np.floor((frames - 1) * fps / source_fps + 1e-9)) + 1
-    times = np.minimum(np.arange(count) * (source_fps / fps), frames - 1)
-    return times, np.rint(times).astype(np.int64)
-
-
-def _lerp(values: np.ndarray, times: np.ndarray) -> np.ndarray:
-    if np.all(times == np.round(times)):
-        return values[times.astype(np.int64)]
-    lower = np.floor(times).astype(np.int64)
-    upper = np.minimum(lower + 1, len(values) - 1)
-    alpha = (times - lower).reshape(-1, *([1] * (values.ndim - 1)))
-    return values[lower] * (1 - alpha) + values[upper] * alpha
-
-
-def _slerp_axis_angles(rotvecs: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Slerp every joint's axis-angle track [T, J, 3] to fractional frame ``times``."""
-    if np.all(times == np.round(times)):
-        return rotvecs[times.astype(np.int64)]
-    lower = np.floor(times).astype(np.int64)
-    upper = np.minimum(lower + 1, len(rotvecs) - 1)
-    return slerp(rotvecs[lower], rotvecs[upper], (times - lower)[:, None])

@@ -24,6 +24,7 @@ from paak.placement.search import (
     search,
 )
 from paak.scene import Scene
+from paak.threads import threads_on_free_cores
 
 DEFAULT_SETTINGS = SearchSettings()
 
@@ -64,7 +65,8 @@ def place(
     anchor = (pelvis * (weights / weights.sum())[:, None]).sum(axis=0)
     targets = contact_targets(body.sampled_vertices, interactions.contact, interactions.class_probs, weights,
                               interactions.floor_height)
-    return search(scene, terms, anchor, interactions.floor_height, targets, settings, progress, cancel)
+    with threads_on_free_cores():
+        return search(scene, terms, anchor, interactions.floor_height, targets, settings, progress, cancel)
 
 
 def check_weights(weights: np.ndarray, frames: int) -> np.ndarray:

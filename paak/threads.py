@@ -1,0 +1,58 @@
+"""How many threads the search's torch kernels use: the cores free when it starts, not every core.
+
+torch's OpenMP threads spin while they wait for each other at every parallel step. When another program holds
+one of the cores, a thread that lost its core stalls all the others: on this 2-core machine a two-thread
+placement of the demo sit-down took 13-17 s with one other busy process (and 50-100 s beside a test suite)
+against 5-6 s with one thread (``benchmarks/bench_speed.py``). So the search runs with as many threads as
+there are idle cores when it starts, sampled from ``/proc/stat``, never more than torch was given.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import torch
+
+SAMPLE_S = 0.05  # how long the idle share of the cores is sampled
+PROC_STAT = Path("/proc/stat")
+
+
+def _cpu_times() -> tuple[float, float] | None:
+    """(idle, total) jiffies of all cores since boot, or None where /proc/stat is not available."""
+    try:
+        fields = PROC_STAT.read_text().split("\n", 1)[0].split()
+    except OSError:
+        return None
+    values = [float(v) for v in fields[1:]]
+    return values[3] + values[4], sum(values[:8])  # idle + iowait; user .. steal
+
+
+def free_cores(sample_s: float = SAMPLE_S) -> int:
+    """How many cores were idle over the next ``sample_s`` seconds (rounded, at least 1); all of them where the
+    operating system does not say."""
+    cores = os.cpu_count() or 1
+    before = _cpu_times()
+    if before is None:
+        return cores
+    time.sleep(sample_s)
+    after = _cpu_times()
+    if after is None or after[1] <= before[1]:
+        return cores
+    idle_share = (after[0] - before[0]) / (after[1] - before[1])
+    return max(1, min(cores, round(idle_share * cores)))
+
+
+@contextmanager
+def threads_on_free_cores() -> Iterator[int]:
+    """Run the block with torch on the free cores (at most the threads torch had), and give the count back."""
+    previous = torch.get_num_threads()
+    count = min(previous, free_cores())
+    torch.set_num_threads(count)
+    try:
+        yield count
+    finally:
+        torch.set_num_threads(previous)

@@ -4,7 +4,8 @@ torch's OpenMP threads spin while they wait for each other at every parallel ste
 one of the cores, a thread that lost its core stalls all the others: on this 2-core machine a two-thread
 placement of the demo sit-down took 13-17 s with one other busy process (and 50-100 s beside a test suite)
 against 5-6 s with one thread (``benchmarks/bench_speed.py``). So the search runs with as many threads as
-there are idle cores when it starts, sampled from ``/proc/stat``, never more than torch was given.
+there are cores free of other programs when it starts, sampled from ``/proc/stat``, never more than torch was
+given.
 """
 
 from __future__ import annotations
@@ -19,21 +20,24 @@ import torch
 
 SAMPLE_S = 0.05  # how long the idle share of the cores is sampled
 PROC_STAT = Path("/proc/stat")
+PROC_SELF_STAT = Path("/proc/self/stat")
 
 
 def _cpu_times() -> tuple[float, float] | None:
-    """(idle, total) jiffies of all cores since boot, or None where /proc/stat is not available."""
+    """(free, total) jiffies of all cores since boot, free being idle or used by this process (whose own torch
+    threads may still spin after a previous search), or None where /proc is not available."""
     try:
         fields = PROC_STAT.read_text().split("\n", 1)[0].split()
+        own = PROC_SELF_STAT.read_text().rsplit(")", 1)[1].split()  # after "pid (name)"
     except OSError:
         return None
     values = [float(v) for v in fields[1:]]
-    return values[3] + values[4], sum(values[:8])  # idle + iowait; user .. steal
+    return values[3] + values[4] + float(own[11]) + float(own[12]), sum(values[:8])  # idle, iowait, utime, stime
 
 
 def free_cores(sample_s: float = SAMPLE_S) -> int:
-    """How many cores were idle over the next ``sample_s`` seconds (rounded, at least 1); all of them where the
-    operating system does not say."""
+    """How many cores other programs left free over the next ``sample_s`` seconds (rounded, at least 1); all of
+    them where the operating system does not say."""
     cores = os.cpu_count() or 1
     before = _cpu_times()
     if before is None:

@@ -18,6 +18,25 @@ def test_free_cores_counts_the_idle_share_of_the_cores(monkeypatch) -> None:
     assert threads.free_cores(0.0) == 4
 
 
+def test_this_process_own_threads_count_as_free(monkeypatch, tmp_path) -> None:
+    """Our own torch threads still spinning after a search are not another program: their time is free."""
+    stat, own = tmp_path / "stat", tmp_path / "self_stat"
+    monkeypatch.setattr(threads, "PROC_STAT", stat)
+    monkeypatch.setattr(threads, "PROC_SELF_STAT", own)
+    monkeypatch.setattr(threads.os, "cpu_count", lambda: 2)
+
+    def write(user: int, idle: int, own_user: int) -> None:  # the formats of /proc/stat and /proc/self/stat
+        stat.write_text(f"cpu  {user} 0 0 {idle} 0 0 0 0 0 0\ncpu0 1 2 3 4 5 6 7 8 9 10\n")
+        own.write_text(f"4242 (python (x)) R 1 2 3 4 5 6 7 8 9 10 {own_user} 0 0 0 20 0 3 0\n")
+
+    write(user=1000, idle=1000, own_user=500)
+    monkeypatch.setattr(threads.time, "sleep", lambda s: write(user=1200, idle=1000, own_user=600))
+    assert threads.free_cores() == 1  # of 200 jiffies, 100 busy with us and 100 with someone else
+    write(user=1000, idle=1000, own_user=500)
+    monkeypatch.setattr(threads.time, "sleep", lambda s: write(user=1200, idle=1000, own_user=700))
+    assert threads.free_cores() == 2  # all the busy time was ours
+
+
 def test_the_real_count_is_within_the_cores() -> None:
     assert 1 <= threads.free_cores() <= (os.cpu_count() or 1)
 

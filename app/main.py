@@ -30,6 +30,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--frame", type=int,
                         help="with --screenshot: the scene frame to show (default: the selected actor's top keyframe)")
     parser.add_argument("--size", default="1400x900", help="with --screenshot: window size WxH (default 1400x900)")
+    parser.add_argument("--verbose", action="store_true",
+                        help="show Qt's and the renderer's messages on the terminal (quiet unless something is wrong)")
     args = parser.parse_args(argv)
     try:
         args.width, args.height = (int(v) for v in args.size.lower().split("x"))
@@ -38,8 +40,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def configure_environment(offscreen: bool) -> None:
-    """Headless Open3D and Qt where there is no display (before either is imported)."""
+def configure_environment(offscreen: bool, verbose: bool = False) -> None:
+    """Headless Open3D and Qt where there is no display, a private runtime folder for Qt where the session
+    has none, and quiet child processes unless ``verbose`` (before Open3D or Qt is imported)."""
+    from app.pipes import VERBOSE_ENV
+
+    if verbose:
+        os.environ[VERBOSE_ENV] = "1"
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    if sys.platform.startswith("linux") and not (runtime and os.path.isdir(runtime) and os.access(runtime, os.W_OK)):
+        os.environ["XDG_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="paak-studio-runtime-")  # mode 0700, as Qt wants
     headless = sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     if headless:
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")
@@ -94,9 +104,13 @@ def screenshot(window, out: str, place: bool, frame: int | None, timeout_s: floa
 def main(argv: list[str] | None = None) -> int:
     """Open the main window on the scene and clip, one actor (the demo by default), or on a project."""
     args = parse_args(argv)
-    configure_environment(offscreen=args.screenshot is not None)
-    from PySide6.QtCore import QSettings
+    configure_environment(offscreen=args.screenshot is not None, verbose=args.verbose)
+    from PySide6.QtCore import QSettings, QtMsgType, qInstallMessageHandler
     from PySide6.QtWidgets import QApplication
+
+    if not args.verbose:  # Qt's warnings are for developers ("propagateSizeHints"): only its errors reach users
+        qInstallMessageHandler(lambda kind, context, message: kind in (QtMsgType.QtCriticalMsg, QtMsgType.QtFatalMsg)
+                               and print(f"paak-studio: {message}", file=sys.stderr))
 
     from app import dialogs
     from app.window import MainWindow

@@ -132,6 +132,7 @@ class StudioModel(QObject):
     taskEnded = Signal(str)  # TaskKind
     modifiedChanged = Signal(bool)
     projectSaved = Signal(str)
+    fileOpened = Signal(str)  # a scene, clip or project loaded and in use (a recent file)
     exported = Signal(str)
     error = Signal(str, str)  # title, message
 
@@ -242,13 +243,13 @@ class StudioModel(QObject):
 
     def display_transform(self, actor: Actor | None = None) -> np.ndarray:
         """Where an actor (default: the selected one) is drawn: the live seed while it is searched, else its
-        chosen candidate, else the clip frame."""
+        chosen candidate, else on the floor in the middle of the room (``Session.shown_transform``)."""
         actor = self.actor if actor is None else actor
         if actor is None:
             return np.eye(4)
         if actor is self.placing_actor and self.live is not None:
             return self.live.transform
-        return actor.transform
+        return self.session.shown_transform(actor)
 
     # --- tasks -----------------------------------------------------------------------------------
 
@@ -290,15 +291,20 @@ class StudioModel(QObject):
 
     # --- loading ---------------------------------------------------------------------------------
 
-    def open_scene(self, path: str | Path) -> Task:
-        """Load a scene and its grids in a worker; on success it replaces the scene and clears the placements."""
+    def open_scene(self, path: str | Path, confirm: Callable[[], bool] = lambda: True) -> Task:
+        """Load a scene and its grids in a worker; once loaded, and if ``confirm()`` agrees (asked only then, so a
+        broken file fails without a question), it replaces the scene and clears the placements."""
         path = str(path)
 
         def job(report, cancelled):
             return load_scene(path, progress=lambda fraction, message: report((fraction, message)))
 
-        return self._start(TaskKind.SCENE, f"Loading {Path(path).name}", job,
-                           lambda scene: self._set_scene(path, scene), "Cannot open scene",
+        def loaded(scene: Scene) -> None:
+            if confirm():
+                self._set_scene(path, scene)
+                self.fileOpened.emit(path)
+
+        return self._start(TaskKind.SCENE, f"Loading {Path(path).name}", job, loaded, "Cannot open scene",
                            progressed=self._progress(TaskKind.SCENE))
 
     def _set_scene(self, path: str, scene: Scene) -> None:
@@ -331,6 +337,7 @@ class StudioModel(QObject):
             self.undo_stack.push(ActorPresence(self, actor, len(self.session.actors) - 1, True, f"Add {actor.name}"))
             if self.project_path is None:  # as a first clip before: a change only once there is a project file
                 self._set_modified(modified)
+            self.fileOpened.emit(path)
 
         return self._start(TaskKind.CLIP, f"Preparing {Path(path).name}", job, add, "Cannot open clip",
                            slot=object(), progressed=self._progress(TaskKind.CLIP))  # every clip added counts
@@ -711,9 +718,9 @@ class StudioModel(QObject):
         self.projectSaved.emit(str(path))
         return True
 
-    def open_project(self, path: str | Path) -> Task | None:
+    def open_project(self, path: str | Path, confirm: Callable[[], bool] = lambda: True) -> Task | None:
         """Read a project (version 2, or 1 as one actor) and load its scene and clips in a worker; the current
-        session stays until that succeeds."""
+        session stays until that succeeds and ``confirm()`` (asked only then) agrees."""
         path = str(path)
         try:
             session = read_project(path)
@@ -744,10 +751,13 @@ class StudioModel(QObject):
             return scene, inputs
 
         def loaded(result: tuple[Scene, list[tuple[PreparedClip, KeyframeWeights]]]) -> None:
+            if not confirm():
+                return
             session.scene = result[0]
             for actor, (prepared, weights) in zip(session.actors, result[1], strict=True):
                 actor.prepared, actor.weights = prepared, weights
             self.set_session(session, path)
+            self.fileOpened.emit(path)
 
         return self._start(TaskKind.PROJECT, f"Opening {Path(path).name}", job, loaded, "Cannot open project",
                            progressed=self._progress(TaskKind.PROJECT))
@@ -760,7 +770,8 @@ class StudioModel(QObject):
             self.error.emit("Cannot export", "open a scene and a clip first")
             return None
         path, mesh = str(path), self.scene.mesh
-        bodies = [PlacedBody(a.name, a.prepared.body, a.transform, (*a.colour, 1.0), a.start_frame) for a in actors]
+        bodies = [PlacedBody(a.name, a.prepared.body, self.session.shown_transform(a), (*a.colour, 1.0), a.start_frame)
+                  for a in actors]
 
         def job(report, cancelled):
             export_glb(path, scene_export_meshes(mesh), bodies, one_animation="populated")

@@ -6,10 +6,12 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import multiprocessing.process
+import os
 import pickle
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
 
+VERBOSE_ENV = "PAAK_VERBOSE"  # set: the child processes' own output reaches the terminal
 SPAWN = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the GUI's threads and Qt state
 
 
@@ -17,10 +19,21 @@ def start_child(target: Callable[..., None], name: str, *args: object) -> tuple[
                                                                                Connection]:
     """A spawned daemon process running ``target(connection, *args)``, and this side's end of the pipe."""
     ours, theirs = SPAWN.Pipe()
-    process = SPAWN.Process(target=target, args=(theirs, *args), name=name, daemon=True)
+    process = SPAWN.Process(target=_run_quietly, args=(target, theirs, *args), name=name, daemon=True)
     process.start()
     theirs.close()  # the child's end: with it open here, a dead child would never read as end of file
     return process, ours
+
+
+def _run_quietly(target: Callable[..., None], *args: object) -> None:
+    """Run a child's ``target`` with its stdout and stderr on /dev/null unless $PAAK_VERBOSE is set: Open3D's
+    renderer prints its engine and OpenGL versions at every start; a child's failure reaches the window through
+    the pipe anyway (``paak-studio --verbose`` shows everything)."""
+    if not os.environ.get(VERBOSE_ENV):
+        with open(os.devnull, "wb") as devnull:
+            for fd in (1, 2):
+                os.dup2(devnull.fileno(), fd)
+    target(*args)
 
 
 def stop_child(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:

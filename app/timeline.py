@@ -70,4 +70,6 @@ class Timeline(QWidget):
         self.slider.setValue(frame)
         self.slider.blockSignals(False)
         frames, fps = self.model.timeline_frames, self.model.fps
-        self.label.setText(f"frame {frame + 1 if frames else 0} / {frames}   {frame / fps:5.2f} s @ {fps:g} fps")
+        # Frames are numbered from 0 everywhere (the curves' axis, --frame, the JSON records): the label shows the
+        # last frame's number, not the count, so "frame 85 / 85" is the end.
+        self.label.setText(f"frame {frame} / {max(frames - 1, 0)}   {frame / fps:5.2f} s @ {fps:g} fps")

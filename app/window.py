@@ -95,6 +95,7 @@ class MainWindow(QMainWindow):
         model.modifiedChanged.connect(lambda _: self._update_title())
         model.sceneChanged.connect(self._update_title)
         model.projectSaved.connect(lambda path: (self._add_recent(path), self._update_title()))
+        model.fileOpened.connect(self._remember)
         model.exported.connect(lambda path: self.statusBar().showMessage(f"Exported {path}", 8000))
         model.taskStarted.connect(self._task_started)
         model.taskProgress.connect(self._task_progress)
@@ -196,21 +197,18 @@ class MainWindow(QMainWindow):
 
     def open_path(self, path: str) -> None:
         """Open a scene or project by its file type, or add a clip as a new actor (undoable: nothing is lost)."""
+        # Unsaved work is asked about once the file has loaded (a broken file fails without a question), and a
+        # file becomes recent once it is in use (model.fileOpened), so a failed one is not listed.
         if path.lower().endswith(".json"):
-            if not self._may_discard("opening another project"):
-                return
-            self.model.open_project(path)
+            self.model.open_project(path, confirm=lambda: self._may_discard("opening another project"))
         elif is_scene(path):
-            if any(a.placed for a in self.model.session.actors) and not self._may_discard("replacing the scene"):
-                return
-            self.model.open_scene(path)
+            self.model.open_scene(path, confirm=lambda: not any(a.placed for a in self.model.session.actors)
+                                  or self._may_discard("replacing the scene"))
         elif is_clip(path):
             self.model.add_clip(path)
         else:
             dialogs.show_error(self, "Cannot open file", f"{path}: not a scene ({suffix_list('scene')}), "
                                                          f"clip ({suffix_list('clip')}) or project (.json)")
-            return
-        self._remember(path)  # asked for, not yet loaded: a file that fails to load stays listed, as in most editors
 
     def choose_and_open(self, title: str, file_filter: str) -> None:
         """Ask for a file (scene, clip or project, by ``file_filter``) and open it."""

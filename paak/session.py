@@ -174,6 +174,13 @@ class Session:
         return [other.as_obstacle() for other in self.actors
                 if other is not actor and other.placed and other.prepared is not None]
 
+    def shown_transform(self, actor: Actor) -> np.ndarray:
+        """[4, 4] where an actor is shown and exported: its chosen placement, or before it has one, standing on
+        the scene's floor nearest the room's middle (not at the scene's origin, often outside the room)."""
+        if actor.placed or self.scene is None or actor.prepared is None:
+            return actor.transform
+        return floor_preview(self.scene, actor.prepared)
+
     @property
     def timeline_frames(self) -> int:
         """Frames of the scene's timeline: until the last actor's clip ends."""
@@ -228,6 +235,23 @@ class Session:
             spheres.append(replace(own, centres=transform_points(own.centres, actor.transform),
                                    pelvis=transform_points(own.pelvis, actor.transform)))
         return inter_actor_metrics(spheres, [a.start_frame for a in placed])
+
+
+def floor_preview(scene: Scene, prepared: PreparedClip) -> np.ndarray:
+    """[4, 4] clip -> world putting the clip's mean pelvis over the floor cell nearest the middle of the scene's
+    floor and its own floor on that floor, unturned: a place to show a clip before it is placed."""
+    floor = np.isfinite(scene.floor_height)
+    if not floor.any():
+        return np.eye(4)
+    cells = np.argwhere(floor)
+    middle = cells.mean(axis=0)
+    ix, iy = cells[np.argmin(((cells - middle) ** 2).sum(axis=1))]
+    target = scene.origin[:2] + scene.cell * np.array([ix, iy])
+    pelvis = prepared.body.joints[:, 0, :2].mean(axis=0)
+    transform = np.eye(4)
+    transform[:2, 3] = target - pelvis
+    transform[2, 3] = scene.floor_height[ix, iy] - prepared.interactions.floor_height
+    return transform
 
 
 def _reporting(progress: Callable[[int, Actor, Progress], None], index: int,

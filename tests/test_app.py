@@ -181,6 +181,17 @@ def test_window_opens_the_demo_with_one_actor(qtbot, tmp_path):
         main.deleteLater()
 
 
+def test_an_unplaced_actor_stands_on_the_floor_in_the_room(window):
+    model = window.model
+    assert not model.actor.placed
+    transform = model.display_transform()
+    feet = transform_points(model.prepared.body.joints[0, [7, 8]], transform)  # the ankles of the first frame
+    scene = model.scene
+    low, high = scene.mesh.vertices.min(axis=0), scene.mesh.vertices.max(axis=0)
+    assert (feet[:, :2] > low[:2]).all() and (feet[:, :2] < high[:2]).all()  # inside the room, not at its origin
+    assert np.isfinite(scene.floor_height_at(feet[:, :2])).all()
+
+
 def test_view_renders_and_changes_when_orbiting(qtbot, window):
     before = _frame(qtbot, window)
     assert before.std() > 10, "blank image"
@@ -459,6 +470,12 @@ def test_selecting_an_actor_shows_its_weights_candidates_and_metrics(placed_wind
     assert copy.used is None
 
 
+def test_the_frame_counter_and_the_curve_cursor_number_frames_alike(window):
+    window.model.set_frame(49)
+    assert window.timeline.label.text().startswith(f"frame 49 / {window.model.timeline_frames - 1} ")
+    assert window.curves.cursor.value() == 49
+
+
 def test_timeline_spans_every_actor_and_plays_them_together(qtbot, placed_window):
     model, view = placed_window.model, placed_window.view
     first = model.actor
@@ -575,6 +592,8 @@ def test_project_round_trip_with_two_actors(qtbot, placed_window, tmp_path):
     assert copy.prepared is first.prepared  # one clip, posed once
     assert model.actor is first and model.frame == 40 and not model.modified and model.project_path == str(path)
     assert _names(placed_window) == ["sit_down", "guest"] and not model.undo_stack.canUndo()
+    assert placed_window.windowTitle().startswith(f"{path.name} - {DEMO_SCENE.name}")  # as the command line opens it
+    assert placed_window.recent_files()[0] == str(path)
     qtbot.waitUntil(lambda: model.metrics is not None, timeout=60_000)  # measured again if saved without them
 
 
@@ -659,6 +678,24 @@ def test_corrupt_project_and_scene_give_dialogs(qtbot, window, errors, tmp_path)
     assert Path(window.model.session.scene_path) == DEMO_SCENE
 
 
+def test_a_broken_file_fails_without_a_question_and_is_not_a_recent_file(qtbot, placed_window, errors, monkeypatch,
+                                                                          tmp_path):
+    model = placed_window.model
+    model.pin_frame(7)  # unsaved work: replacing the scene would ask
+    asked = []
+    monkeypatch.setattr(dialogs, "ask_save_changes", lambda parent, action: asked.append(action) or "discard")
+    broken, garbage = tmp_path / "broken.glb", tmp_path / "garbage.npz"
+    broken.write_bytes(b"glTF not really")
+    garbage.write_bytes(b"garbage")
+    recent = placed_window.recent_files()
+    for path in (broken, garbage):
+        with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+            placed_window.open_path(str(path))
+    assert asked == [] and placed_window.recent_files() == recent and model.actor.placed
+    assert [title for title, _ in errors] == ["Cannot open scene", "Cannot open clip"]
+    assert "not a clip" in errors[1][1] and "pickle" not in errors[1][1]  # the house style, not numpy's words
+
+
 def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monkeypatch, tmp_path):
     model = placed_window.model
     project = tmp_path / "other.paak.json"
@@ -667,12 +704,13 @@ def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monke
     asked = []
     monkeypatch.setattr(dialogs, "ask_save_changes", lambda parent, action: asked.append(action) or "cancel")
     session, recent = model.session, placed_window.recent_files()
-    placed_window.open_path(str(project))
-    placed_window.open_path(str(DEMO_SCENE))  # a new scene would drop the placement
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        placed_window.open_path(str(project))  # asked once it has loaded
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        placed_window.open_path(str(DEMO_SCENE))  # a new scene would drop the placement
     assert asked == ["opening another project", "replacing the scene"]
     assert model.session is session and model.used[7] >= 1 and model.actor.placed
     assert placed_window.recent_files() == recent  # declined: not a recent file either
-    assert not model.busy(TaskKind.PROJECT) and not model.busy(TaskKind.SCENE)
     with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
         placed_window.open_path(str(DEMO_CLIP))  # adding a clip loses nothing: no question
     assert len(asked) == 2 and len(model.session.actors) == 2 and model.session.actors[0].used[7] >= 1
@@ -682,15 +720,24 @@ def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monke
 
 
 def test_screenshot_command(tmp_path):
+    """The real window on this run's platform (offscreen, or xcb on Xvfb in ``make test-x11``), and a quiet
+    terminal: no Qt warnings, no renderer chatter, no XDG_RUNTIME_DIR complaint, unless --verbose."""
     out = tmp_path / "shot.png"
-    env = {**os.environ, "QT_QPA_PLATFORM": "offscreen"}
-    subprocess.run([sys.executable, "-m", "app.main", str(DEMO_SCENE), str(DEMO_CLIP), "--screenshot", str(out),
-                    "--frame", "10", "--size", "960x640"], check=True, cwd=ROOT, env=env, timeout=300,
-                   capture_output=True)
+    env = {key: value for key, value in os.environ.items() if key != "XDG_RUNTIME_DIR"}
+    command = [sys.executable, "-m", "app.main", str(DEMO_SCENE), str(DEMO_CLIP), "--screenshot", str(out),
+               "--frame", "10", "--size", "960x640"]
+    done = subprocess.run(command, check=True, cwd=ROOT, env=env, timeout=300, capture_output=True, text=True)
+    assert done.stdout == "" and done.stderr == ""
     from PySide6.QtGui import QImage
 
     image = QImage(str(out))
     assert (image.width(), image.height()) == (960, 640)
+    view = image.copy(0, 60, 600, 400)  # the 3D view: the room drawn, not a blank widget
+    colours = {view.pixel(x, y) for x in range(0, 600, 10) for y in range(0, 400, 10)}
+    assert len(colours) > 50
+    verbose = subprocess.run([*command, "--verbose"], check=True, cwd=ROOT, env=env, timeout=300,
+                             capture_output=True, text=True)
+    assert verbose.stdout or verbose.stderr
 
 
 def test_runs_on_the_platform_asked_for(qapp):

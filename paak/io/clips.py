@@ -24,6 +24,8 @@ MIN_FRAMES = 2
 MAX_EXTENT_M = 1e4  # a coordinate beyond 10 km is not a body in metres (centimetres read as metres, garbage)
 FRAME_RATE_KEYS = ("mocap_frame_rate", "mocap_framerate")
 
+ZIP_MAGIC = b"PK\x03\x04"  # every .npz archive is a zip file
+
 
 @dataclass(frozen=True)
 class Clip:
@@ -121,6 +123,9 @@ def save_mesh_clip_npz(
 def _read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     if not Path(path).is_file():
         raise InputError(path, "file not found")
+    with open(path, "rb") as file:
+        if file.read(4) != ZIP_MAGIC:
+            raise InputError(path, "not a clip: not an .npz archive of arrays (a zip file)")
     try:
         archive = np.load(path, allow_pickle=False)
         if not isinstance(archive, np.lib.npyio.NpzFile):
@@ -130,7 +135,7 @@ def _read_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
         if isinstance(error, InputError):
             raise
-        raise InputError(path, f"not a readable .npz archive ({type(error).__name__}: {error})") from None
+        raise InputError(path, f"not a clip: a damaged .npz archive ({type(error).__name__}: {error})") from None
 
 
 def _smplx_clip(path: str | os.PathLike[str], data: dict[str, np.ndarray], fps: float) -> Clip:

@@ -84,7 +84,7 @@ class WeightCurves(QWidget):
         layout = QVBoxLayout(self)
         layout.setContentsMargins(0, 0, 0, 0)
         layout.addWidget(self.plot)
-        self.box.clicked.connect(lambda x: model.pin_frame(self._frame_at(x)))
+        self.box.clicked.connect(lambda x: (self.clear_selection(), model.pin_frame(self._frame_at(x))))
         self.box.dragged.connect(lambda x, y, gesture: model.drag_weight(self._frame_at(x), y, gesture))
         self.box.selecting.connect(self._select)
         self.cursor.sigPositionChanged.connect(lambda line: model.set_clip_frame(self._frame_at(line.value())))
@@ -114,9 +114,12 @@ class WeightCurves(QWidget):
         self.region.hide()
 
     def zero_selection(self) -> bool:
-        """Set the weights of the selected frames to zero."""
+        """Set the weights of the selected frames to zero (the band goes: its work is done)."""
         selected = self.selection()
-        return selected is not None and self.model.zero_range(*selected)
+        if selected is None or not self.model.zero_range(*selected):
+            return False
+        self.clear_selection()
+        return True
 
     def _select(self, start: float, now: float) -> None:
         self.select(min(start, now), max(start, now))

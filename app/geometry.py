@@ -121,9 +121,14 @@ def sight_blocked(box: np.ndarray, eye: np.ndarray, targets: np.ndarray, margin:
     return bool(((t_near <= t_far) & (t_far >= 0) & (t_near <= 1)).any())
 
 
-def sight_targets(camera: OrbitCamera) -> np.ndarray:
-    """The target and points around it (a body's extent) that walls must not hide."""
+def sight_targets(camera: OrbitCamera, bodies: np.ndarray | None = None) -> np.ndarray:
+    """The target and points around it (a body's extent) that walls must not hide, and the centres [K, 3] of
+    ``bodies`` with their height (the actor being searched is drawn wherever its live seed is, not at the
+    camera's target)."""
     target = np.asarray(camera.target)
     side = np.cross([0.0, 0.0, 1.0], camera.backward)
     side = side / max(np.linalg.norm(side), 1e-9) * 0.5
-    return np.array([target, target + side, target - side, target + [0, 0, 0.6], target - [0, 0, 0.6]])
+    points = [target, target + side, target - side, target + [0, 0, 0.6], target - [0, 0, 0.6]]
+    for centre in np.zeros((0, 3)) if bodies is None else np.asarray(bodies, float):
+        points += [centre, centre + [0, 0, 0.6], centre - [0, 0, 0.6]]
+    return np.array(points)

@@ -106,14 +106,33 @@ class PlacementPanel(QWidget):
         model.metricsChanged.connect(self._show_metrics)
         model.placementStarted.connect(self._started)
         model.selectionChanged.connect(self._show_actor)
-        model.actorsChanged.connect(self._enable)
+        model.actorsChanged.connect(self._show_actor)
+        model.configChanged.connect(self._show_state)
+        model.weightsChanged.connect(self._show_state)
         self._show_actor()
 
     def _show_actor(self) -> None:
         self._show_config()
         self._show_placement()
         self._show_metrics()
+        self._show_state()
         self._enable()
+
+    def _show_state(self) -> None:
+        """The progress and status line of the selected actor (not of another actor's run, or of an old one)."""
+        model, actor = self.model, self.model.actor
+        if model.placing and actor is model.placing_actor:
+            return
+        self.progress.setValue(0)
+        if actor is None:
+            self.status.setText("Ready")
+        elif actor.placement_stale:
+            self.status.setText(f"<b>{actor.name}: settings or weights changed since this placement</b>: the "
+                                "candidates and metrics below are out of date; Run to update them.")
+        elif actor.placed:
+            self.status.setText(f"{actor.name}: placed")
+        else:
+            self.status.setText(f"{actor.name}: not placed yet")
 
     def _enable(self) -> None:
         placing, selected = self.model.placing, self.model.actor is not None

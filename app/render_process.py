@@ -87,7 +87,11 @@ class _Content:
             view.add_geometry("markers", drawing.candidate_markers(body.anchor, list(request.candidates),
                                                                     request.chosen), self.lit)
         camera = request.camera
-        eye, targets = camera.eye, sight_targets(camera)
+        centres = None
+        if body is not None:  # the selected actor, maybe at a live seed far from the camera's target
+            centre = body.vertices[selected.frame].mean(axis=0)
+            centres = (selected.transform[:3, :3] @ centre + selected.transform[:3, 3])[None]
+        eye, targets = camera.eye, sight_targets(camera, centres)
         for name, box in self.walls:
             view.show_geometry(name, not (options.cutaway_walls and sight_blocked(box, eye, targets)))
         self.renderer.setup_camera(camera.fov, np.asarray(camera.target, np.float32), eye.astype(np.float32),

@@ -76,6 +76,16 @@ class Actor:
     colour: tuple[float, float, float] = (0.93, 0.72, 0.52)
     start_frame: int = 0  # the scene frame its clip's first frame plays at
     locked: bool = False
+    placed_with: tuple[Config, np.ndarray] | None = None  # the settings and weights its placement was searched with
+
+    @property
+    def placement_stale(self) -> bool:
+        """Whether its settings or weights changed since its placement was searched (Run again to update it)."""
+        if not self.placed or self.placed_with is None:
+            return False
+        config, used = self.placed_with
+        current = self.weights_in_use()
+        return config != self.config or current is None or not np.array_equal(current, used)
 
     @property
     def placed(self) -> bool:
@@ -206,6 +216,8 @@ class Session:
     def install(actor: Actor, outcome: PlacementOutcome) -> None:
         """Keep a placement's candidates and metrics on the actor, the best chosen."""
         actor.candidates, actor.chosen, actor.metrics = list(outcome.result.candidates), 0, outcome.metrics
+        used = actor.weights_in_use()
+        actor.placed_with = (actor.config, used.copy()) if used is not None else None
 
     def placement_order(self, actors: list[Actor] | None = None) -> list[Actor]:
         """The unlocked actors (or those given) most constrained first: lying, then sitting, then reaching,

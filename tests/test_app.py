@@ -29,7 +29,7 @@ from PySide6.QtCore import QSettings, Qt, QTimer
 
 from app import dialogs
 from app.camera import OrbitCamera
-from app.geometry import sight_blocked
+from app.geometry import sight_blocked, sight_targets
 from app.window import MainWindow
 from app.workers import TaskKind
 from paak.errors import InputError
@@ -214,6 +214,11 @@ def test_walls_between_camera_and_body_are_cut_away():
     wall = np.array([[2.0, -1.0, 0.0], [2.2, 1.0, 2.5]])
     assert sight_blocked(wall, np.array([5.0, 0.0, 1.0]), np.array([[0.0, 0.0, 1.0]]))
     assert not sight_blocked(wall, np.array([-5.0, 0.0, 1.0]), np.array([[0.0, 0.0, 1.0]]))
+    # The body being searched stands behind the wall while the camera looks elsewhere: the wall is still cut.
+    camera = OrbitCamera(target=(6.0, 0.0, 1.0), distance=4.0, elevation=0.0, azimuth=0.0)
+    eye = camera.eye
+    assert not sight_blocked(wall, eye, sight_targets(camera))
+    assert sight_blocked(wall, eye, sight_targets(camera, np.array([[0.0, 0.0, 1.0]])))
 
 
 # --- placement of one actor ---------------------------------------------------------------------------
@@ -323,9 +328,28 @@ def test_drag_is_one_undo_step_and_range_zero_and_reset(window, errors):
     window.curves.select(10, 20)
     assert window.curves.zero_selection()
     assert not model.used[10:21].any() and model.used[21] == original[21]
+    assert window.curves.selection() is None  # the band goes once its frames are zeroed
+    window.curves.select(30, 40)
+    window.curves.box.clicked.emit(50.0)  # a click elsewhere pins that frame and drops the band
+    assert window.curves.selection() is None and model.used[50] >= 1
     model.zero_range(0, model.frames - 1)  # refused: nothing would count
     assert errors and model.used[21] == original[21]
     assert model.reset_weights() and np.array_equal(model.used, model.weights.used)
+
+
+def test_a_placement_searched_with_other_settings_is_marked_out_of_date(qtbot, placed_window):
+    model, panel = placed_window.model, placed_window.panel
+    assert model.actor.placed and not model.actor.placement_stale and "placed" in panel.status.text()
+    with qtbot.waitSignal(model.weightsChanged, timeout=30_000):
+        model.set_config(method="geometric")
+    assert model.actor.placement_stale and "out of date" in panel.status.text()
+    model.undo_stack.undo()  # the settings it was searched with again
+    assert not model.actor.placement_stale and "out of date" not in panel.status.text()
+    model.pin_frame(3)  # an edited weight makes it stale too
+    assert model.actor.placement_stale
+    with qtbot.waitSignal(model.actorsChanged, timeout=LOAD_MS):
+        placed_window.open_path(str(WALK))  # a new actor: its own state, not the last run's "Done"
+    assert panel.status.text() == "walk: not placed yet" and panel.progress.value() == 0
 
 
 def test_method_and_lambdas_change_weights_undoably(qtbot, window):

@@ -216,8 +216,7 @@ class Session:
     def install(actor: Actor, outcome: PlacementOutcome) -> None:
         """Keep a placement's candidates and metrics on the actor, the best chosen."""
         actor.candidates, actor.chosen, actor.metrics = list(outcome.result.candidates), 0, outcome.metrics
-        used = actor.weights_in_use()
-        actor.placed_with = (actor.config, used.copy()) if used is not None else None
+        actor.placed_with = (actor.config, np.array(outcome.weights.used))  # the weights the search had
 
     def placement_order(self, actors: list[Actor] | None = None) -> list[Actor]:
         """The unlocked actors (or those given) most constrained first: lying, then sitting, then reaching,

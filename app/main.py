@@ -109,8 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     from PySide6.QtWidgets import QApplication
 
     if not args.verbose:  # Qt's warnings are for developers ("propagateSizeHints"): only its errors reach users
-        qInstallMessageHandler(lambda kind, context, message: kind in (QtMsgType.QtCriticalMsg, QtMsgType.QtFatalMsg)
-                               and print(f"paak-studio: {message}", file=sys.stderr))
+        def errors_only(kind: QtMsgType, context: object, message: str) -> None:
+            if kind in (QtMsgType.QtCriticalMsg, QtMsgType.QtFatalMsg):
+                print(f"paak-studio: {message}", file=sys.stderr)
+
+        qInstallMessageHandler(errors_only)
 
     from app import dialogs
     from app.window import MainWindow

@@ -2,10 +2,10 @@
 
 torch's OpenMP threads spin while they wait for each other at every parallel step. When another program holds
 one of the cores, a thread that lost its core stalls all the others: on this 2-core machine a two-thread
-placement of the demo sit-down took 13-17 s with one other busy process (and 50-100 s beside a test suite)
-against 5-6 s with one thread (``benchmarks/bench_speed.py``). So the search runs with as many threads as
-there are cores free of other programs when it starts, sampled from ``/proc/stat``, never more than torch was
-given.
+placement of a demo clip took 23-27 s beside one spinning process against 6.6-10.3 s on the free core alone, and
+50-100 s beside a test suite (``benchmarks/bench_speed.py``, ``docs/placement.md``). So the search runs with as
+many threads as there are cores free of other programs when it starts, sampled from ``/proc/stat``, never more
+than torch was given.
 """
 
 from __future__ import annotations

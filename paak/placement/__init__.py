@@ -52,9 +52,10 @@ def place(
     plays at scene frame ``start_frame + t``."""
     weights = check_weights(weights, body.num_frames)
     bone, fraction = bone_fractions(rest_joints(body))
-    held_scene, held_clip = held_poses(body.num_frames, start_frame, list(obstacles))
+    placed = list(obstacles)
+    held_scene, held_clip = held_poses(body.num_frames, start_frame, placed)
     clip_frames = np.concatenate([np.arange(body.num_frames), held_clip])
-    others = obstacle_spheres(list(obstacles), np.concatenate([start_frame + np.arange(body.num_frames), held_scene]))
+    others = obstacle_spheres(placed, np.concatenate([start_frame + np.arange(body.num_frames), held_scene]))
     spheres = body_spheres(body)
     terms = make_terms(body.sampled_vertices[clip_frames], interactions.contact[clip_frames],
                        interactions.contact_gap[clip_frames], interactions.class_probs[clip_frames], weights,

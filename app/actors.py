@@ -26,6 +26,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from app import words
 from app.model import StudioModel
 from app.panel import describe_progress
 from paak.placement import Progress
@@ -70,13 +71,15 @@ class ActorsPanel(QWidget):
         for column in (LOCK, START, PLACED):
             header.setSectionResizeMode(column, QHeaderView.ResizeMode.ResizeToContents)
         self.table.setMinimumHeight(90)
-        self.start = QSpinBox(minimum=0, maximum=1_000_000, keyboardTracking=False,
-                              toolTip="The scene frame the selected actor's clip starts at")
+        self.start = QSpinBox(minimum=0, maximum=1_000_000, keyboardTracking=False, toolTip=words.ACTORS["start"])
         self.add_button, self.duplicate_button = QPushButton("Add clip..."), QPushButton("Duplicate")
         self.remove_button = QPushButton("Remove")
         self.place_all_button, self.cancel_button = QPushButton("Place all"), QPushButton("Cancel")
-        self.place_all_button.setToolTip("Place every unlocked actor in turn, most constrained first "
-                                         "(lying, sitting, reaching, then the rest), each clear of those before it")
+        for widget, key in ((self.add_button, "add"), (self.duplicate_button, "duplicate"),
+                            (self.remove_button, "remove"), (self.place_all_button, "place_all"),
+                            (self.table, "table")):
+            widget.setToolTip(words.ACTORS[key])
+        self.cancel_button.setToolTip(words.SETTINGS["cancel"])
         self.progress = QProgressBar(maximum=1000, textVisible=True)
         self.status, self.inter = _wrapped(), _wrapped()
         edits, form, placing = QHBoxLayout(), QFormLayout(), QHBoxLayout()

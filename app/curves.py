@@ -14,6 +14,7 @@ import pyqtgraph as pg
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import QVBoxLayout, QWidget
 
+from app import words
 from app.model import StudioModel
 
 CURVES = (  # attribute, label, colour, width
@@ -69,6 +70,7 @@ class WeightCurves(QWidget):
         self.plot.setLabel("left", "weight")
         self.plot.showGrid(x=True, y=True, alpha=0.2)
         # one row across the top-left: the plot is short, a column of five entries would hide the curves
+        self.plot.setToolTip(words.CURVES)
         self.legend = self.plot.addLegend(offset=(40, 1), colCount=5, labelTextColor=(60, 60, 60))
         self.lines = {name: self.plot.plot(name=label, pen=pg.mkPen(colour, width=width))
                       for name, label, colour, width in CURVES}

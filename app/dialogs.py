@@ -22,6 +22,12 @@ def show_error(parent: QWidget | None, title: str, message: str) -> None:
         QMessageBox.critical(parent, title, message)
 
 
+def show_help(parent: QWidget | None, title: str, html: str) -> None:
+    """A page of help (rich text) the user reads and closes."""
+    if not _batch:
+        QMessageBox.information(parent, title, html)
+
+
 def ask_save_changes(parent: QWidget | None, action: str) -> str:
     """Ask what to do with unsaved changes before ``action``: "save", "discard" or "cancel"."""
     if _batch:

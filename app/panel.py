@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from app import words
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
 from paak.placement import Progress
@@ -68,7 +69,6 @@ class PlacementPanel(QWidget):
         form.addRow("Grid step", self.grid_step)
         form.addRow("Refined seeds", self.seeds)
         self.run_button, self.cancel_button = QPushButton("Run placement"), QPushButton("Cancel")
-        self.run_button.setToolTip("Place the selected actor, clear of the other placed actors (Ctrl+Return)")
         self.progress = QProgressBar(maximum=1000, textVisible=True)
         self.status = QLabel("Ready")
         # Wrapped, not widening the panel: a wider panel would shrink the 3D view, and a new view size
@@ -78,6 +78,12 @@ class PlacementPanel(QWidget):
         self.candidates = QListWidget(minimumHeight=48)  # three rows: room for the actors panel in a short window
         self.metrics = QLabel("No placement yet")
         self.metrics.setWordWrap(True)
+        for widget, key in ((self.method, "method"), (self.lambda_s, "lambda_s"), (self.lambda_m, "lambda_m"),
+                            (self.grid_step, "grid_step"), (self.seeds, "seeds"), (self.run_button, "run"),
+                            (self.cancel_button, "cancel"), (self.candidates, "candidates")):
+            widget.setToolTip(words.SETTINGS[key])
+        self.metrics.setToolTip("<br>".join(f"<b>{METRIC_LABELS[name]}</b>: {text}"
+                                            for name, text in words.METRICS.items()))
         buttons = QHBoxLayout()
         buttons.addWidget(self.run_button)
         buttons.addWidget(self.cancel_button)

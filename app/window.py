@@ -21,7 +21,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from app import dialogs
+from app import dialogs, words
 from app.actors import ActorsPanel
 from app.curves import WeightCurves
 from app.geometry import ViewOptions
@@ -147,7 +147,7 @@ class MainWindow(QMainWindow):
         toolbar = self.addToolBar("View")
         toolbar.setObjectName("view_toolbar")
         for name, label in OPTION_LABELS.items():
-            action = QAction(label, self, checkable=True)
+            action = QAction(label, self, checkable=True, toolTip=words.VIEW_OPTIONS[name])
             action.toggled.connect(lambda on, name=name: self.view.set_options(**{name: on}))
             view.addAction(action)
             toolbar.addAction(action)
@@ -162,6 +162,24 @@ class MainWindow(QMainWindow):
         self._action(placement, "&Run (Selected Actor)", self.model.run_placement, "Ctrl+Return")
         self._action(placement, "Place &All", self.model.place_all, "Ctrl+Shift+Return")
         self._action(placement, "&Cancel", self.model.cancel_placement, "Escape")
+
+        help_menu = bar.addMenu("&Help")
+        self._action(help_menu, "&Quick Guide", lambda: dialogs.show_help(self, "PAAK Studio", words.GUIDE),
+                     QKeySequence.StandardKey.HelpContents)
+        self._action(help_menu, "&Keyboard Shortcuts",
+                     lambda: dialogs.show_help(self, "Keyboard shortcuts", self.shortcuts_html()))
+
+    def shortcuts_html(self) -> str:
+        """Every menu command with a shortcut, as a table (read from the menus, so it cannot drift)."""
+        rows = []
+        for menu_action in self.menuBar().actions():
+            for action in menu_action.menu().actions():
+                if not action.shortcut().isEmpty():
+                    keys = action.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
+                    rows.append(f"<tr><td>{action.text().replace('&', '')}</td><td><b>{keys}</b></td></tr>")
+        view = ("<tr><td>Orbit / pan / zoom</td><td><b>left drag / right or shift drag / wheel</b></td></tr>"
+                "<tr><td>Pin a frame / zero a range</td><td><b>click the curves / shift-drag, Delete</b></td></tr>")
+        return f"<table cellspacing='6'>{''.join(rows)}{view}</table>"
 
     # --- files -----------------------------------------------------------------------------------
 

@@ -740,6 +740,28 @@ def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monke
     assert len(asked) == 2 and len(model.session.actors) == 2 and model.session.actors[0].used[7] >= 1
 
 
+def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, monkeypatch):
+    from PySide6.QtWidgets import QAbstractButton, QAbstractSpinBox, QComboBox, QListWidget
+
+    for panel in (window.panel, window.actors):
+        controls = [w for kind in (QAbstractButton, QAbstractSpinBox, QComboBox, QListWidget)
+                    for w in panel.findChildren(kind) if w.isVisibleTo(panel)]
+        silent = [w.text() if isinstance(w, QAbstractButton) else type(w).__name__
+                  for w in controls if not w.toolTip()]
+        assert controls and silent == [], silent
+    assert all(words_in in window.panel.metrics.toolTip() for words_in in ("Non-collision", "Pass-through"))
+    assert "K_a (active)" in window.curves.plot.toolTip()
+    assert all(action.toolTip() for action in window.option_actions.values())
+    shown = []
+    monkeypatch.setattr(dialogs, "show_help", lambda parent, title, html: shown.append((title, html)))
+    help_menu = next(a.menu() for a in window.menuBar().actions() if a.text() == "&Help")
+    for action in help_menu.actions():
+        action.trigger()
+    assert [title for title, _ in shown] == ["PAAK Studio", "Keyboard shortcuts"]
+    assert "Export GLB" in shown[0][1]
+    assert all(keys in shown[1][1] for keys in ("Ctrl+Return", "Space", "Ctrl+Z", "Place All"))
+
+
 # --- the command line and settings ------------------------------------------------------------------
 
 

@@ -21,12 +21,27 @@ _FIXED = {"void": (0.55, 0.55, 0.55), "wall": (0.86, 0.85, 0.82), "floor": (0.74
           "ceiling": (0.92, 0.92, 0.92)}
 
 
+# The classes a body sits, lies, leans or reaches on get colours far apart (Tableau 10): told apart at a glance.
+_FURNITURE = {"chair": (0.122, 0.467, 0.706), "sofa": (1.0, 0.498, 0.055), "bed": (0.173, 0.627, 0.173),
+              "table": (0.839, 0.153, 0.157), "stool": (0.580, 0.404, 0.741), "counter": (0.549, 0.337, 0.294),
+              "seating": (0.890, 0.467, 0.761), "cabinet": (0.498, 0.498, 0.498), "shelving": (0.737, 0.741, 0.133),
+              "chest_of_drawers": (0.090, 0.745, 0.812)}
+
+
 def class_palette() -> np.ndarray:
-    """One fixed RGB colour per mpcat40 class [41, 3]: golden-ratio hues, neutral walls and floor."""
-    colours = np.array([colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.6, 0.88) for index in range(len(CLASS_NAMES))])
-    for name, colour in _FIXED.items():
+    """One fixed RGB colour per mpcat40 class [41, 3]: distinct colours for the furniture bodies use, pale
+    golden-ratio hues for the other classes, neutral walls and floor."""
+    colours = np.array([colorsys.hsv_to_rgb((index * 0.618034) % 1.0, 0.3, 0.9) for index in range(len(CLASS_NAMES))])
+    for name, colour in {**_FURNITURE, **_FIXED}.items():
         colours[CLASS_INDEX[name]] = colour
     return colours
+
+
+def class_legend(face_class: np.ndarray) -> list[tuple[str, tuple[float, float, float]]]:
+    """The classes present in a scene (per-face classes [F]) with their colours, most faces first."""
+    counts = np.bincount(face_class, minlength=len(CLASS_NAMES))
+    order = [int(c) for c in np.argsort(-counts, kind="stable") if counts[c] > 0]
+    return [(CLASS_NAMES[c], tuple(float(v) for v in PALETTE[c])) for c in order]
 
 
 PALETTE = class_palette()

@@ -24,7 +24,7 @@ from PySide6.QtWidgets import (
 from app import dialogs, words
 from app.actors import ActorsPanel
 from app.curves import WeightCurves
-from app.geometry import ViewOptions
+from app.geometry import ViewOptions, class_legend
 from app.model import StudioModel
 from app.panel import PlacementPanel
 from app.timeline import Timeline
@@ -168,6 +168,17 @@ class MainWindow(QMainWindow):
                      QKeySequence.StandardKey.HelpContents)
         self._action(help_menu, "&Keyboard Shortcuts",
                      lambda: dialogs.show_help(self, "Keyboard shortcuts", self.shortcuts_html()))
+        self._action(help_menu, "&Class Colours", lambda: dialogs.show_help(self, "Class colours", self.legend_html()))
+
+    def legend_html(self) -> str:
+        """What each colour means with "Colour scene by class" on: the classes of the open scene, largest first."""
+        scene = self.model.scene
+        if scene is None:
+            return "Open a scene to see its classes."
+        swatches = "".join(
+            f"<tr><td bgcolor='#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}' width='28'></td>"
+            f"<td>{name.replace('_', ' ')}</td></tr>" for name, (r, g, b) in class_legend(scene.mesh.face_class))
+        return f"<p>With <i>Colour scene by class</i> on, and for the contact dots:</p><table>{swatches}</table>"
 
     def shortcuts_html(self) -> str:
         """Every menu command with a shortcut, as a table (read from the menus, so it cannot drift)."""

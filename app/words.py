@@ -34,7 +34,7 @@ CURVES = ("Weight of each frame of the selected actor's clip: how much it counts
           "Click a frame to pin it, drag a weight, shift-drag a range and press Delete to zero it.")
 
 VIEW_OPTIONS = {
-    "colour_by_class": "Colour the furniture by its kind (seat, bed, table...): see Help > Class Colours.",
+    "colour_by_class": "Colour the furniture by its kind (chair, sofa, bed, table...): Help > Class Colours.",
     "show_contacts": "Dots where the body is expected to touch something, coloured by the furniture it expects.",
     "show_candidates": "Discs with arrows at the candidate placements; the chosen one orange.",
     "cutaway_walls": "Hide walls between the camera and the body, so it is never behind one.",

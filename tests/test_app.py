@@ -740,6 +740,16 @@ def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monke
     assert len(asked) == 2 and len(model.session.actors) == 2 and model.session.actors[0].used[7] >= 1
 
 
+def test_furniture_classes_have_colours_told_apart_at_a_glance():
+    from app.geometry import PALETTE
+    from paak.classes import CLASS_INDEX
+
+    names = ["chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet", "shelving"]
+    colours = PALETTE[[CLASS_INDEX[n] for n in names]]
+    gaps = np.linalg.norm(colours[:, None] - colours[None], axis=-1)[np.triu_indices(len(names), 1)]
+    assert gaps.min() > 0.25  # RGB in [0, 1]: no two of them alike (chairs, sofas and beds were all magenta)
+
+
 def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, monkeypatch):
     from PySide6.QtWidgets import QAbstractButton, QAbstractSpinBox, QComboBox, QListWidget
 
@@ -757,7 +767,8 @@ def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, m
     help_menu = next(a.menu() for a in window.menuBar().actions() if a.text() == "&Help")
     for action in help_menu.actions():
         action.trigger()
-    assert [title for title, _ in shown] == ["PAAK Studio", "Keyboard shortcuts"]
+    assert [title for title, _ in shown] == ["PAAK Studio", "Keyboard shortcuts", "Class colours"]
+    assert all(name in shown[2][1] for name in ("chair", "sofa", "bed", "table"))  # the demo room's furniture
     assert "Export GLB" in shown[0][1]
     assert all(keys in shown[1][1] for keys in ("Ctrl+Return", "Space", "Ctrl+Z", "Place All"))
 

@@ -22,14 +22,13 @@ from PySide6.QtWidgets import (
 from app import words
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
+from paak.metrics import doubts
 from paak.placement import Progress
 from paak.session import Actor
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
                  "foot_floor": "Foot-floor", "pass_through": "Pass-through"}
-PASS_THROUGH_WARNING = ("<b style='color:#c0392b'>⚠ Body passes through furniture in {share:.0%} of the "
-                        "frames</b> (a bone crosses a surface). Pick another candidate, pin the frames that "
-                        "matter, or Run again.")
+DOUBT_ADVICE = "Pick another candidate, pin the frames that matter, or Run again."
 
 
 def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
@@ -192,8 +191,10 @@ class PlacementPanel(QWidget):
         if model.metrics is not None:
             values = model.metrics.as_dict()
             lines = [f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()]
-            if model.metrics.pass_through > 0:
-                lines.append(PASS_THROUGH_WARNING.format(share=model.metrics.pass_through))
+            found = doubts(model.metrics)
+            lines += [f"<b style='color:#c0392b'>⚠ {doubt[0].upper()}{doubt[1:]}</b>" for doubt in found]
+            if found:
+                lines.append(DOUBT_ADVICE)
             self.metrics.setText("<br>".join(lines))
         else:
             self.metrics.setText("Measuring..." if model.candidates else "No placement yet")

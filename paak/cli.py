@@ -224,6 +224,7 @@ class _TerminalProgress:
 
 
 def _place(args: argparse.Namespace) -> int:
+    from paak.metrics import doubts
     from paak.pipeline import placed_vertices, placement_record, prepare_clip, run_placement, weigh
     from paak.placement import SearchSettings
 
@@ -266,9 +267,11 @@ def _place(args: argparse.Namespace) -> int:
     print(f"metrics: non-collision {metrics.non_collision:.3f}  contact {metrics.contact:.3f}  "
           f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
           f"pass-through {metrics.pass_through:.3f}  ({timings['total']:.2f} s)")
-    if metrics.pass_through > 0:
-        sys.stderr.write(f"paak: warning: a bone passes through a scene surface in {metrics.pass_through:.0%} of "
-                         "the frames; try --seed, or --keyframes to pin the frames that matter\n")
+    found = doubts(metrics)
+    for doubt in found:
+        sys.stderr.write(f"paak: warning: {doubt}\n")
+    if found:
+        sys.stderr.write("paak: try --seed, or --keyframes to pin the frames that matter\n")
     return 0
 
 

@@ -33,6 +33,29 @@ class Metrics:
         return asdict(self)
 
 
+# Below these a placement is doubtful enough to say so (every case the validation set accepts reads above them).
+DOUBTFUL_NON_COLLISION = 0.98
+DOUBTFUL_FOOT_FLOOR = 0.8
+DOUBTFUL_SEMANTIC = 0.6
+DOUBTFUL_CONTACT = 0.5
+
+
+def doubts(metrics: Metrics) -> list[str]:
+    """What a designer should look at in a placement, in plain words (empty when nothing is doubtful)."""
+    found = []
+    if metrics.pass_through > 0:
+        found.append(f"a limb passes through furniture in {metrics.pass_through:.0%} of the frames")
+    if metrics.non_collision < DOUBTFUL_NON_COLLISION:
+        found.append(f"{1 - metrics.non_collision:.1%} of the body is inside furniture or walls on average")
+    if metrics.foot_floor < DOUBTFUL_FOOT_FLOOR:
+        found.append(f"the feet are off the floor (or in it) in {1 - metrics.foot_floor:.0%} of the standing frames")
+    if metrics.semantic_match < DOUBTFUL_SEMANTIC:
+        found.append(f"only {metrics.semantic_match:.0%} of the contacts are on the right kind of furniture")
+    if metrics.contact < DOUBTFUL_CONTACT:
+        found.append(f"the body touches nothing in {1 - metrics.contact:.0%} of the frames it should")
+    return found
+
+
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
     """All metrics for the body placed by ``transform`` (clip -> world)."""
     placed = transform_points(body.vertices, transform).astype(np.float32)  # [T, N, 3]

@@ -287,10 +287,14 @@ def test_metrics_panel_shows_pass_through_and_warns(window):
     model.metricsChanged.emit()
     text = window.panel.metrics.text()
     assert "Pass-through: 0.250" in text and "passes through furniture in 25% of the frames" in text
-    model.actor.metrics = dataclasses.replace(model.metrics, pass_through=0.0)
+    assert "inside furniture" in text  # non-collision 0.97 is doubtful too
+    model.actor.metrics = dataclasses.replace(model.metrics, pass_through=0.0, non_collision=0.999)
     model.metricsChanged.emit()
-    assert "Pass-through: 0.000" in window.panel.metrics.text()
-    assert "passes through" not in window.panel.metrics.text()
+    assert "Pass-through: 0.000" in window.panel.metrics.text() and "⚠" not in window.panel.metrics.text()
+    model.actor.metrics = dataclasses.replace(model.metrics, foot_floor=0.5, semantic_match=0.3)
+    model.metricsChanged.emit()
+    text = window.panel.metrics.text()
+    assert "feet are off the floor" in text and "right kind of furniture" in text and "Run again" in text
 
 
 def test_a_result_for_replaced_inputs_is_dropped(qtbot, window):

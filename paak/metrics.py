@@ -33,7 +33,8 @@ class Metrics:
         return asdict(self)
 
 
-# Below these a placement is doubtful enough to say so (every case the validation set accepts reads above them).
+# Below these a placement is doubtful enough to say so: the demo clips' placements, the CMU walk's and the
+# non-collision of every case the validation set accepts (0.987 and up, docs/placement.md) read above them.
 DOUBTFUL_NON_COLLISION = 0.98
 DOUBTFUL_FOOT_FLOOR = 0.8
 DOUBTFUL_SEMANTIC = 0.6

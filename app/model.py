@@ -32,8 +32,10 @@ from paak.pipeline import PlacementOutcome, PreparedClip, prepare_clip, weigh
 from paak.placement import Candidate, Progress, obstacle
 from paak.scene import Scene, load_scene
 from paak.session import Actor, Config, Session, read_project, write_project
+from paak.transforms import transform_points
 
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
+NUDGE_COMMAND = DRAG_COMMAND + 1  # nudges given one gesture number merge into one undo step
 INTER_ACTOR_DELAY_MS = 200  # a burst of edits (start-frame spin box steps) is measured once, after it
 
 
@@ -107,6 +109,30 @@ class SetActorField(QUndoCommand):
 
     def undo(self) -> None:
         self.model._set_field(self.actor, self.name, self.before)
+
+
+class SetCandidate(QUndoCommand):
+    """The chosen placement of an actor moved by hand (a nudge); nudges of one gesture merge."""
+
+    def __init__(self, model: StudioModel, actor: Actor, before: Candidate, after: Candidate,
+                 gesture: int | None) -> None:
+        super().__init__(f"Move {actor.name}")
+        self.model, self.actor, self.before, self.after, self.gesture = model, actor, before, after, gesture
+
+    def id(self) -> int:
+        return NUDGE_COMMAND if self.gesture is not None else -1
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if not isinstance(other, SetCandidate) or other.actor is not self.actor or other.gesture != self.gesture:
+            return False
+        self.after = other.after
+        return True
+
+    def redo(self) -> None:
+        self.model._set_candidate(self.actor, self.after)
+
+    def undo(self) -> None:
+        self.model._set_candidate(self.actor, self.before)
 
 
 class StudioModel(QObject):
@@ -572,9 +598,10 @@ class StudioModel(QObject):
         self.queue, self.batch_size, self.last_placed = order[1:], len(order), []
         return self._place(order[0])
 
-    def _place(self, actor: Actor) -> Task:
+    def _place(self, actor: Actor, refine_from: tuple[tuple[float, float, float], float] | None = None) -> Task:
         scene, prepared, start_frame = self.scene, actor.prepared, actor.start_frame
-        weights, settings = with_overrides(actor.weights, actor.weights_in_use()), actor.config.search_settings()
+        weights = with_overrides(actor.weights, actor.weights_in_use())
+        settings = dataclasses.replace(actor.config.search_settings(), refine_from=refine_from)
         # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
         others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
@@ -589,6 +616,10 @@ class StudioModel(QObject):
 
         def placed(outcome: PlacementOutcome) -> None:
             if self.scene is scene and actor in self.session.actors and actor.prepared is prepared:
+                if refine_from is not None and actor.placed:  # the refined placement first, in the moved one's stead
+                    others = [c for i, c in enumerate(actor.candidates) if i != actor.chosen]
+                    outcome = dataclasses.replace(outcome, result=dataclasses.replace(
+                        outcome.result, candidates=[outcome.result.best, *others]))
                 self._placed(actor, outcome)
             else:  # finished just as another scene or clip came in, or the actor went: it belongs to the old ones
                 self._placement_over(False)
@@ -633,6 +664,44 @@ class StudioModel(QObject):
         self.placementEnded.emit(succeeded)
         self._send_to_placer()
         self._inter_timer.start()
+
+    def nudge(self, dx: float = 0.0, dy: float = 0.0, turn_deg: float = 0.0, gesture: int | None = None) -> bool:
+        """Move the selected actor's chosen placement by hand (metres along world x and y, degrees about its
+        pelvis), undoably, keeping its height above the floor where the floor under it changes; its metrics are
+        measured again. Its energy is unknown until "Refine from here"."""
+        actor = self.actor
+        if actor is None or not actor.placed or self.placing or self.scene is None:
+            return False
+        before = actor.candidates[actor.chosen]
+        pelvis = transform_points(actor.ready.body.joints[:, 0].mean(axis=0), before.transform)
+        turn = np.radians(turn_deg)
+        c, s = np.cos(turn), np.sin(turn)
+        rotated = before.translation[:2] - pelvis[:2]
+        translation = np.array([pelvis[0] + c * rotated[0] - s * rotated[1] + dx,
+                                pelvis[1] + s * rotated[0] + c * rotated[1] + dy, before.translation[2]])
+        floors = self.scene.floor_height_at(np.array([pelvis[:2], pelvis[:2] + [dx, dy]]))
+        if np.isfinite(floors).all():
+            translation[2] += floors[1] - floors[0]  # onto a step or a raised floor, as the floor goes
+        after = Candidate(translation, (before.yaw + turn) % (2 * np.pi), float("nan"))
+        self.undo_stack.push(SetCandidate(self, actor, before, after, gesture))
+        return True
+
+    def _set_candidate(self, actor: Actor, candidate: Candidate) -> None:
+        actor.candidates = [candidate if i == actor.chosen else c for i, c in enumerate(actor.candidates)]
+        self.placementChanged.emit(actor)
+        self._set_modified(True)
+        self._measure(actor)
+        self._inter_timer.start()
+
+    def refine_from_here(self) -> Task | None:
+        """Refine the selected actor's chosen placement where it stands (after a nudge), no search: the refined
+        placement replaces the chosen candidate."""
+        actor = self.actor
+        if actor is None or not actor.placed or self.placing:
+            return None
+        chosen = actor.candidates[actor.chosen]
+        self.queue, self.batch_size, self.last_placed = [], 1, []
+        return self._place(actor, refine_from=(tuple(float(v) for v in chosen.translation), chosen.yaw))
 
     def choose(self, index: int) -> None:
         """Preview and pick one of the selected actor's candidates; its metrics are measured in a worker."""

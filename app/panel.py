@@ -3,6 +3,7 @@ candidates, metrics."""
 
 from __future__ import annotations
 
+import numpy as np
 from PySide6.QtWidgets import (
     QComboBox,
     QDoubleSpinBox,
@@ -181,8 +182,8 @@ class PlacementPanel(QWidget):
         self.candidates.clear()
         for index, candidate in enumerate(model.candidates):
             x, y, _ = candidate.translation
-            self.candidates.addItem(f"{index + 1}. E {candidate.energy:.0f}  at ({x:.2f}, {y:.2f})  "
-                                    f"{candidate.yaw_deg:.0f}°")
+            energy = f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
+            self.candidates.addItem(f"{index + 1}. {energy}  at ({x:.2f}, {y:.2f})  {candidate.yaw_deg % 360:.0f}°")
         self.candidates.setCurrentRow(model.chosen)
         self.candidates.blockSignals(False)
 

@@ -35,6 +35,7 @@ from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 from paak.session import SUFFIX, Config
 
 MAX_RECENT = 8
+NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degrees
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
 
@@ -162,6 +163,15 @@ class MainWindow(QMainWindow):
         self._action(placement, "&Run (Selected Actor)", self.model.run_placement, "Ctrl+Return")
         self._action(placement, "Place &All", self.model.place_all, "Ctrl+Shift+Return")
         self._action(placement, "&Cancel", self.model.cancel_placement, "Escape")
+        placement.addSeparator()
+        for text, keys, move in (("Move &Left (-x)", "Alt+Left", (-NUDGE_M, 0, 0)),
+                                 ("Move &Right (+x)", "Alt+Right", (NUDGE_M, 0, 0)),
+                                 ("Move &Back (+y)", "Alt+Up", (0, NUDGE_M, 0)),
+                                 ("Move &Front (-y)", "Alt+Down", (0, -NUDGE_M, 0)),
+                                 ("&Turn Left", "Alt+[", (0, 0, NUDGE_DEG)),
+                                 ("T&urn Right", "Alt+]", (0, 0, -NUDGE_DEG))):
+            self._action(placement, text, lambda move=move: self.model.nudge(*move), keys)
+        self._action(placement, "Re&fine from Here", self.model.refine_from_here, "Alt+R")
 
         help_menu = bar.addMenu("&Help")
         self._action(help_menu, "&Quick Guide", lambda: dialogs.show_help(self, "PAAK Studio", words.GUIDE),

@@ -13,7 +13,8 @@ SETTINGS = {
     "run": "Place the selected actor, clear of the other placed actors (Ctrl+Return).",
     "cancel": "Stop the search (Escape); the last placement stays.",
     "candidates": "The fine-tuned placements, best (lowest energy) first. Click one to show it. Energy: how badly "
-                  "the body fits there (missed contacts, wrong furniture, collisions); lower is better.",
+                  "the body fits there (missed contacts, wrong furniture, collisions); lower is better. Move the "
+                  "chosen one by hand with Alt+arrows and Alt+[ / Alt+], then Placement > Refine from Here (Alt+R).",
 }
 
 METRICS = {

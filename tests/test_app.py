@@ -271,6 +271,27 @@ def test_placement_process_reports_a_failure_and_serves_the_next_run(window):
     assert np.allclose(outcome.result.best.transform[3], [0, 0, 0, 1])
 
 
+def test_nudge_moves_the_placed_body_undoably_and_refine_from_here_settles_it(qtbot, placed_window):
+    model, panel = placed_window.model, placed_window.panel
+    seated = model.actor.candidates[0]
+    with qtbot.waitSignal(model.metricsChanged, timeout=60_000, check_params_cb=lambda: model.metrics is not None):
+        assert model.nudge(dx=0.1)  # Alt+Right twice
+    moved = model.actor.candidates[model.actor.chosen]
+    assert np.allclose(moved.translation[:2] - seated.translation[:2], [0.1, 0.0], atol=1e-9)
+    assert not np.isfinite(moved.energy) and "moved by hand" in panel.candidates.item(model.actor.chosen).text()
+    assert model.nudge(turn_deg=5.0) and model.undo_stack.undoText() == "Move sit_down"
+    model.undo_stack.undo()
+    model.undo_stack.undo()
+    assert model.actor.candidates[0] is seated  # back where the search put it
+    model.undo_stack.redo()
+    ended = _place(qtbot, model, model.refine_from_here)
+    refined = model.actor.candidates[0]
+    assert ended == [True] and model.actor.chosen == 0 and np.isfinite(refined.energy)
+    # Slid back towards the seat, though only 10 quick iterations: the 10 cm push undone along x.
+    assert abs(refined.translation[0] - seated.translation[0]) < 0.05
+    assert np.linalg.norm(refined.translation[:2] - seated.translation[:2]) < 0.1
+
+
 def test_choosing_a_candidate_updates_metrics(qtbot, placed_window):
     model = placed_window.model
     placed_window.panel.candidates.setCurrentRow(1)

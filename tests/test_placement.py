@@ -106,6 +106,19 @@ def test_same_seed_same_result_and_seed_changes_the_grid(scene):
     assert len(first.candidates) == 10
 
 
+def test_refine_from_here_slides_a_hand_moved_body_back_onto_the_seat(scene):
+    """The app's nudge and "Refine from here": 12 cm and 10 deg off the searched seat, only refined, no search."""
+    prepared = clip("sit_down")
+    weights = weigh(prepared, "active").used
+    best = place(scene, prepared.body, prepared.interactions, weights).best
+    moved = (tuple(best.translation + [0.12, -0.05, 0.0]), best.yaw + np.radians(10))
+    refined = place(scene, prepared.body, prepared.interactions, weights, SearchSettings(refine_from=moved))
+    assert len(refined.candidates) == 1 and refined.timings_s["search"] == 0.0
+    assert np.linalg.norm(refined.best.translation[:2] - best.translation[:2]) < 0.05
+    assert abs((np.degrees(refined.best.yaw - best.yaw) + 180) % 360 - 180) < 5
+    assert refined.best.energy < best.energy * 1.5
+
+
 def test_the_result_does_not_depend_on_the_thread_count(scene, monkeypatch):
     """The search runs on the free cores (paak.threads): one thread or two must give the same placement."""
     import torch

@@ -64,6 +64,9 @@ class SearchSettings:
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
     seed: int = 0  # shifts the grid's phase and seeds torch: the same seed gives the same result
+    # (translation [3] metres, yaw radians): refine this placement only, no search ("Refine from here" after a
+    # designer moved the body by hand)
+    refine_from: tuple[tuple[float, float, float], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -255,6 +258,12 @@ def search(
     if not np.isfinite(scene.floor_height).any():
         raise InputError(scene.mesh.source or None, "the scene has no walkable floor to place a clip on (no "
                          "up-facing surface of class floor or stairs with free space above it)")
+    if settings.refine_from is not None:
+        translation, yaw = settings.refine_from
+        refined = refine(field_, terms, [(np.asarray(translation, np.float64), float(yaw))], settings, report,
+                         cancelled, 1)
+        return SearchResult(best=refined[0], candidates=refined,
+                            timings_s={"search": 0.0, "refine": time.perf_counter() - started})
     heights = floor_under_furniture(scene.floor_height, scene.cell)
     positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws

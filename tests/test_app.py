@@ -138,7 +138,9 @@ def _frame(qtbot, window) -> np.ndarray:
     serial = window.view.request()
     qtbot.waitUntil(lambda: window.view.shown_serial >= serial, timeout=60_000)
     image = window.view.image.convertToFormat(window.view.image.Format.Format_RGB888)
-    return np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine())
+    # Copied: the array would otherwise point into the converted QImage, freed when this returns (and its
+    # memory reused by the next conversion, so two frames read alike).
+    return np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine()).copy()
 
 
 def _place(qtbot, model, start) -> list:

@@ -571,9 +571,9 @@ class StudioModel(QObject):
 
     # --- placement -------------------------------------------------------------------------------
 
-    def run_placement(self) -> Task | None:
-        """Place the selected actor against the other placed actors, in a worker; live seeds arrive through
-        ``liveChanged``."""
+    def run_placement(self, region: tuple[float, float, float, float] | None = None) -> Task | None:
+        """Place the selected actor against the other placed actors, in a worker (only starting in ``region``,
+        x and y bounds, when given); live seeds arrive through ``liveChanged``."""
         actor = self.actor
         if self.scene is None or actor is None or actor.prepared is None or actor.weights is None:
             self.error.emit("Cannot place", "open a scene and a clip first")
@@ -581,7 +581,14 @@ class StudioModel(QObject):
         if self.placing:
             return self._placement
         self.queue, self.batch_size, self.last_placed = [], 1, []
-        return self._place(actor)
+        return self._place(actor, region=region)
+
+    def place_on(self, index: int) -> Task | None:
+        """Place the selected actor on one object of the scene and around it ("Place On")."""
+        if self.scene is None:
+            self.error.emit("Cannot place", "open a scene and a clip first")
+            return None
+        return self.run_placement(self.scene.mesh.object_region(index))
 
     def place_all(self) -> Task | None:
         """Place every unlocked actor in turn, most constrained first (``Session.placement_order``), each against
@@ -598,10 +605,11 @@ class StudioModel(QObject):
         self.queue, self.batch_size, self.last_placed = order[1:], len(order), []
         return self._place(order[0])
 
-    def _place(self, actor: Actor, refine_from: tuple[tuple[float, float, float], float] | None = None) -> Task:
+    def _place(self, actor: Actor, refine_from: tuple[tuple[float, float, float], float] | None = None,
+               region: tuple[float, float, float, float] | None = None) -> Task:
         scene, prepared, start_frame = self.scene, actor.prepared, actor.start_frame
         weights = with_overrides(actor.weights, actor.weights_in_use())
-        settings = dataclasses.replace(actor.config.search_settings(), refine_from=refine_from)
+        settings = dataclasses.replace(actor.config.search_settings(), refine_from=refine_from, region=region)
         # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
         others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]

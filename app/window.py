@@ -30,11 +30,15 @@ from app.panel import PlacementPanel
 from app.timeline import Timeline
 from app.viewer import ViewWidget
 from app.workers import TaskKind
+from paak.classes import CLASS_NAMES
 from paak.io.formats import is_clip, is_scene, suffix_list
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 from paak.session import SUFFIX, Config
 
 MAX_RECENT = 8
+# The furniture Placement > Place On offers: what bodies sit, lie, lean or reach on.
+AIMABLE = {"chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet", "shelving", "chest_of_drawers",
+           "toilet", "bathtub", "sink"}
 NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degrees
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
@@ -172,6 +176,10 @@ class MainWindow(QMainWindow):
                                  ("T&urn Right", "Alt+]", (0, 0, -NUDGE_DEG))):
             self._action(placement, text, lambda move=move: self.model.nudge(*move), keys)
         self._action(placement, "Re&fine from Here", self.model.refine_from_here, "Alt+R")
+        self.place_on_menu = placement.addMenu("Place &On")
+        self.place_on_menu.setToolTipsVisible(True)
+        self.model.sceneChanged.connect(self._fill_place_on)
+        self._fill_place_on()
 
         help_menu = bar.addMenu("&Help")
         self._action(help_menu, "&Quick Guide", lambda: dialogs.show_help(self, "PAAK Studio", words.GUIDE),
@@ -189,6 +197,18 @@ class MainWindow(QMainWindow):
             f"<tr><td bgcolor='#{round(255 * r):02x}{round(255 * g):02x}{round(255 * b):02x}' width='28'></td>"
             f"<td>{name.replace('_', ' ')}</td></tr>" for name, (r, g, b) in class_legend(scene.mesh.face_class))
         return f"<p>With <i>Colour scene by class</i> on, and for the contact dots:</p><table>{swatches}</table>"
+
+    def _fill_place_on(self) -> None:
+        """One entry per piece of furniture a body can use in the open scene: Run restricted to it and around."""
+        self.place_on_menu.clear()
+        scene = self.model.scene
+        if scene is None:
+            return
+        for index, (name, kind) in enumerate(zip(scene.mesh.object_names, scene.mesh.object_classes, strict=True)):
+            if CLASS_NAMES[kind] in AIMABLE:
+                action = self.place_on_menu.addAction(f"{name} ({CLASS_NAMES[kind].replace('_', ' ')})")
+                action.setToolTip("Place the selected actor on this and around it, the rest of the room left out")
+                action.triggered.connect(lambda checked=False, index=index: self.model.place_on(index))
 
     def shortcuts_html(self) -> str:
         """Every menu command with a shortcut, as a table (read from the menus, so it cannot drift)."""

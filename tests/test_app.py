@@ -294,6 +294,17 @@ def test_nudge_moves_the_placed_body_undoably_and_refine_from_here_settles_it(qt
     assert np.linalg.norm(refined.translation[:2] - seated.translation[:2]) < 0.1
 
 
+def test_place_on_a_picked_sofa_keeps_the_body_there(qtbot, window):
+    model = window.model
+    entries = {action.text(): action for action in window.place_on_menu.actions()}
+    assert "sofa (sofa)" in entries and "armchair (chair)" in entries and not any("wall" in t for t in entries)
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS):
+        entries["sofa (sofa)"].trigger()
+    x_min, y_min, x_max, y_max = model.scene.mesh.object_region(model.scene.mesh.object_names.index("sofa"))
+    pelvis = transform_points(model.prepared.body.joints[-1, 0], model.actor.transform)  # seated, last frame
+    assert x_min <= pelvis[0] <= x_max and y_min <= pelvis[1] <= y_max
+
+
 def test_choosing_a_candidate_updates_metrics(qtbot, placed_window):
     model = placed_window.model
     placed_window.panel.candidates.setCurrentRow(1)

@@ -7,6 +7,7 @@ import pytest
 
 from paak.body.parts import PART_NAMES
 from paak.classes import CLASS_INDEX
+from paak.errors import InputError
 from paak.interaction import LIE_DISTRIBUTION, POSTURE_INDEX, SEAT_DISTRIBUTION
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
 from paak.placement import Cancelled, SearchSettings, place
@@ -104,6 +105,20 @@ def test_same_seed_same_result_and_seed_changes_the_grid(scene):
     np.testing.assert_array_equal(first.best.translation, again.best.translation)
     assert first.best.energy == again.best.energy
     assert len(first.candidates) == 10
+
+
+def test_place_on_the_sofa_keeps_the_search_there(scene):
+    """The app's "Place on": the demo sit-down, which the open search puts in the armchair, on the sofa."""
+    prepared = clip("sit_down")
+    sofa = scene.mesh.object_names.index("sofa")
+    settings = SearchSettings(region=scene.mesh.object_region(sofa))
+    outcome = run_placement(scene, prepared, weigh(prepared, "active"), settings)
+    seat = _contact_points(prepared, outcome.transform, "sitting", ["pelvis"])
+    assert (scene.class_at(seat) == CLASS_INDEX["sofa"]).mean() > 0.9
+    assert outcome.metrics.pass_through == 0 and outcome.metrics.non_collision >= 0.95
+    with pytest.raises(InputError, match="chosen area"):
+        place(scene, prepared.body, prepared.interactions, weigh(prepared, "active").used,
+              SearchSettings(region=(50.0, 50.0, 51.0, 51.0)))
 
 
 def test_refine_from_here_slides_a_hand_moved_body_back_onto_the_seat(scene):

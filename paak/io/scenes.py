@@ -64,6 +64,13 @@ class SceneMesh:
         """The triangles [k, 3] of one object."""
         return self.faces[self.face_object == index]
 
+    def object_region(self, index: int, margin: float = 0.5) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of one object grown by ``margin`` metres: where to try placing a clip on
+        it and around it (``SearchSettings.region``)."""
+        corners = self.vertices[self.object_faces(index).reshape(-1)][:, :2]
+        (x_min, y_min), (x_max, y_max) = corners.min(axis=0) - margin, corners.max(axis=0) + margin
+        return float(x_min), float(y_min), float(x_max), float(y_max)
+
     @property
     def bounds(self) -> np.ndarray:
         """Axis-aligned bounds [[min xyz], [max xyz]] of the vertices."""

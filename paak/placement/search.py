@@ -67,6 +67,9 @@ class SearchSettings:
     # (translation [3] metres, yaw radians): refine this placement only, no search ("Refine from here" after a
     # designer moved the body by hand)
     refine_from: tuple[tuple[float, float, float], float] | None = None
+    # (x_min, y_min, x_max, y_max) metres: only candidates whose anchor (the weighted pelvis) starts in this box
+    # ("Place on" a piece of furniture and its surroundings); the refinement may slide a little past it
+    region: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -279,6 +282,13 @@ def search(
     first_translations = np.concatenate([grid_translations, object_translations])
     first_yaws = np.concatenate([grid_yaws, object_yaws])
     anchored = np.arange(len(first_yaws)) >= len(grid_yaws)
+    if settings.region is not None:
+        x_min, y_min, x_max, y_max = settings.region
+        xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
+        inside = (xy[:, 0] >= x_min) & (xy[:, 0] <= x_max) & (xy[:, 1] >= y_min) & (xy[:, 1] <= y_max)
+        if not inside.any():
+            raise InputError(None, "no place to try in the chosen area: pick a larger piece of furniture or area")
+        first_translations, first_yaws, anchored = first_translations[inside], first_yaws[inside], anchored[inside]
     # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
     # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
     step, turn = settings.grid_step / 2, np.pi / settings.yaws

@@ -571,7 +571,7 @@ class StudioModel(QObject):
 
     # --- placement -------------------------------------------------------------------------------
 
-    def run_placement(self, region: tuple[float, float, float, float] | None = None) -> Task | None:
+    def run_placement(self, *, region: tuple[float, float, float, float] | None = None) -> Task | None:
         """Place the selected actor against the other placed actors, in a worker (only starting in ``region``,
         x and y bounds, when given); live seeds arrive through ``liveChanged``."""
         actor = self.actor
@@ -588,7 +588,7 @@ class StudioModel(QObject):
         if self.scene is None:
             self.error.emit("Cannot place", "open a scene and a clip first")
             return None
-        return self.run_placement(self.scene.mesh.object_region(index))
+        return self.run_placement(region=self.scene.mesh.object_region(index))
 
     def place_all(self) -> Task | None:
         """Place every unlocked actor in turn, most constrained first (``Session.placement_order``), each against

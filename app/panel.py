@@ -102,7 +102,7 @@ class PlacementPanel(QWidget):
         self.lambda_m.valueChanged.connect(lambda value: model.set_config(lambda_m=value))
         self.grid_step.valueChanged.connect(lambda value: model.set_config(grid_step=value))
         self.seeds.valueChanged.connect(lambda value: model.set_config(seeds=value))
-        self.run_button.clicked.connect(model.run_placement)
+        self.run_button.clicked.connect(lambda: model.run_placement())  # not clicked's ``checked`` as an argument
         self.cancel_button.clicked.connect(model.cancel_placement)
         self.candidates.currentRowChanged.connect(model.choose)
         model.configChanged.connect(self._show_config)

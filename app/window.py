@@ -164,7 +164,7 @@ class MainWindow(QMainWindow):
         toolbar.addAction(self._action(view, "&Play / Pause", self.timeline.toggle, "Space"))
 
         placement = bar.addMenu("&Placement")
-        self._action(placement, "&Run (Selected Actor)", self.model.run_placement, "Ctrl+Return")
+        self._action(placement, "&Run (Selected Actor)", lambda: self.model.run_placement(), "Ctrl+Return")
         self._action(placement, "Place &All", self.model.place_all, "Ctrl+Shift+Return")
         self._action(placement, "&Cancel", self.model.cancel_placement, "Escape")
         placement.addSeparator()

@@ -2,11 +2,19 @@
 
 Kept apart from ``paak.scene`` so that Open3D and libigl are imported only when grids are built, not
 when they come from the cache (a saving of about 2 s on every command and at the application's start).
+
+Built coarse to fine on a pyramid of grids (each level's cells twice the size of the next): exact
+queries follow the surfaces, not the volume, so empty space costs little (docs/architecture.md, Scene).
 """
 
 from __future__ import annotations
 
+import os
 import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import TypeVar
 
 import igl
 import numpy as np
@@ -16,12 +24,57 @@ from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.scenes import SceneMesh
 from paak.scene import ReportLoading
 
-CHUNK = 1_000_000  # query points per Open3D call
-EXACT_BAND_CELLS = 4.0  # cells whose coarse distance estimate is below this many cells are computed exactly
-SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its coarse node
-WINDING_PAD_CELLS = 2  # cells around each object's bounding box tested with the winding number
+CHUNK = 250_000  # query points per Open3D or libigl call: bounded temporaries, work for every core
+EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
+COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
+SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
+WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
+
+
+Item = TypeVar("Item")
+Result = TypeVar("Result")
+
+
+def _map(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Result]:
+    """``[function(item) for item in items]`` on a thread per core.
+
+    Open3D's and libigl's queries release the GIL but run on one core each. Many small pieces share the
+    cores that are free, with no thread waiting for another: a core taken by another program slows the
+    work down by its share and no more (torch's spinning threads would stall)."""
+    if len(items) <= 1:
+        return [function(item) for item in items]
+    with ThreadPoolExecutor(max_workers=min(len(items), os.cpu_count() or 1)) as pool:
+        return list(pool.map(function, items))
+
+
+def _chunks(count: int) -> list[slice]:
+    """Consecutive slices of at most CHUNK of range(count)."""
+    return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """One level of the pyramid: node (i, j, k) at origin + cell * (i, j, k)."""
+
+    origin: np.ndarray
+    cell: float
+    shape: tuple[int, int, int]
+
+    def coarser(self) -> _Grid:
+        """The level above: node j there is node 2j here, and it covers this grid."""
+        nx, ny, nz = (n // 2 + 1 for n in self.shape)
+        return _Grid(self.origin, 2 * self.cell, (nx, ny, nz))
+
+    def centres(self, index: np.ndarray) -> np.ndarray:
+        """World positions [N, 3] float32 of nodes given by flat (C-order) indices [N] or by index [3, N]."""
+        if index.ndim == 1:
+            index = np.stack(np.unravel_index(index, self.shape))
+        out = np.empty((index.shape[1], 3), np.float32)
+        for axis in range(3):
+            out[:, axis] = self.origin[axis] + self.cell * index[axis]
+        return out
 
 
 def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[int, int, int],
@@ -29,23 +82,23 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     """(sdf, classes, floor_height) of a mesh on a grid; see docs/architecture.md, section Scene."""
     start = time.perf_counter()
     raycaster = _raycaster(mesh.vertices, mesh.faces)
-    report(0.05, "coarse distances")
-    udf, nearest_face = _unsigned_distance(raycaster, origin, cell, shape, report)
-    classes = mesh.face_class[nearest_face].astype(np.uint8)
-    del nearest_face
-    report(0.7, "inside/outside by winding number")
-    inside = _inside_objects(mesh, raycaster, origin, cell, udf)
-    floor_top = _floor_top(mesh, origin, cell, shape)
+    pyramid = [_Grid(np.asarray(origin, np.float64), cell, shape)]
+    for _ in range(COARSE_LEVELS):
+        pyramid.append(pyramid[-1].coarser())
+    report(0.05, "distances")
+    distances, classes = _unsigned_distances(raycaster, mesh.face_class.astype(np.uint8), pyramid, report)
+    report(0.6, "inside/outside by winding number")
+    inside = _inside_objects(mesh, raycaster, pyramid, distances)
+    sdf = distances[0]
+    del distances
+    np.negative(sdf, out=sdf, where=inside)
+    del inside
     report(0.9, "floor")
-    sdf = np.where(inside, -udf, udf)
-    z = origin[2] + cell * np.arange(shape[2], dtype=np.float32)
-    depth = floor_top[:, :, None] - z[None, None, :]  # NaN where there is no floor: comparisons are False
-    below = depth > 0
-    sdf[below] = -np.maximum(udf[below], depth[below])
-    del udf, depth, below
+    floor_top = _floor_top(mesh, origin, cell, shape)
+    _below_floor(sdf, floor_top, origin, cell)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
-    return sdf.astype(np.float32), classes, floor
+    return sdf, classes, floor
 
 
 def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
@@ -55,118 +108,154 @@ def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.Raycas
     return raycaster
 
 
-def _cell_centres(origin: np.ndarray, cell: float, index: tuple[np.ndarray, ...]) -> np.ndarray:
-    """World positions [N, 3] float32 of cells given by index arrays."""
-    return (origin + cell * np.stack(index, axis=1)).astype(np.float32)
+def _closest(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid,
+             flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact distance [N] float32 and nearest triangle [N] of the grid nodes with flat indices [N]."""
+
+    def query(part: slice) -> tuple[np.ndarray, np.ndarray]:
+        points = grid.centres(flat[part])
+        result = raycaster.compute_closest_points(o3d.core.Tensor(points))
+        return np.linalg.norm(result["points"].numpy() - points, axis=1), result["primitive_ids"].numpy()
+
+    results = _map(query, _chunks(len(flat)))
+    if not results:
+        return np.zeros(0, np.float32), np.zeros(0, np.int64)
+    return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results]).astype(np.int64)
 
 
-def _closest(raycaster: o3d.t.geometry.RaycastingScene, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact distance [N] and nearest triangle [N] for points [N, 3], in chunks."""
-    dist = np.empty(len(points), np.float32)
-    face = np.empty(len(points), np.int32)
-    for s in range(0, len(points), CHUNK):
-        chunk = points[s:s + CHUNK]
-        result = raycaster.compute_closest_points(o3d.core.Tensor(chunk))
-        dist[s:s + CHUNK] = np.linalg.norm(result["points"].numpy() - chunk, axis=1)
-        face[s:s + CHUNK] = result["primitive_ids"].numpy()
-    return dist, face
+def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: np.ndarray, pyramid: list[_Grid],
+                        report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
+    """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
-
-def _unsigned_distance(raycaster: o3d.t.geometry.RaycastingScene, origin: np.ndarray, cell: float,
-                       shape: tuple[int, int, int], report: ReportLoading) -> tuple[np.ndarray, np.ndarray]:
-    """Distance to the nearest triangle and its index on every cell.
-
-    Exact (Open3D) on a grid twice as coarse, upsampled trilinearly; then exact again on the fine cells
-    whose estimate is within EXACT_BAND_CELLS cells of a surface. The distance is 1-Lipschitz, so the
-    estimate is off by at most sqrt(3) cells and every cell that matters for contact is exact.
+    Exact (Open3D) on the coarsest level; each finer level is the coarser one upsampled trilinearly, then
+    exact again on the cells whose estimate is below that level's band. The distance is 1-Lipschitz, so
+    an estimate is off by at most sqrt(3) of the finer level's cells where the eight coarse nodes around
+    it are exact: each band widens the finer one's by that much, and every fine cell within
+    EXACT_BAND_CELLS of a surface is exact. Farther cells are interpolations (only their sign and rough
+    size matter) and the exact queries grow with the surface area, not with the volume.
     """
-    coarse_shape = tuple(n // 2 + 1 for n in shape)
-    index = np.indices(coarse_shape).reshape(3, -1)
-    dist, face = _closest(raycaster, _cell_centres(origin, 2 * cell, tuple(index)))
-    dist = dist.reshape(coarse_shape)
-    face = face.reshape(coarse_shape)
-    udf = _upsample2(dist, shape)
-    nearest = face.repeat(2, 0).repeat(2, 1).repeat(2, 2)[: shape[0], : shape[1], : shape[2]]
-    report(0.3, "exact distances near surfaces")
-    band = np.nonzero(udf < (EXACT_BAND_CELLS + np.sqrt(3.0)) * cell)
-    exact, exact_face = _closest(raycaster, _cell_centres(origin, cell, band))
-    udf[band] = exact
-    nearest[band] = exact_face
-    return udf, nearest
+    coarsest = pyramid[-1]
+    dist, face = _closest(raycaster, coarsest, np.arange(np.prod(coarsest.shape)))
+    distances = [dist.reshape(coarsest.shape)]
+    classes = face_class[face].reshape(coarsest.shape)
+    band = EXACT_BAND_CELLS * pyramid[0].cell
+    bands = [band]
+    for grid in pyramid[:-1]:
+        band += np.sqrt(3.0) * grid.cell
+        bands.append(band)
+    for level in reversed(range(len(pyramid) - 1)):
+        grid = pyramid[level]
+        report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
+        nx, ny, nz = grid.shape
+        udf = _upsample2(distances[-1], grid.shape)
+        classes = classes.repeat(2, 0).repeat(2, 1).repeat(2, 2)[:nx, :ny, :nz].copy()
+        near = np.flatnonzero(udf < bands[level + 1])
+        exact, exact_face = _closest(raycaster, grid, near)
+        udf.reshape(-1)[near] = exact
+        classes.reshape(-1)[near] = face_class[exact_face]
+        distances.append(udf)
+    return distances[::-1], classes
 
 
 def _upsample2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
     """Trilinear upsampling by 2 where fine index 2j is coarse node j, cropped to shape.
 
     Not a lookup at arbitrary points (``paak.trilinear``): at half-cell points trilinear interpolation
-    separates into one averaging pass per axis, four times faster than ``scipy.ndimage.zoom(order=1)``
-    (0.25 against 1.0 s on the demo's 19 M cells), which it equals to 6e-8."""
+    separates into one averaging pass per axis over slices, ten times faster than
+    ``scipy.ndimage.zoom(order=1)``, which it equals to 6e-8."""
     out = coarse
     for axis, n in enumerate(shape):
-        m = out.shape[axis]
-        fine_shape = list(out.shape)
-        fine_shape[axis] = 2 * m - 1
-        fine = np.empty(fine_shape, np.float32)
-        take = [slice(None)] * 3
-        take[axis] = slice(0, None, 2)
-        fine[tuple(take)] = out
-        take[axis] = slice(1, None, 2)
-        fine[tuple(take)] = 0.5 * (np.take(out, range(m - 1), axis) + np.take(out, range(1, m), axis))
-        out = np.take(fine, range(n), axis) if fine.shape[axis] != n else fine
-    return np.ascontiguousarray(out)
+
+        def along(part: slice, axis: int = axis) -> tuple[slice, ...]:
+            return tuple(part if a == axis else slice(None) for a in range(3))
+
+        fine = np.empty(out.shape[:axis] + (n,) + out.shape[axis + 1:], np.float32)
+        fine[along(slice(0, n, 2))] = out[along(slice(0, (n + 1) // 2))]
+        odd = fine[along(slice(1, n, 2))]
+        np.add(out[along(slice(0, n // 2))], out[along(slice(1, n // 2 + 1))], out=odd)
+        odd *= 0.5
+        out = fine
+    return out
 
 
-def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, origin: np.ndarray,
-                    cell: float, udf: np.ndarray) -> np.ndarray:
-    """Cells inside any object: |generalized winding number| > 0.5 of that object's own triangles.
+def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, pyramid: list[_Grid],
+                    distances: list[np.ndarray]) -> np.ndarray:
+    """Fine cells inside any object: |generalized winding number| > 0.5 of that object's own triangles.
 
-    The winding number is evaluated on the grid twice as coarse; a fine cell takes the sign of the coarse
-    node at index (i // 2, j // 2, k // 2) unless a triangle lies between them (only possible within
-    sqrt(3) cells of a surface, tested by a ray), in which case it gets its own winding number.
+    The winding number is evaluated on every node of the coarsest level. A node of a finer level lies
+    among up to eight nodes of the level above (one per odd index: the node before or after it); it takes
+    the sign of the first of them with no triangle in between (tested by a ray, and only needed within
+    sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
+    gets its own winding number.
     """
-    shape = udf.shape
-    coarse_shape = tuple(n // 2 + 1 for n in shape)
-    inside = _winding_inside(mesh, origin, 2 * cell, np.ones(coarse_shape, bool))
-    inside = inside.repeat(2, 0).repeat(2, 1).repeat(2, 2)[: shape[0], : shape[1], : shape[2]]
-    near = np.nonzero(udf < SIGN_BAND_CELLS * cell)
-    index = np.stack(near, axis=1)
-    offset = (index // 2 * 2 - index).astype(np.float32)
-    moved = offset.any(axis=1)
-    index, offset = index[moved], offset[moved]
-    length = np.linalg.norm(offset, axis=1, keepdims=True)
-    crossed = np.zeros(len(index), bool)
-    for s in range(0, len(index), CHUNK):
-        rays = np.concatenate([_cell_centres(origin, cell, tuple(index[s:s + CHUNK].T)),
-                               offset[s:s + CHUNK] / length[s:s + CHUNK]], axis=1)
-        hit = raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
-        crossed[s:s + CHUNK] = hit <= cell * length[s:s + CHUNK, 0]
-    mask = np.zeros(shape, bool)
-    mask[tuple(index[crossed].T)] = True
-    inside[mask] = _winding_inside(mesh, origin, cell, mask)[mask]
+    objects = _WindingObjects(mesh)
+    coarsest = pyramid[-1]
+    inside = objects.inside(coarsest.centres(np.arange(np.prod(coarsest.shape)))).reshape(coarsest.shape)
+    for level in reversed(range(len(pyramid) - 1)):
+        grid, udf = pyramid[level], distances[level]
+        nx, ny, nz = grid.shape
+        above = inside
+        inside = above.repeat(2, 0).repeat(2, 1).repeat(2, 2)[:nx, :ny, :nz].copy()
+        near = np.flatnonzero(udf < SIGN_BAND_CELLS * grid.cell)
+        index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
+        odd = index & 1
+        between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
+        index, odd = index[:, between], odd[:, between]
+        for side in np.ndindex(2, 2, 2):
+            step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
+            tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
+            offset = step * odd[:, tried]
+            clear = _clear_segments(raycaster, grid, index[:, tried], offset)
+            resolved = tried[clear]
+            corner = index[:, resolved] + offset[:, clear]
+            inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
+            keep = np.ones(index.shape[1], bool)
+            keep[resolved] = False
+            index, odd = index[:, keep], odd[:, keep]
+        inside[tuple(index)] = objects.inside(grid.centres(index))
     return inside
 
 
-def _winding_inside(mesh: SceneMesh, origin: np.ndarray, cell: float, mask: np.ndarray) -> np.ndarray:
-    """Inside test on the masked cells of a grid, per object over its padded bounding box only."""
-    inside = np.zeros(mask.shape, bool)
-    vertices = mesh.vertices.astype(np.float64)
-    for o in range(len(mesh.object_names)):
-        faces = mesh.object_faces(o)
-        if len(faces) == 0:
-            continue
-        used = vertices[np.unique(faces)]
-        lo = np.maximum(np.floor((used.min(axis=0) - origin) / cell).astype(int) - WINDING_PAD_CELLS, 0)
-        hi = np.minimum(np.ceil((used.max(axis=0) - origin) / cell).astype(int) + WINDING_PAD_CELLS + 1,
-                        np.asarray(mask.shape))
-        box = tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
-        local = np.nonzero(mask[box])
-        if len(local[0]) == 0:
-            continue
-        queries = origin + cell * (np.stack(local, axis=1) + lo)
-        winding = igl.fast_winding_number(vertices, faces, queries)
-        view = inside[box]
-        view[local] |= np.abs(winding) > 0.5
-    return inside
+def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
+                    offset: np.ndarray) -> np.ndarray:
+    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away."""
+
+    def clear(part: slice) -> np.ndarray:
+        step = offset[:, part].T.astype(np.float32)
+        length = np.linalg.norm(step, axis=1)
+        rays = np.concatenate([grid.centres(index[:, part]), step / length[:, None]], axis=1)
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > grid.cell * length
+
+    return np.concatenate([np.zeros(0, bool), *_map(clear, _chunks(index.shape[1]))])
+
+
+class _WindingObjects:
+    """Each object's own triangles with its padded bounding box, for inside tests at points."""
+
+    def __init__(self, mesh: SceneMesh) -> None:
+        self.vertices = mesh.vertices.astype(np.float64)
+        self.objects: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        for o in range(len(mesh.object_names)):
+            faces = mesh.object_faces(o)
+            if len(faces):
+                used = self.vertices[np.unique(faces)]
+                self.objects.append((faces, used.min(axis=0) - WINDING_PAD, used.max(axis=0) + WINDING_PAD))
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """[N] bool: inside any object, each tested only at the points within its padded box."""
+        pieces = []
+        for faces, lo, hi in self.objects:
+            chosen = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+            pieces += [(faces, chosen[part]) for part in _chunks(len(chosen))]
+
+        def winding(piece: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+            faces, chosen = piece
+            return np.abs(igl.fast_winding_number(self.vertices, faces, points[chosen].astype(np.float64))) > 0.5
+
+        inside = np.zeros(len(points), bool)
+        for (_, chosen), inside_object in zip(pieces, _map(winding, pieces), strict=True):
+            inside[chosen] |= inside_object
+        return inside
 
 
 def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[int, int, int]) -> np.ndarray:
@@ -191,6 +280,19 @@ def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[in
     hit = raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
     top[ix, iy] = np.where(np.isfinite(hit), start_z - hit, np.nan)
     return top
+
+
+def _below_floor(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> None:
+    """Cells below a floor top become inside with sdf = -max(distance, depth), in place.
+
+    Only the layers under the highest floor are touched: the rest of the grid needs no temporaries."""
+    if not np.isfinite(floor_top).any():
+        return
+    layers = int(np.clip(np.ceil((np.nanmax(floor_top) - origin[2]) / cell) + 1, 0, sdf.shape[2]))
+    z = origin[2] + cell * np.arange(layers, dtype=np.float32)
+    part = sdf[:, :, :layers]
+    depth = floor_top[:, :, None] - z[None, None, :]  # NaN where there is no floor: comparisons are False
+    np.copyto(part, -np.maximum(np.abs(part), depth), where=depth > 0)
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

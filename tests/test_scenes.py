@@ -142,6 +142,39 @@ def test_sdf_in_free_space_is_the_distance(demo_scene: paak.scene.Scene) -> None
     assert demo_scene.sdf_at(np.array([[20.0, 2.5, 1.0]]))[0] > 10  # grows outside the grid
 
 
+def test_grids_agree_with_exact_queries(demo_scene: paak.scene.Scene) -> None:
+    """Grid nodes against Open3D's exact distance and libigl's winding number computed here, node by node."""
+    import igl
+
+    mesh = demo_scene.mesh
+    rng = np.random.default_rng(3)
+    flat = rng.choice(demo_scene.sdf.size, 60_000, replace=False)
+    index = np.stack(np.unravel_index(flat, demo_scene.shape), axis=1)
+    points = demo_scene.origin + demo_scene.cell * index
+    above_floors = points[:, 2] > 1e-3  # below the demo's floor top (z = 0) the sdf is the depth (test above)
+    raycaster = o3d.t.geometry.RaycastingScene()
+    raycaster.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    exact = raycaster.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy()
+    grid = np.abs(demo_scene.sdf.reshape(-1)[flat])
+    cells = exact / demo_scene.cell
+    error = np.abs(grid - exact) / demo_scene.cell  # in cells
+    near = above_floors & (cells <= paak.grids.EXACT_BAND_CELLS)
+    assert near.sum() > 2000 and error[near].max() < 1e-3  # contact, clearance and capsules: exact
+    ring = above_floors & (cells > paak.grids.EXACT_BAND_CELLS) & (cells <= 2 * paak.grids.EXACT_BAND_CELLS)
+    assert error[ring].max() < 1.0 and np.percentile(error[ring], 99) < 0.4
+    far = above_floors & (cells > 2 * paak.grids.EXACT_BAND_CELLS)  # interpolated from coarser levels
+    assert far.sum() > 10_000 and error[far].max() < 2.5 and np.percentile(error[far], 99) < 1.25
+    winding = np.stack([igl.fast_winding_number(mesh.vertices.astype(np.float64), mesh.object_faces(o), points)
+                        for o in range(len(mesh.object_names))])
+    clear = above_floors & np.all(np.abs(np.abs(winding) - 0.5) > 0.1, axis=0)  # open shells give w ~ 0.5
+    inside = np.any(np.abs(winding) > 0.5, axis=0)
+    assert clear.sum() > 50_000 and inside[clear].sum() > 500
+    # An open shell's winding number also varies away from its surface, where a sign copied from a coarser
+    # node can differ: the bed's open mattress holds the few such nodes (as it did before the pyramid).
+    wrong = (demo_scene.sdf.reshape(-1)[flat] < 0) != inside
+    assert wrong[clear].mean() < 3e-4
+
+
 def test_class_grid_and_floor_height(demo_scene: paak.scene.Scene) -> None:
     classes = demo_scene.class_at(np.array([[0.5, 3.3, 0.45], [3.0, 2.5, 0.03], [6.1, 3.5, 0.55]]))
     assert names_of(classes) == ["sofa", "floor", "bed"]

@@ -20,6 +20,7 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -55,11 +56,36 @@ def room(name: str) -> SceneMesh:
     return mesh if name == "demo" else tiled(mesh, 2, 2)
 
 
+def grids_module(revision: str, folder: Path) -> ModuleType:
+    """``paak/grids.py`` as it was at ``revision``, imported from a copy in ``folder``."""
+    import importlib.util
+
+    source = subprocess.run(["git", "show", f"{revision}:paak/grids.py"], check=True, capture_output=True,
+                            text=True, cwd=ROOT).stdout
+    path = folder / "grids_before.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("grids_before", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it runs
+    spec.loader.exec_module(module)
+    return module
+
+
 def measure(task: str, name: str, cache: str) -> dict:
-    """One figure in this process: 'cold', 'cached' or 'place' on room ``name`` with grid cache ``cache``."""
+    """One figure in this process: 'cold', 'cached' or 'place' on room ``name`` with grid cache ``cache``, or
+    'cold-REV': the grids computed by revision REV's code."""
     from paak.scene import build_scene
 
     mesh = room(name)
+    if task.startswith("cold-"):
+        lo = mesh.vertices.min(axis=0).astype(np.float64) - 0.3
+        shape = tuple(int(n) for n in np.ceil((mesh.vertices.max(axis=0) + 0.3 - lo) / 0.02).astype(int) + 1)
+        started = time.perf_counter()  # as build_scene's cold path: Open3D and libigl imported on the way
+        with tempfile.TemporaryDirectory() as folder:
+            grids_module(task.removeprefix("cold-"), Path(folder)).compute_grids(mesh, lo, 0.02, shape, lambda *_: None)
+        return {"seconds": time.perf_counter() - started, "cells": int(np.prod(shape)), "shape": shape,
+                "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     started = time.perf_counter()
     scene = build_scene(mesh, cache_dir=cache)
     seconds = time.perf_counter() - started
@@ -83,21 +109,13 @@ def in_process(task: str, name: str, cache: str) -> dict:
 
 def compare_with(revision: str) -> None:
     """Build the demo grids with ``revision``'s paak/grids.py and now, and compare both with exact distances."""
-    import importlib.util
-
     import open3d as o3d
 
     import paak.grids
     from paak.scene import build_scene
 
-    source = subprocess.run(["git", "show", f"{revision}:paak/grids.py"], check=True, capture_output=True,
-                            text=True, cwd=ROOT).stdout
     with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "grids_before.py"
-        path.write_text(source)
-        spec = importlib.util.spec_from_file_location("grids_before", path)
-        before = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(before)
+        before = grids_module(revision, Path(folder))
         mesh = room("demo")
         with tempfile.TemporaryDirectory() as cache:
             scene = build_scene(mesh, cache_dir=cache)
@@ -138,14 +156,17 @@ def main() -> None:
     if args.measure:
         print(json.dumps(measure(*args.measure)))
         return
-    print("| room | cells | cold s | cold peak MB | cached s | placement s (cached grids) | placement peak MB |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print(f"| room | cells | cold s ({args.before}) | cold peak MB ({args.before}) | cold s | cold peak MB | cached s "
+          "| placement s (cached grids) | placement peak MB |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name in ("demo", "apartment"):
         with tempfile.TemporaryDirectory() as cache:
+            before = in_process(f"cold-{args.before}", name, cache)
             cold = in_process("cold", name, cache)
             cached = min((in_process("cached", name, cache) for _ in range(args.repeats)), key=lambda r: r["seconds"])
             place = in_process("place", name, cache)
-        print(f"| {name} | {cold['cells'] / 1e6:.1f} M | {cold['seconds']:.2f} | {cold['peak_mb']:.0f} | "
+        print(f"| {name} | {cold['cells'] / 1e6:.1f} M | {before['seconds']:.2f} | {before['peak_mb']:.0f} | "
+              f"{cold['seconds']:.2f} | {cold['peak_mb']:.0f} | "
               f"{cached['seconds']:.2f} | {place['seconds']:.2f} | {place['peak_mb']:.0f} |", flush=True)
     compare_with(args.before)
 

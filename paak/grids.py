@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TypeVar
@@ -25,6 +25,7 @@ from paak.io.scenes import SceneMesh
 from paak.scene import ReportLoading
 
 CHUNK = 250_000  # query points per Open3D or libigl call: bounded temporaries, work for every core
+SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: index arrays stay small
 EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
@@ -52,6 +53,14 @@ def _map(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Resu
 def _chunks(count: int) -> list[slice]:
     """Consecutive slices of at most CHUNK of range(count)."""
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
+
+
+def _band(values: np.ndarray, below: float) -> Iterator[np.ndarray]:
+    """Flat indices of the cells with ``values < below``, slab by slab along the first axis."""
+    per_row = values[0].size
+    rows = max(1, SLAB_CELLS // per_row)
+    for start in range(0, len(values), rows):
+        yield np.flatnonzero(values[start:start + rows] < below) + start * per_row
 
 
 @dataclass(frozen=True)
@@ -108,19 +117,19 @@ def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.Raycas
     return raycaster
 
 
-def _closest(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid,
-             flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact distance [N] float32 and nearest triangle [N] of the grid nodes with flat indices [N]."""
+def _closest(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, flat: np.ndarray,
+             face_class: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact distance [N] float32 to the nearest triangle and its class [N] at grid nodes of flat indices [N]."""
 
     def query(part: slice) -> tuple[np.ndarray, np.ndarray]:
         points = grid.centres(flat[part])
         result = raycaster.compute_closest_points(o3d.core.Tensor(points))
-        return np.linalg.norm(result["points"].numpy() - points, axis=1), result["primitive_ids"].numpy()
+        distance = np.linalg.norm(result["points"].numpy() - points, axis=1)
+        return distance, face_class[result["primitive_ids"].numpy()]
 
     results = _map(query, _chunks(len(flat)))
-    if not results:
-        return np.zeros(0, np.float32), np.zeros(0, np.int64)
-    return np.concatenate([r[0] for r in results]), np.concatenate([r[1] for r in results]).astype(np.int64)
+    return (np.concatenate([np.zeros(0, np.float32), *(r[0] for r in results)]),
+            np.concatenate([np.zeros(0, face_class.dtype), *(r[1] for r in results)]))
 
 
 def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: np.ndarray, pyramid: list[_Grid],
@@ -135,9 +144,9 @@ def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: n
     size matter) and the exact queries grow with the surface area, not with the volume.
     """
     coarsest = pyramid[-1]
-    dist, face = _closest(raycaster, coarsest, np.arange(np.prod(coarsest.shape)))
+    dist, classes = _closest(raycaster, coarsest, np.arange(np.prod(coarsest.shape)), face_class)
     distances = [dist.reshape(coarsest.shape)]
-    classes = face_class[face].reshape(coarsest.shape)
+    classes = classes.reshape(coarsest.shape)
     band = EXACT_BAND_CELLS * pyramid[0].cell
     bands = [band]
     for grid in pyramid[:-1]:
@@ -146,15 +155,21 @@ def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: n
     for level in reversed(range(len(pyramid) - 1)):
         grid = pyramid[level]
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
-        nx, ny, nz = grid.shape
         udf = _upsample2(distances[-1], grid.shape)
-        classes = classes.repeat(2, 0).repeat(2, 1).repeat(2, 2)[:nx, :ny, :nz].copy()
-        near = np.flatnonzero(udf < bands[level + 1])
-        exact, exact_face = _closest(raycaster, grid, near)
-        udf.reshape(-1)[near] = exact
-        classes.reshape(-1)[near] = face_class[exact_face]
+        classes = _repeat2(classes, grid.shape)
+        for near in _band(udf, bands[level + 1]):
+            udf.reshape(-1)[near], classes.reshape(-1)[near] = _closest(raycaster, grid, near, face_class)
         distances.append(udf)
     return distances[::-1], classes
+
+
+def _repeat2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
+    """Nearest upsampling by 2: fine cell (i, j, k) takes coarse node (i // 2, j // 2, k // 2), no temporaries."""
+    fine = np.empty(shape, coarse.dtype)
+    for offset in np.ndindex(2, 2, 2):
+        target = fine[tuple(slice(o, None, 2) for o in offset)]
+        target[...] = coarse[tuple(slice(0, n) for n in target.shape)]
+    return fine
 
 
 def _upsample2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
@@ -193,27 +208,32 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
     inside = objects.inside(coarsest.centres(np.arange(np.prod(coarsest.shape)))).reshape(coarsest.shape)
     for level in reversed(range(len(pyramid) - 1)):
         grid, udf = pyramid[level], distances[level]
-        nx, ny, nz = grid.shape
         above = inside
-        inside = above.repeat(2, 0).repeat(2, 1).repeat(2, 2)[:nx, :ny, :nz].copy()
-        near = np.flatnonzero(udf < SIGN_BAND_CELLS * grid.cell)
-        index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
-        odd = index & 1
-        between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
-        index, odd = index[:, between], odd[:, between]
-        for side in np.ndindex(2, 2, 2):
-            step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
-            tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
-            offset = step * odd[:, tried]
-            clear = _clear_segments(raycaster, grid, index[:, tried], offset)
-            resolved = tried[clear]
-            corner = index[:, resolved] + offset[:, clear]
-            inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
-            keep = np.ones(index.shape[1], bool)
-            keep[resolved] = False
-            index, odd = index[:, keep], odd[:, keep]
-        inside[tuple(index)] = objects.inside(grid.centres(index))
+        inside = _repeat2(above, grid.shape)
+        for near in _band(udf, SIGN_BAND_CELLS * grid.cell):
+            _copy_clear_signs(raycaster, grid, near, above, inside, objects)
     return inside
+
+
+def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray,
+                      above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
+    """The signs of nodes ``near`` [N] (flat) a surface: each from its first clear node ``above``, else its own."""
+    index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
+    odd = index & 1
+    between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
+    index, odd = index[:, between], odd[:, between]
+    for side in np.ndindex(2, 2, 2):
+        step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
+        tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
+        offset = step * odd[:, tried]
+        clear = _clear_segments(raycaster, grid, index[:, tried], offset)
+        resolved = tried[clear]
+        corner = index[:, resolved] + offset[:, clear]
+        inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
+        keep = np.ones(index.shape[1], bool)
+        keep[resolved] = False
+        index, odd = index[:, keep], odd[:, keep]
+    inside[tuple(index)] = objects.inside(grid.centres(index))
 
 
 def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
@@ -283,16 +303,16 @@ def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[in
 
 
 def _below_floor(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> None:
-    """Cells below a floor top become inside with sdf = -max(distance, depth), in place.
-
-    Only the layers under the highest floor are touched: the rest of the grid needs no temporaries."""
+    """Cells below a floor top become inside with sdf = -max(distance, depth), in place, a layer at a time."""
     if not np.isfinite(floor_top).any():
         return
     layers = int(np.clip(np.ceil((np.nanmax(floor_top) - origin[2]) / cell) + 1, 0, sdf.shape[2]))
-    z = origin[2] + cell * np.arange(layers, dtype=np.float32)
-    part = sdf[:, :, :layers]
-    depth = floor_top[:, :, None] - z[None, None, :]  # NaN where there is no floor: comparisons are False
-    np.copyto(part, -np.maximum(np.abs(part), depth), where=depth > 0)
+    top = floor_top.astype(np.float64)
+    for k in range(layers):
+        depth = top - (origin[2] + cell * np.float32(k))  # NaN where there is no floor: comparisons are False
+        below = depth > 0
+        layer = sdf[:, :, k]
+        layer[below] = -np.maximum(np.abs(layer[below]), depth[below])
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

@@ -187,7 +187,7 @@ class SceneField:
         self.classes = torch.as_tensor(scene.classes).reshape(-1)  # uint8, no copy: widened after lookup
         nx, ny, nz = scene.sdf.shape
         self.strides = torch.tensor([ny * nz, nz, 1])
-        self.far = float(np.abs(scene.sdf).max())
+        self.far = float(max(scene.sdf.max(), -scene.sdf.min()))  # the largest |sdf| without a grid-sized copy
 
     def lookup(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Trilinear sdf [...], corner classes [..., 8] and corner weights [..., 8] at points [..., 3]."""

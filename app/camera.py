@@ -32,6 +32,29 @@ class OrbitCamera:
         a, e = math.radians(self.azimuth), math.radians(self.elevation)
         return np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
 
+    def axes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unit vectors of the image: backward (target to eye), right and up, in the world."""
+        back = self.backward
+        side = np.cross([0.0, 0.0, 1.0], back)
+        side /= max(np.linalg.norm(side), 1e-9)
+        return back, side, np.cross(back, side)
+
+    def ray(self, x: float, y: float, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+        """The eye and the unit direction through a point of the image, ``x`` and ``y`` from -1 (left, bottom) to
+        1 (right, top), for an image ``aspect`` (width / height) wide: the renderer's pinhole with vertical fov."""
+        back, side, screen_up = self.axes()
+        half = math.tan(math.radians(self.fov) / 2)
+        direction = -back + x * half * aspect * side + y * half * screen_up
+        return self.eye, direction / np.linalg.norm(direction)
+
+    def project(self, point: np.ndarray, aspect: float) -> tuple[float, float]:
+        """Where a world point shows in the image, as ``ray`` takes it (the inverse of ``ray``)."""
+        back, side, screen_up = self.axes()
+        offset = np.asarray(point, np.float64) - self.eye
+        depth = -float(offset @ back)
+        half = math.tan(math.radians(self.fov) / 2)
+        return float(offset @ side) / (depth * half * aspect), float(offset @ screen_up) / (depth * half)
+
     def orbited(self, d_azimuth: float, d_elevation: float) -> OrbitCamera:
         """Turned around the target by the given degrees."""
         elevation = min(MAX_ELEVATION, max(MIN_ELEVATION, self.elevation + d_elevation))
@@ -39,10 +62,7 @@ class OrbitCamera:
 
     def panned(self, right: float, up: float) -> OrbitCamera:
         """Target (and eye) moved in the image plane by fractions of the view height."""
-        back = self.backward
-        side = np.cross([0.0, 0.0, 1.0], back)
-        side /= max(np.linalg.norm(side), 1e-9)
-        screen_up = np.cross(back, side)
+        _, side, screen_up = self.axes()
         extent = 2.0 * self.distance * math.tan(math.radians(self.fov) / 2)
         target = np.asarray(self.target) + extent * (-right * side - up * screen_up)
         return replace(self, target=tuple(float(v) for v in target))

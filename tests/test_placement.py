@@ -121,6 +121,23 @@ def test_place_on_the_sofa_keeps_the_search_there(scene):
               SearchSettings(region=(50.0, 50.0, 51.0, 51.0)))
 
 
+def test_an_excluded_armchair_is_left_alone(scene):
+    """The app's "Exclude": the demo sit-down, which the open search seats in the armchair, sits elsewhere when
+    the armchair's box is excluded, and no point of the body enters that box in any frame."""
+    prepared = clip("sit_down")
+    armchair = scene.mesh.object_region(scene.mesh.object_names.index("armchair"), margin=0.0)
+    outcome = run_placement(scene, prepared, weigh(prepared, "active"), SearchSettings(exclude=(armchair,)))
+    points = transform_points(prepared.body.vertices.reshape(-1, 3), outcome.transform)
+    x_min, y_min, x_max, y_max = armchair
+    inside = (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
+    assert not inside.any()
+    _assert_on_a_seat(scene, prepared, outcome)
+    everywhere = (*(scene.mesh.bounds[0, :2] - 3.0), *(scene.mesh.bounds[1, :2] + 3.0))
+    with pytest.raises(InputError, match="excluded area"):
+        place(scene, prepared.body, prepared.interactions, weigh(prepared, "active").used,
+              SearchSettings(exclude=(tuple(float(v) for v in everywhere),)))
+
+
 def test_refine_from_here_slides_a_hand_moved_body_back_onto_the_seat(scene):
     """The app's nudge and "Refine from here": 12 cm and 10 deg off the searched seat, only refined, no search."""
     prepared = clip("sit_down")

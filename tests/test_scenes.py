@@ -469,3 +469,16 @@ def test_file_dialog_filters_list_every_suffix() -> None:
     assert dialogs.SCENE_FILTER.startswith("Scenes (*.glb *.gltf *.ply *.obj);;glTF binary (*.glb);;")
     assert dialogs.CLIP_FILTER == ("Clips (*.npz *.bvh);;SMPL-X parameters or mesh sequence (*.npz);;"
                                    "BVH motion capture (*.bvh);;All files (*)")
+
+
+def test_a_ray_hits_the_first_object_in_its_way_and_sees_through_skipped_ones() -> None:
+    mesh = load_scene_mesh(DEMO)
+    sofa = mesh.object_names.index("sofa")
+    corners = mesh.vertices[mesh.object_faces(sofa).reshape(-1)]
+    centre = (corners.min(axis=0) + corners.max(axis=0)) / 2
+    above = centre + [0.0, 0.0, 5.0]  # from above the ceiling's height, straight down
+    ceiling_free = mesh.ray_hit(above, np.array([0.0, 0.0, -1.0]))
+    assert ceiling_free is not None and ceiling_free[0] == sofa and ceiling_free[1][2] <= corners[:, 2].max() + 1e-4
+    through = mesh.ray_hit(above, np.array([0.0, 0.0, -1.0]), skip=frozenset({sofa}))
+    assert through is not None and mesh.object_classes[through[0]] == FLOOR and through[1][2] < ceiling_free[1][2]
+    assert mesh.ray_hit(above, np.array([0.0, 0.0, 1.0])) is None  # looking up: nothing (no ceiling)

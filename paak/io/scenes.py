@@ -71,6 +71,29 @@ class SceneMesh:
         (x_min, y_min), (x_max, y_max) = corners.min(axis=0) - margin, corners.max(axis=0) + margin
         return float(x_min), float(y_min), float(x_max), float(y_max)
 
+    def ray_hit(self, origin: np.ndarray, direction: np.ndarray,
+                skip: frozenset[int] = frozenset()) -> tuple[int, np.ndarray] | None:
+        """The object a ray first hits and the point it hits ((object index, [3] world)), or None; the objects
+        in ``skip`` are seen through (walls a view has cut away). Möller-Trumbore over every face at once."""
+        origin, direction = np.asarray(origin, np.float64), np.asarray(direction, np.float64)
+        faces = np.flatnonzero(~np.isin(self.face_object, list(skip)))
+        corners = self.vertices[self.faces[faces]].astype(np.float64)  # [F, 3, 3]
+        edge1, edge2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+        across = np.cross(direction, edge2)
+        determinant = np.einsum("fi,fi->f", edge1, across)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inverse = 1.0 / determinant
+            offset = origin - corners[:, 0]
+            u = np.einsum("fi,fi->f", offset, across) * inverse
+            up = np.cross(offset, edge1)
+            v = (up @ direction) * inverse
+            distance = np.einsum("fi,fi->f", edge2, up) * inverse
+        hit = (np.abs(determinant) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (distance > 1e-6)
+        if not hit.any():
+            return None
+        nearest = int(np.argmin(np.where(hit, distance, np.inf)))
+        return int(self.face_object[faces[nearest]]), origin + distance[nearest] * direction
+
     @property
     def bounds(self) -> np.ndarray:
         """Axis-aligned bounds [[min xyz], [max xyz]] of the vertices."""

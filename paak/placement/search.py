@@ -33,6 +33,7 @@ from paak.scene import Scene
 
 CHUNK_POINTS = 250_000  # points scored per chunk: cache-sized temporaries (2 M ran twice as slowly), quick cancel
 FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
+FOOTPRINT_CELL = 0.05  # metres: the body's floor footprint over the clip, for excluded areas, on cells this size
 
 
 class Cancelled(Exception):  # noqa: N818 (a cancellation, not an error)
@@ -70,6 +71,9 @@ class SearchSettings:
     # (x_min, y_min, x_max, y_max) metres: only candidates whose anchor (the weighted pelvis) starts in this box
     # ("Place on" a piece of furniture and its surroundings); the refinement may slide a little past it
     region: tuple[float, float, float, float] | None = None
+    # (x_min, y_min, x_max, y_max) boxes, metres: areas the body may not enter in any frame (a walkway kept clear,
+    # an object left alone); candidates that would are not tried, and refined ones that slid in rank last
+    exclude: tuple[tuple[float, float, float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -289,6 +293,12 @@ def search(
         if not inside.any():
             raise InputError(None, "no place to try in the chosen area: pick a larger piece of furniture or area")
         first_translations, first_yaws, anchored = first_translations[inside], first_yaws[inside], anchored[inside]
+    footprint = body_footprint(terms.vertices.numpy()) if settings.exclude else np.zeros((0, 2))
+    if settings.exclude:
+        clear = ~enters(footprint, first_translations, first_yaws, settings.exclude)
+        if not clear.any():
+            raise InputError(None, "every place to try puts the body in an excluded area: exclude less")
+        first_translations, first_yaws, anchored = first_translations[clear], first_yaws[clear], anchored[clear]
     # Around each leader, half a grid step and half a yaw step: a seat narrower than the grid step, or a
     # sofa whose front and back leave a 10 cm window, is found here rather than missed between nodes.
     step, turn = settings.grid_step / 2, np.pi / settings.yaws
@@ -311,6 +321,8 @@ def search(
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
     local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws),
                             len(first_yaws) + len(local_yaws))
+    if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
+        local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
     total = len(first_yaws) + len(local_yaws)
     all_translations = np.concatenate([first_translations, local_translations])
     all_yaws = np.concatenate([first_yaws, local_yaws])
@@ -321,6 +333,10 @@ def search(
     initial = [(all_translations[i], float(all_yaws[i])) for i in seeds]
     scored = time.perf_counter()
     refined = refine(field_, terms, initial, settings, report, cancelled, total)
+    if settings.exclude:
+        inside = enters(footprint, np.array([c.translation for c in refined]), np.array([c.yaw for c in refined]),
+                        settings.exclude)
+        refined = [refined[i] for i in np.argsort(inside, kind="stable")]  # those that slid in last, by energy
     finished = time.perf_counter()
     return SearchResult(
         best=refined[0],
@@ -338,6 +354,29 @@ def _seeds(xy: np.ndarray, yaws: np.ndarray, energies: np.ndarray, anchored: np.
     reserved = _distinct(order[anchored[order]], xy, yaws, settings, settings.anchored_seeds)
     chosen = _distinct(np.concatenate([reserved, order]).astype(np.int64), xy, yaws, settings, settings.seeds)
     return chosen
+
+
+def body_footprint(vertices: np.ndarray) -> np.ndarray:
+    """The centres [P, 2] (clip xy) of the ``FOOTPRINT_CELL`` cells the body's points [T, M, 3] cover over
+    the clip."""
+    cells = np.unique(np.floor(vertices[..., :2].reshape(-1, 2) / FOOTPRINT_CELL).astype(np.int64), axis=0)
+    return (cells + 0.5) * FOOTPRINT_CELL
+
+
+def enters(footprint: np.ndarray, translations: np.ndarray, yaws: np.ndarray,
+           boxes: tuple[tuple[float, float, float, float], ...]) -> np.ndarray:
+    """[C] whether the body placed at each candidate (translation [C, 3], yaw [C]) covers part of a box
+    (x_min, y_min, x_max, y_max); the boxes grow by half a footprint cell's diagonal, so no cell slips past."""
+    grown = np.array(boxes, np.float64) + np.array([-1, -1, 1, 1]) * FOOTPRINT_CELL / np.sqrt(2)
+    result = np.zeros(len(yaws), bool)
+    chunk = max(1, 2_000_000 // max(len(footprint), 1))
+    for start in range(0, len(yaws), chunk):
+        c, s = np.cos(yaws[start:start + chunk]), np.sin(yaws[start:start + chunk])
+        x = c[:, None] * footprint[:, 0] - s[:, None] * footprint[:, 1] + translations[start:start + chunk, :1]
+        y = s[:, None] * footprint[:, 0] + c[:, None] * footprint[:, 1] + translations[start:start + chunk, 1:2]
+        for x_min, y_min, x_max, y_max in grown:
+            result[start:start + chunk] |= ((x >= x_min) & (x <= x_max) & (y >= y_min) & (y <= y_max)).any(axis=1)
+    return result
 
 
 def _rotate_xy(anchor: np.ndarray, yaws: np.ndarray) -> np.ndarray:

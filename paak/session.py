@@ -138,6 +138,9 @@ class Session:
     scene: Scene | None = None
     actors: list[Actor] = field(default_factory=list)
     frame: int = 0  # the scene frame shown
+    # (x_min, y_min, x_max, y_max) metres: areas no actor's body may enter (a walkway kept clear, a piece of
+    # furniture left alone): ``SearchSettings.exclude`` of every actor's search
+    exclude: list[tuple[float, float, float, float]] = field(default_factory=list)
 
     # --- actors ----------------------------------------------------------------------------------
 
@@ -207,10 +210,14 @@ class Session:
             actor.weights = weigh(actor.prepared, actor.config.method, lambda_s=actor.config.lambda_s,
                                   lambda_m=actor.config.lambda_m)
         weights = actor.weights if actor.used is None else replace(actor.weights, used=actor.used)
-        outcome = run_placement(self.scene, actor.prepared, weights, actor.config.search_settings(), progress,
+        outcome = run_placement(self.scene, actor.prepared, weights, self.search_settings(actor), progress,
                                 cancel, self.obstacles_for(actor), actor.start_frame)
         self.install(actor, outcome)
         return outcome
+
+    def search_settings(self, actor: Actor) -> SearchSettings:
+        """The search settings of an actor's placement: its own, clear of the session's excluded areas."""
+        return replace(actor.config.search_settings(), exclude=tuple(self.exclude))
 
     @staticmethod
     def install(actor: Actor, outcome: PlacementOutcome) -> None:
@@ -291,6 +298,7 @@ def write_project(path: str | Path, session: Session) -> None:
         "format": FORMAT, "version": VERSION,
         "scene": None if session.scene_path is None else str(Path(session.scene_path).resolve()),
         "frame": session.frame,
+        "exclude": [list(box) for box in session.exclude],
         "actors": [_actor_record(actor) for actor in session.actors],
     })
 
@@ -328,7 +336,8 @@ def read_project(path: str | Path) -> Session:
     try:
         records = [_version1_actor(data)] if version == 1 else list(data["actors"])
         session = Session(scene_path=None if data.get("scene") is None else str(folder / data["scene"]),
-                          frame=int(data.get("frame", 0)))
+                          frame=int(data.get("frame", 0)),
+                          exclude=[_box(box) for box in data.get("exclude") or []])
         for index, record in enumerate(records):
             session.actors.append(_actor_from(record, folder, index))
     except (AttributeError, KeyError, TypeError, ValueError) as error:
@@ -336,6 +345,15 @@ def read_project(path: str | Path) -> Session:
     for actor in session.actors:
         _check_actor(path, actor)
     return session
+
+
+def _box(values: list) -> tuple[float, float, float, float]:
+    """An excluded area (x_min, y_min, x_max, y_max) as saved (``ValueError`` unless four finite numbers, min
+    below max)."""
+    x_min, y_min, x_max, y_max = (float(v) for v in values)
+    if not (np.isfinite([x_min, y_min, x_max, y_max]).all() and x_min < x_max and y_min < y_max):
+        raise ValueError(f"an excluded area must be [x_min, y_min, x_max, y_max], got {values}")
+    return x_min, y_min, x_max, y_max
 
 
 def _version1_actor(data: dict) -> dict:

@@ -97,13 +97,25 @@ def test_version_2_project_round_trip(tmp_path):
     actor = session.add_actor(CLIPS / "walk.npz", config=Config(method="uniform", seed=3))
     actor.start_frame, actor.locked, actor.used = 15, True, np.linspace(0, 1, 82)
     session.add_actor(CLIPS / "sit_down.npz", name="guest")
+    session.exclude = [(2.5, 4.0, 3.5, 4.8), (0.0, 0.0, 1.0, 0.5)]
     path = tmp_path / "two.paak.json"
     write_project(path, session)
     again = read_project(path)
-    assert [a.name for a in again.actors] == ["walk", "guest"]
+    assert [a.name for a in again.actors] == ["walk", "guest"] and again.exclude == session.exclude
+    assert again.search_settings(again.actors[0]).exclude == tuple(session.exclude)
     first = again.actors[0]
     assert first.config == Config(method="uniform", seed=3) and first.start_frame == 15 and first.locked
     assert np.allclose(first.used, actor.used) and first.colour == pytest.approx(actor.colour)
+
+
+def test_a_bad_excluded_area_is_an_input_error(tmp_path):
+    from paak.errors import InputError
+
+    path = tmp_path / "bad.paak.json"
+    path.write_text(json.dumps({"format": "paak-studio-project", "version": 2, "scene": str(DEMO_SCENE),
+                                "exclude": [[1, 1, 0, 2]], "actors": []}))
+    with pytest.raises(InputError, match="excluded area"):
+        read_project(path)
 
 
 @pytest.mark.parametrize("problem, record", [

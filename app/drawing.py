@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 
-from app.geometry import PALETTE, BodyArrays, SceneArrays
+from app.geometry import PALETTE, BodyArrays, SceneArrays, wall_boxes
 from paak.classes import WALL
 from paak.transforms import transform_points
 
 CHOSEN_COLOUR = (0.95, 0.35, 0.1)
 CANDIDATE_COLOUR = (0.2, 0.45, 0.85)
+PICKED_COLOUR = (1.0, 0.8, 0.0)
+EXCLUDED_COLOUR = (0.85, 0.1, 0.1)
 
 
 def _flat_mesh(vertices: np.ndarray, faces: np.ndarray, face_colours: np.ndarray) -> o3d.geometry.TriangleMesh:
@@ -29,12 +31,20 @@ def scene_parts(mesh: SceneArrays, by_class: bool) -> tuple[o3d.geometry.Triangl
     is_wall = np.isin(mesh.face_object, mesh.wall_objects) | (mesh.face_class == WALL)
     rest = _flat_mesh(mesh.vertices, mesh.faces[~is_wall], colours[~is_wall])
     walls = []
-    for obj in np.unique(mesh.face_object[is_wall]):
+    for obj, box in wall_boxes(mesh):
         faces = is_wall & (mesh.face_object == obj)
-        corners = mesh.vertices[mesh.faces[faces]].reshape(-1, 3)
-        box = np.array([corners.min(axis=0), corners.max(axis=0)])
         walls.append((box, _flat_mesh(mesh.vertices, mesh.faces[faces], colours[faces])))
     return rest, walls
+
+
+def box_outline(boxes: list[np.ndarray], colour: tuple[float, float, float]) -> o3d.geometry.LineSet:
+    """The edges of boxes [2, 3] as lines in one colour."""
+    lines = o3d.geometry.LineSet()
+    for low, high in boxes:
+        lines += o3d.geometry.LineSet.create_from_axis_aligned_bounding_box(
+            o3d.geometry.AxisAlignedBoundingBox(low.astype(np.float64), high.astype(np.float64)))
+    lines.paint_uniform_color(colour)
+    return lines
 
 
 def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray,

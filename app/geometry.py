@@ -122,6 +122,8 @@ class Frame:
     selected: int = -1  # index in ``actors`` of the one whose contacts and candidate markers are drawn
     candidates: tuple[np.ndarray, ...] = ()
     chosen: int = -1
+    picked: np.ndarray | None = None  # [2, 3] box of the furniture picked in the view, outlined
+    excluded: tuple[np.ndarray, ...] = ()  # [2, 3] boxes of the excluded areas, outlined in red
 
 
 def sight_blocked(box: np.ndarray, eye: np.ndarray, targets: np.ndarray, margin: float = WALL_MARGIN) -> bool:
@@ -147,3 +149,20 @@ def sight_targets(camera: OrbitCamera, bodies: np.ndarray | None = None) -> np.n
     for centre in np.zeros((0, 3)) if bodies is None else np.asarray(bodies, float):
         points += [centre, centre + [0, 0, 0.6], centre - [0, 0, 0.6]]
     return np.array(points)
+
+
+def wall_boxes(scene: SceneArrays) -> list[tuple[int, np.ndarray]]:
+    """Each wall object (an object of class wall, or holding faces of that class) with its bounding box [2, 3]."""
+    is_wall = np.isin(scene.face_object, scene.wall_objects) | (scene.face_class == WALL)
+    boxes = []
+    for obj in np.unique(scene.face_object[is_wall]):
+        corners = scene.vertices[scene.faces[is_wall & (scene.face_object == obj)]].reshape(-1, 3)
+        boxes.append((int(obj), np.array([corners.min(axis=0), corners.max(axis=0)])))
+    return boxes
+
+
+def cut_away(boxes: list[np.ndarray], camera: OrbitCamera, centre: np.ndarray | None) -> list[bool]:
+    """Which wall boxes the view hides: those between the camera and its target or the selected actor's body
+    (centre [3], where it is drawn)."""
+    eye, targets = camera.eye, sight_targets(camera, None if centre is None else centre[None])
+    return [sight_blocked(box, eye, targets) for box in boxes]

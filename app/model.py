@@ -24,6 +24,7 @@ from PySide6.QtGui import QUndoCommand, QUndoStack
 
 from app.placement_process import PlacementProcess
 from app.workers import Job, Task, TaskKind, TaskRunner
+from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.keyframes.weights import KeyframeWeights, with_overrides
@@ -37,6 +38,9 @@ from paak.transforms import transform_points
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
 NUDGE_COMMAND = DRAG_COMMAND + 1  # nudges given one gesture number merge into one undo step
 INTER_ACTOR_DELAY_MS = 200  # a burst of edits (start-frame spin box steps) is measured once, after it
+DRAG_MEASURE_MS = 150  # a dragged body's metrics are measured this long after it last moved
+STRUCTURE = {"wall", "floor", "ceiling", "void"}  # not furniture: never picked
+EXCLUDE_MARGIN = 0.1  # metres kept clear around an excluded object
 
 
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
@@ -135,6 +139,20 @@ class SetCandidate(QUndoCommand):
         self.model._set_candidate(self.actor, self.before)
 
 
+class SetExclusions(QUndoCommand):
+    """The session's excluded areas replaced (an object or an area excluded, or all cleared)."""
+
+    def __init__(self, model: StudioModel, before: list, after: list, text: str) -> None:
+        super().__init__(text)
+        self.model, self.before, self.after = model, list(before), list(after)
+
+    def redo(self) -> None:
+        self.model._set_exclusions(self.after)
+
+    def undo(self) -> None:
+        self.model._set_exclusions(self.before)
+
+
 class StudioModel(QObject):
     """The session, the selected actor, the undo stack and the background tasks, with signals for the views."""
 
@@ -147,8 +165,11 @@ class StudioModel(QObject):
     frameChanged = Signal(int)  # the scene frame
     timelineChanged = Signal()  # the timeline's length may have changed
     placementChanged = Signal(object)  # an actor's candidates or chosen one changed (None: any number of them)
+    candidateChosen = Signal(object)  # the user picked another of an actor's candidates (not a nudge)
     metricsChanged = Signal()  # the selected actor's metrics
     interActorChanged = Signal()  # ``inter_actor`` measured again
+    pickedChanged = Signal()  # another piece of furniture picked in the view (or none)
+    exclusionsChanged = Signal()  # the session's excluded areas
     liveChanged = Signal()  # the best seed so far while a search runs
     placementStarted = Signal()  # a search started: one per actor of a Place all
     placementProgress = Signal(object)  # paak.placement.Progress of ``placing_actor``
@@ -172,6 +193,8 @@ class StudioModel(QObject):
         self.actor: Actor | None = None  # the selected one
         self.defaults = Config()  # the settings a new actor gets: the last ones set
         self.live: Candidate | None = None
+        self.picked: int | None = None  # the scene object picked in the view
+        self._dragging = False  # a nudge of a mouse gesture is being applied
         self.placing_actor: Actor | None = None
         self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
         self.batch_size = 0  # how many actors the running Run (1) or Place all places
@@ -183,6 +206,11 @@ class StudioModel(QObject):
         self._latest: dict[Hashable, Task] = {}  # the last started task of each slot
         self._inter_timer = QTimer(self, singleShot=True, interval=INTER_ACTOR_DELAY_MS,
                                    timeout=self._measure_inter_actor)
+        # A body dragged with the mouse is measured once the pointer rests, not once per mouse move (a queue of
+        # measurements would lag behind the hand).
+        self._drag_measure = QTimer(self, singleShot=True, interval=DRAG_MEASURE_MS,
+                                    timeout=lambda: self.actor is not None and self.actor.placed
+                                    and self._measure(self.actor))
 
     # --- state queries ---------------------------------------------------------------------------
 
@@ -336,10 +364,13 @@ class StudioModel(QObject):
     def _set_scene(self, path: str, scene: Scene) -> None:
         self.cancel_placement()
         self.session.scene_path, self.session.scene = path, scene
+        self.session.exclude, self.picked = [], None  # areas and objects of the old room
         for actor in self.session.actors:
             actor.clear_placement()
         self._send_to_placer()
         self.sceneChanged.emit()
+        self.pickedChanged.emit()
+        self.exclusionsChanged.emit()
         self.placementChanged.emit(None)
         self.metricsChanged.emit()
         self._inter_timer.start()
@@ -590,6 +621,62 @@ class StudioModel(QObject):
             return None
         return self.run_placement(region=self.scene.mesh.object_region(index))
 
+    def pick(self, origin: np.ndarray, direction: np.ndarray, seen_through: frozenset[int] = frozenset()) -> int | None:
+        """Pick the piece of furniture a ray from the view first hits (walls, floor and ceiling are never picked;
+        ``seen_through``: walls the view has cut away), or none; the picked object."""
+        hit = None if self.scene is None else self.scene.mesh.ray_hit(origin, direction, seen_through)
+        kind = None if hit is None else CLASS_NAMES[self.scene.mesh.object_classes[hit[0]]]
+        self.set_picked(None if hit is None or kind in STRUCTURE else hit[0])
+        return self.picked
+
+    def set_picked(self, index: int | None) -> None:
+        """Pick a scene object (None: nothing)."""
+        if index != self.picked:
+            self.picked = index
+            self.pickedChanged.emit()
+
+    def picked_name(self) -> str:
+        """The picked object's name and class ("sofa (sofa)"), or ""."""
+        if self.picked is None or self.scene is None:
+            return ""
+        mesh = self.scene.mesh
+        return f"{mesh.object_names[self.picked]} ({CLASS_NAMES[mesh.object_classes[self.picked]].replace('_', ' ')})"
+
+    def place_here(self) -> Task | None:
+        """Place the selected actor on the picked piece of furniture and around it."""
+        if self.picked is None:
+            self.error.emit("Cannot place here", "pick a piece of furniture first: click it in the view")
+            return None
+        return self.place_on(self.picked)
+
+    def exclude_picked(self) -> bool:
+        """Keep every body out of the picked object and 10 cm around it (undoable)."""
+        if self.picked is None or self.scene is None:
+            self.error.emit("Cannot exclude", "pick a piece of furniture first: click it in the view")
+            return False
+        name = self.scene.mesh.object_names[self.picked]
+        return self.exclude_area(self.scene.mesh.object_region(self.picked, EXCLUDE_MARGIN), f"Exclude {name}")
+
+    def exclude_area(self, box: tuple[float, float, float, float], text: str = "Exclude an area") -> bool:
+        """Keep every body out of a floor rectangle (x_min, y_min, x_max, y_max) from the next placement on
+        (undoable); a rectangle with no area is refused."""
+        x_min, y_min, x_max, y_max = box
+        if not (x_min < x_max and y_min < y_max):
+            return False
+        box = (float(x_min), float(y_min), float(x_max), float(y_max))
+        self.undo_stack.push(SetExclusions(self, self.session.exclude, [*self.session.exclude, box], text))
+        return True
+
+    def clear_exclusions(self) -> None:
+        """Allow every area again (undoable)."""
+        if self.session.exclude:
+            self.undo_stack.push(SetExclusions(self, self.session.exclude, [], "Clear excluded areas"))
+
+    def _set_exclusions(self, boxes: list[tuple[float, float, float, float]]) -> None:
+        self.session.exclude = list(boxes)
+        self._set_modified(True)
+        self.exclusionsChanged.emit()
+
     def place_all(self) -> Task | None:
         """Place every unlocked actor in turn, most constrained first (``Session.placement_order``), each against
         the locked actors and those placed before it in this run."""
@@ -609,7 +696,7 @@ class StudioModel(QObject):
                region: tuple[float, float, float, float] | None = None) -> Task:
         scene, prepared, start_frame = self.scene, actor.prepared, actor.start_frame
         weights = with_overrides(actor.weights, actor.weights_in_use())
-        settings = dataclasses.replace(actor.config.search_settings(), refine_from=refine_from, region=region)
+        settings = dataclasses.replace(self.session.search_settings(actor), refine_from=refine_from, region=region)
         # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
         others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
@@ -691,14 +778,21 @@ class StudioModel(QObject):
         if np.isfinite(floors).all():
             translation[2] += floors[1] - floors[0]  # onto a step or a raised floor, as the floor goes
         after = Candidate(translation, (before.yaw + turn) % (2 * np.pi), float("nan"))
+        self._dragging = gesture is not None
         self.undo_stack.push(SetCandidate(self, actor, before, after, gesture))
+        self._dragging = False
         return True
 
     def _set_candidate(self, actor: Actor, candidate: Candidate) -> None:
         actor.candidates = [candidate if i == actor.chosen else c for i, c in enumerate(actor.candidates)]
         self.placementChanged.emit(actor)
         self._set_modified(True)
-        self._measure(actor)
+        if self._dragging:
+            actor.metrics = None
+            self.metricsChanged.emit()
+            self._drag_measure.start()
+        else:
+            self._measure(actor)
         self._inter_timer.start()
 
     def refine_from_here(self) -> Task | None:
@@ -718,6 +812,7 @@ class StudioModel(QObject):
             return
         actor.chosen = index
         self.placementChanged.emit(actor)
+        self.candidateChosen.emit(actor)
         self._set_modified(True)
         self._measure(actor)
         self._inter_timer.start()
@@ -764,9 +859,11 @@ class StudioModel(QObject):
         self.cancel_placement()
         self.session, self.project_path = session, project_path
         self.actor = session.actors[0] if session.actors else None
-        self.live, self.inter_actor = None, None
+        self.live, self.inter_actor, self.picked = None, None, None
         self.undo_stack.clear()
         self.sceneChanged.emit()
+        self.pickedChanged.emit()
+        self.exclusionsChanged.emit()
         self.actorsChanged.emit()
         self.selectionChanged.emit()
         self.timelineChanged.emit()

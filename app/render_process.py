@@ -14,8 +14,9 @@ from multiprocessing.connection import Connection
 
 import numpy as np
 
-from app.geometry import Frame, sight_blocked, sight_targets
+from app.geometry import Frame, cut_away
 from app.pipes import messages
+from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
@@ -37,6 +38,9 @@ class _Content:
         self.points = rendering.MaterialRecord()
         self.points.shader = "defaultUnlit"
         self.points.point_size = 7.0
+        self.lines = rendering.MaterialRecord()
+        self.lines.shader = "unlitLine"
+        self.lines.line_width = 3.0
         self.renderer.scene.set_background(list(BACKGROUND))
         self.renderer.scene.set_lighting(rendering.Open3DScene.LightingProfile.SOFT_SHADOWS, np.array(SUN))
 
@@ -86,15 +90,18 @@ class _Content:
         if self._changed("markers", markers) and options.show_candidates and request.candidates and body is not None:
             view.add_geometry("markers", drawing.candidate_markers(body.anchor, list(request.candidates),
                                                                     request.chosen), self.lit)
+        for name, boxes, colour in (("picked", () if request.picked is None else (request.picked,),
+                                     drawing.PICKED_COLOUR), ("excluded", request.excluded, drawing.EXCLUDED_COLOUR)):
+            if self._changed(name, tuple(box.tobytes() for box in boxes)) and boxes:
+                view.add_geometry(name, drawing.box_outline(list(boxes), colour), self.lines)
         camera = request.camera
-        centres = None
+        centre = None
         if body is not None:  # the selected actor, maybe at a live seed far from the camera's target
-            centre = body.vertices[selected.frame].mean(axis=0)
-            centres = (selected.transform[:3, :3] @ centre + selected.transform[:3, 3])[None]
-        eye, targets = camera.eye, sight_targets(camera, centres)
-        for name, box in self.walls:
-            view.show_geometry(name, not (options.cutaway_walls and sight_blocked(box, eye, targets)))
-        self.renderer.setup_camera(camera.fov, np.asarray(camera.target, np.float32), eye.astype(np.float32),
+            centre = transform_points(body.vertices[selected.frame].mean(axis=0), selected.transform)
+        hidden = cut_away([box for _, box in self.walls], camera, centre)
+        for (name, _), cut in zip(self.walls, hidden, strict=True):
+            view.show_geometry(name, not (options.cutaway_walls and cut))
+        self.renderer.setup_camera(camera.fov, np.asarray(camera.target, np.float32), camera.eye.astype(np.float32),
                                    np.array([0, 0, 1], np.float32))
         return np.ascontiguousarray(np.asarray(self.renderer.render_to_image()))
 

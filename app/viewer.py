@@ -11,15 +11,16 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field, replace
+from enum import Enum
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
-from PySide6.QtGui import QImage, QKeyEvent, QMouseEvent, QPainter, QWheelEvent
+from PySide6.QtCore import QPoint, QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
+from PySide6.QtGui import QColor, QImage, QKeyEvent, QMouseEvent, QPainter, QWheelEvent
 from PySide6.QtWidgets import QWidget
 
 from app import geometry
 from app.camera import OrbitCamera
-from app.geometry import ActorFrame, Frame, ViewOptions
+from app.geometry import ActorFrame, Frame, SceneArrays, ViewOptions, cut_away, wall_boxes
 from app.model import StudioModel
 from app.pipes import send_large, start_child, stop_child
 from app.render_process import serve
@@ -31,6 +32,29 @@ from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
 LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to the search
+CLICK_PX = 4  # a press and release closer than this is a click (pick), not a drag
+TURN_DEG_PER_NOTCH = 5.0  # Ctrl+wheel turns the placed body this much per wheel notch
+EXCLUDED_HEIGHT = 0.5  # metres: how high the outline of an excluded area is drawn
+WHEEL_GESTURE_S = 0.5  # Ctrl+wheel notches closer together than this are one undo step
+
+
+class Drag(Enum):
+    """What a mouse drag in the view does, by its button and modifiers."""
+
+    ORBIT = "orbit"  # left
+    PAN = "pan"  # right, middle, or Shift+left
+    MOVE = "move"  # Ctrl+left: the selected actor's placed body along the floor
+    EXCLUDE = "exclude"  # Ctrl+Shift+left: a rectangle on the floor kept clear
+
+
+@dataclass
+class _Gesture:
+    start: QPointF
+    last: QPointF
+    kind: Drag
+    button: Qt.MouseButton
+    moved: bool = False
+    floor: np.ndarray | None = None  # the floor point under the pointer where MOVE and EXCLUDE started
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +139,7 @@ class ViewWidget(QWidget):
     """Shows the rendered scene; left drag orbits, right/middle or shift drag pans, wheel zooms, F fits."""
 
     frameShown = Signal(int)  # serial of the state just painted
+    contextRequested = Signal(QPoint)  # a right click (not a drag) at this global position, after picking there
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -125,7 +150,10 @@ class ViewWidget(QWidget):
         self.shown_serial = 0
         self.last_render_s = 0.0
         self._serial = 0
-        self._drag: tuple[QPointF, bool] | None = None  # last position, panning
+        self._drag: _Gesture | None = None
+        self._gestures = 0  # numbers a mouse gesture's nudges so that they merge into one undo step
+        self._wheel_turned = (0.0, 0)  # when the last Ctrl+wheel notch turned the body, its gesture
+        self._walls: list[tuple[int, np.ndarray]] = []  # the scene's wall objects and boxes, for picking
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.setMinimumSize(160, 120)
         self._resize = QTimer(self, singleShot=True, interval=150, timeout=self.request)
@@ -140,7 +168,12 @@ class ViewWidget(QWidget):
             signal.connect(self.request)
         model.liveChanged.connect(lambda: self._live.isActive() or self._live.start())
         model.sceneChanged.connect(self.fit_scene)
-        model.placementChanged.connect(self._on_placement)
+        model.sceneChanged.connect(self._keep_walls)
+        for signal in (model.pickedChanged, model.exclusionsChanged):
+            signal.connect(self.request)
+            signal.connect(self.update)
+        # A body moved by hand keeps the camera where it is (the hand would chase a moving view).
+        model.candidateChosen.connect(lambda actor: actor is model.actor and self.frame_body())
         model.placementEnded.connect(lambda succeeded: succeeded and self.frame_actors(model.last_placed))
 
     def sizeHint(self) -> QSize:
@@ -168,8 +201,76 @@ class ViewWidget(QWidget):
                         chosen=selected.chosen if selected is not None else -1)
         bodies = {id(actor.prepared.body): (actor.prepared.body, actor.prepared.interactions) for actor in drawn}
         scene = model.session.scene
+        request = replace(request, picked=self._picked_box(), excluded=tuple(
+            self._excluded_box(box) for box in [*model.session.exclude, *self._drawn_area(self._drag)]))
         return RenderState(request=request, scene=scene.mesh if scene is not None else None, bodies=bodies,
                            serial=self._serial)
+
+    def _picked_box(self) -> np.ndarray | None:
+        """[2, 3] bounds of the picked object."""
+        if self.model.picked is None or self.model.scene is None:
+            return None
+        mesh = self.model.scene.mesh
+        corners = mesh.vertices[mesh.object_faces(self.model.picked).reshape(-1)]
+        return np.array([corners.min(axis=0), corners.max(axis=0)])
+
+    def _floor_z(self) -> float:
+        """The height of the room's floor (the most common floor height)."""
+        scene = self.model.scene
+        heights = np.array([0.0]) if scene is None else scene.floor_height[np.isfinite(scene.floor_height)]
+        return float(np.median(heights)) if heights.size else 0.0
+
+    def _excluded_box(self, area: tuple[float, float, float, float]) -> np.ndarray:
+        floor = self._floor_z()
+        return np.array([[area[0], area[1], floor], [area[2], area[3], floor + EXCLUDED_HEIGHT]])
+
+    def _drawn_area(self, drag: _Gesture | None) -> list[tuple[float, float, float, float]]:
+        """The floor rectangle a Ctrl+Shift drag has drawn so far (none for another drag)."""
+        if drag is None or drag.kind is not Drag.EXCLUDE or drag.floor is None or not drag.moved:
+            return []
+        here = self.floor_point(drag.last, drag.floor[2])
+        if here is None:
+            return []
+        low, high = np.minimum(drag.floor[:2], here[:2]), np.maximum(drag.floor[:2], here[:2])
+        return [(float(low[0]), float(low[1]), float(high[0]), float(high[1]))]
+
+    def _keep_walls(self) -> None:
+        scene = self.model.scene
+        self._walls = [] if scene is None else wall_boxes(SceneArrays.of(scene.mesh))
+
+    def image_rect(self) -> QRect:
+        """Where the image is painted in the widget (its aspect kept, centred)."""
+        width, height = self.image.size().toTuple() if self.image is not None else self.render_size()
+        size = QSize(width, height).scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio)
+        target = QRect(QPoint(0, 0), size)
+        target.moveCenter(self.rect().center())
+        return target
+
+    def ray_at(self, position: QPointF) -> tuple[np.ndarray, np.ndarray]:
+        """The eye and the unit direction of the sight line through a point of the widget."""
+        rect = self.image_rect()
+        x = (position.x() - rect.x()) / max(rect.width(), 1) * 2 - 1
+        y = 1 - (position.y() - rect.y()) / max(rect.height(), 1) * 2
+        return self.camera.ray(x, y, rect.width() / max(rect.height(), 1))
+
+    def floor_point(self, position: QPointF, height: float) -> np.ndarray | None:
+        """Where the sight line through a point of the widget meets the level ``height`` (None: above the
+        horizon)."""
+        eye, direction = self.ray_at(position)
+        distance = (height - eye[2]) / direction[2] if abs(direction[2]) > 1e-9 else -1.0
+        return eye + distance * direction if distance > 0 else None
+
+    def pick_at(self, position: QPointF) -> int | None:
+        """Pick the furniture under a point of the widget (the walls cut away seen through); the object."""
+        centre = None
+        actor = self.model.actor
+        if actor is not None and actor.prepared is not None:
+            body = actor.prepared.body.vertices[actor.clip_frame(self.model.frame)].mean(axis=0)
+            centre = transform_points(body, self.model.display_transform(actor))
+        hidden = cut_away([box for _, box in self._walls], self.camera, centre) if self.options.cutaway_walls \
+            else [False] * len(self._walls)
+        seen_through = frozenset(obj for (obj, _), cut in zip(self._walls, hidden, strict=True) if cut)
+        return self.model.pick(*self.ray_at(position), seen_through)
 
     def request(self) -> int:
         """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
@@ -218,10 +319,6 @@ class ViewWidget(QWidget):
         lower, upper = points.min(axis=0) - 0.2, points.max(axis=0) + 0.2
         self.set_camera(camera.fitted(lower, upper, self.width() / max(self.height(), 1)).zoomed(0.9))
 
-    def _on_placement(self, actor: Actor | None) -> None:
-        if actor is not None and actor is self.model.actor and not self.model.placing:  # a candidate chosen
-            self.frame_body()
-
     def _on_failed(self, message: str) -> None:
         if message != self._failure:  # once per kind of failure, not once per frame
             self._failure = message
@@ -236,11 +333,22 @@ class ViewWidget(QWidget):
         painter = QPainter(self)
         painter.fillRect(self.rect(), Qt.GlobalColor.lightGray)
         if self.image is not None:
-            image = self.image.scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio,
-                                      Qt.TransformationMode.FastTransformation)
-            target = QRect(0, 0, image.width(), image.height())
-            target.moveCenter(self.rect().center())
-            painter.drawImage(target, image)
+            target = self.image_rect()
+            painter.drawImage(target, self.image.scaled(target.size(), Qt.AspectRatioMode.IgnoreAspectRatio,
+                                                        Qt.TransformationMode.FastTransformation))
+        box = self._picked_box()
+        if box is not None:  # its name over it, and what to do with it
+            rect = self.image_rect()
+            x, y = self.camera.project(np.array([*(box[0, :2] + box[1, :2]) / 2, box[1, 2]]),
+                                       rect.width() / max(rect.height(), 1))
+            at = QPointF(rect.x() + (x + 1) / 2 * rect.width(), rect.y() + (1 - y) / 2 * rect.height() - 8)
+            text = f"{self.model.picked_name()}: right-click to place here or exclude it"
+            bounds = painter.fontMetrics().boundingRect(text).adjusted(-4, -2, 4, 2)
+            bounds.moveCenter(at.toPoint())
+            bounds.moveLeft(max(0, min(bounds.left(), self.width() - bounds.width())))
+            bounds.moveTop(max(0, bounds.top()))
+            painter.fillRect(bounds, QColor(255, 255, 224, 230))
+            painter.drawText(bounds, Qt.AlignmentFlag.AlignCenter, text)
         painter.end()
 
     def resizeEvent(self, event) -> None:
@@ -248,31 +356,79 @@ class ViewWidget(QWidget):
         super().resizeEvent(event)
 
     def mousePressEvent(self, event: QMouseEvent) -> None:
-        pan = event.button() in (Qt.MouseButton.RightButton, Qt.MouseButton.MiddleButton) or bool(
-            event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
-        self._drag = (event.position(), pan)
+        modifiers, button = event.modifiers(), event.button()
+        control = bool(modifiers & Qt.KeyboardModifier.ControlModifier)
+        shift = bool(modifiers & Qt.KeyboardModifier.ShiftModifier)
+        kind = Drag.ORBIT
+        if button in (Qt.MouseButton.RightButton, Qt.MouseButton.MiddleButton):
+            kind = Drag.PAN
+        elif control and shift:
+            kind = Drag.EXCLUDE
+        elif control:
+            kind = Drag.MOVE
+        elif shift:
+            kind = Drag.PAN
+        self._drag = _Gesture(event.position(), event.position(), kind, button)
+        actor = self.model.actor
+        if kind is Drag.MOVE and actor is not None and actor.placed:
+            self._gestures += 1  # the body's floor, where the pointer grabs it
+            self._drag.floor = self.floor_point(event.position(),
+                                                actor.transform[2, 3] + actor.ready.interactions.floor_height)
+        elif kind is Drag.EXCLUDE:
+            self._drag.floor = self.floor_point(event.position(), self._floor_z())
         self.setFocus()
 
     def mouseMoveEvent(self, event: QMouseEvent) -> None:
-        if self._drag is None:
+        drag = self._drag
+        if drag is None:
             return
-        last, pan = self._drag
-        delta = event.position() - last
-        self._drag = (event.position(), pan)
-        if pan:
+        delta = event.position() - drag.last
+        drag.moved = drag.moved or (event.position() - drag.start).manhattanLength() >= CLICK_PX
+        if not drag.moved:
+            return
+        last, drag.last = drag.last, event.position()
+        if drag.kind is Drag.PAN:
             height = max(self.height(), 1)
             self.set_camera(self.camera.panned(delta.x() / height, -delta.y() / height))
-        else:
+        elif drag.kind is Drag.ORBIT:
             self.set_camera(self.camera.orbited(-delta.x() * ORBIT_DEG_PER_PX, delta.y() * ORBIT_DEG_PER_PX))
+        elif drag.kind is Drag.MOVE and drag.floor is not None:
+            before, after = self.floor_point(last, drag.floor[2]), self.floor_point(event.position(), drag.floor[2])
+            if before is not None and after is not None:
+                self.model.nudge(*(after[:2] - before[:2]), gesture=self._gestures)
+        elif drag.kind is Drag.EXCLUDE:
+            self.request()
 
     def mouseReleaseEvent(self, event: QMouseEvent) -> None:
-        self._drag = None
+        drag, self._drag = self._drag, None
+        if drag is None:
+            return
+        if not drag.moved:
+            if drag.button in (Qt.MouseButton.LeftButton, Qt.MouseButton.RightButton):
+                self.pick_at(event.position())
+            if drag.button == Qt.MouseButton.RightButton:
+                self.contextRequested.emit(event.globalPosition().toPoint())
+        elif drag.kind is Drag.EXCLUDE:
+            drag.last = event.position()
+            areas = self._drawn_area(drag)
+            if areas:
+                self.model.exclude_area(areas[0])
+            self.request()
 
     def mouseDoubleClickEvent(self, event: QMouseEvent) -> None:
         self.fit_scene()
 
     def wheelEvent(self, event: QWheelEvent) -> None:
-        self.set_camera(self.camera.zoomed(0.9 ** (event.angleDelta().y() / 120)))
+        notches = event.angleDelta().y() / 120
+        if event.modifiers() & Qt.KeyboardModifier.ControlModifier:
+            last, gesture = self._wheel_turned
+            if time.monotonic() - last > WHEEL_GESTURE_S:
+                self._gestures += 1
+                gesture = self._gestures
+            self._wheel_turned = (time.monotonic(), gesture)
+            self.model.nudge(turn_deg=TURN_DEG_PER_NOTCH * notches, gesture=gesture)
+        else:
+            self.set_camera(self.camera.zoomed(0.9 ** notches))
 
     def keyPressEvent(self, event: QKeyEvent) -> None:
         key, shift = event.key(), bool(event.modifiers() & Qt.KeyboardModifier.ShiftModifier)

@@ -7,13 +7,14 @@ import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 
-from PySide6.QtCore import QSettings, Qt
+from PySide6.QtCore import QPoint, QSettings, Qt
 from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence, QShowEvent
 from PySide6.QtWidgets import (
     QDockWidget,
     QFrame,
     QLabel,
     QMainWindow,
+    QMenu,
     QProgressBar,
     QScrollArea,
     QSplitter,
@@ -105,6 +106,9 @@ class MainWindow(QMainWindow):
         model.taskStarted.connect(self._task_started)
         model.taskProgress.connect(self._task_progress)
         model.taskEnded.connect(self._task_ended)
+        model.pickedChanged.connect(self._picked)
+        model.exclusionsChanged.connect(lambda: self.clear_exclusions_action.setEnabled(bool(model.session.exclude)))
+        self._picked()
         self._update_title()
 
     # --- menus -----------------------------------------------------------------------------------
@@ -176,6 +180,19 @@ class MainWindow(QMainWindow):
                                  ("T&urn Right", "Alt+]", (0, 0, -NUDGE_DEG))):
             self._action(placement, text, lambda move=move: self.model.nudge(*move), keys)
         self._action(placement, "Re&fine from Here", self.model.refine_from_here, "Alt+R")
+        placement.addSeparator()
+        self.place_here_action = self._action(placement, "Place &Here (Picked Furniture)",
+                                              lambda: self.model.place_here(), "P")
+        self.exclude_action = self._action(placement, "E&xclude Picked Furniture", self.model.exclude_picked, "X")
+        self.clear_exclusions_action = self._action(placement, "C&lear Excluded Areas", self.model.clear_exclusions)
+        for action, key in ((self.place_here_action, "place_here"), (self.exclude_action, "exclude"),
+                            (self.clear_exclusions_action, "clear_exclusions")):
+            action.setToolTip(words.AIM[key])
+        placement.setToolTipsVisible(True)
+        self.context_menu = QMenu(self)
+        self.context_menu.setToolTipsVisible(True)
+        self.context_menu.addActions([self.place_here_action, self.exclude_action, self.clear_exclusions_action])
+        self.view.contextRequested.connect(self._view_menu)
         self.place_on_menu = placement.addMenu("Place &On")
         self.place_on_menu.setToolTipsVisible(True)
         self.model.sceneChanged.connect(self._fill_place_on)
@@ -187,6 +204,22 @@ class MainWindow(QMainWindow):
         self._action(help_menu, "&Keyboard Shortcuts",
                      lambda: dialogs.show_help(self, "Keyboard shortcuts", self.shortcuts_html()))
         self._action(help_menu, "&Class Colours", lambda: dialogs.show_help(self, "Class colours", self.legend_html()))
+
+    def _view_menu(self, position: QPoint) -> None:
+        """The view's right-click menu: what to do with the furniture just picked (not blocking: popup)."""
+        picked = self.model.picked is not None
+        self.place_here_action.setEnabled(picked)
+        self.exclude_action.setEnabled(picked)
+        self.clear_exclusions_action.setEnabled(bool(self.model.session.exclude))
+        self.context_menu.popup(position)
+
+    def _picked(self) -> None:
+        """The picked furniture's name in the status bar; the aim actions on once something is picked."""
+        name = self.model.picked_name()
+        self.statusBar().showMessage(f"Picked {name}: P places the selected actor here, X keeps everyone out"
+                                     if name else "", 0)
+        for action in (self.place_here_action, self.exclude_action):
+            action.setEnabled(bool(name))
 
     def legend_html(self) -> str:
         """What each colour means with "Colour scene by class" on: the classes of the open scene, largest first."""
@@ -218,8 +251,7 @@ class MainWindow(QMainWindow):
                 if not action.shortcut().isEmpty():
                     keys = action.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
                     rows.append(f"<tr><td>{action.text().replace('&', '')}</td><td><b>{keys}</b></td></tr>")
-        view = ("<tr><td>Orbit / pan / zoom</td><td><b>left drag / right or shift drag / wheel</b></td></tr>"
-                "<tr><td>Pin a frame / zero a range</td><td><b>click the curves / shift-drag, Delete</b></td></tr>")
+        view = "".join(f"<tr><td>{what}</td><td><b>{how}</b></td></tr>" for what, how in words.MOUSE)
         return f"<table cellspacing='6'>{''.join(rows)}{view}</table>"
 
     # --- files -----------------------------------------------------------------------------------

@@ -14,7 +14,8 @@ SETTINGS = {
     "cancel": "Stop the search (Escape); the last placement stays.",
     "candidates": "The fine-tuned placements, best (lowest energy) first. Click one to show it. Energy: how badly "
                   "the body fits there (missed contacts, wrong furniture, collisions); lower is better. Move the "
-                  "chosen one by hand with Alt+arrows and Alt+[ / Alt+], then Placement > Refine from Here (Alt+R).",
+                  "chosen one by hand with Ctrl+drag and Ctrl+wheel in the view, or Alt+arrows and Alt+[ / Alt+], "
+                  "then Placement > Refine from Here (Alt+R).",
 }
 
 METRICS = {
@@ -50,6 +51,25 @@ ACTORS = {
     "table": "The actors in the scene: double-click a name to rename it; a locked actor keeps its place in Place all.",
 }
 
+AIM = {
+    "place_here": "Place the selected actor on the furniture picked in the view (click it) and around it, the rest "
+                  "of the room left out (P).",
+    "exclude": "Keep every actor out of the picked furniture and 10 cm around it from the next placement on (X); "
+               "Ctrl+Shift+drag on the floor keeps a rectangle clear instead.",
+    "clear_exclusions": "Allow the excluded areas (red outlines) again.",
+}
+
+# The view's mouse, for Help > Keyboard Shortcuts: (what, how).
+MOUSE = (
+    ("Orbit / pan / zoom", "left drag / right or shift drag / wheel"),
+    ("Pick a piece of furniture (its name shows over it)", "click it"),
+    ("Place here, exclude it", "right-click it"),
+    ("Move the placed body along the floor", "Ctrl+drag"),
+    ("Turn the placed body", "Ctrl+wheel"),
+    ("Keep a floor area clear", "Ctrl+Shift+drag"),
+    ("Pin a frame / zero a range", "click the curves / shift-drag, Delete"),
+)
+
 GUIDE = """<h3>PAAK Studio in five steps</h3>
 <ol>
 <li><b>Open a room</b>: File &gt; Open Scene (a .glb, .gltf, .ply or .obj), or drop it on the window.</li>
@@ -64,6 +84,8 @@ A red warning under Metrics means a limb goes through furniture somewhere.</li>
 game engine; File &gt; Save Project keeps your work.</li>
 </ol>
 <p>If a placement is not right: pin the frames that matter (click them on the curves), change the method, or
-Run again. Ctrl+Z undoes any edit.</p>
+Run again. To aim, click a piece of furniture and right-click &gt; Place Here; to keep a walkway clear,
+Ctrl+Shift+drag a rectangle on the floor (or right-click furniture &gt; Exclude). Move the body by hand with
+Ctrl+drag and Ctrl+wheel (or Alt+arrows), then Alt+R refines it from there. Ctrl+Z undoes any edit.</p>
 <p>The view: left drag orbits, right or shift drag pans, the wheel zooms, F fits the scene, B frames the
 selected actor.</p>"""

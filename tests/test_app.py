@@ -25,7 +25,8 @@ import pytest
 pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
-from PySide6.QtCore import QSettings, Qt, QTimer
+from PySide6.QtCore import QEvent, QPoint, QPointF, QSettings, Qt, QTimer
+from PySide6.QtWidgets import QApplication
 
 from app import dialogs
 from app.camera import OrbitCamera
@@ -119,12 +120,37 @@ def placed_window(qtbot, studio, demo_placement):
     return _reset(qtbot, studio, demo_placement)
 
 
+@dataclasses.dataclass
+class Dialogs:
+    """The dialogs a test's windows asked for: error messages, and the others (kind, title or action)."""
+
+    errors: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    others: list[tuple[str, str]] = dataclasses.field(default_factory=list)
+    errors_expected: bool = False
+
+
+@pytest.fixture(autouse=True)
+def dialogs_shown(monkeypatch):
+    """Every dialog recorded instead of shown, in every test: a modal dialog nobody clicks would hang the run.
+    An error dialog fails the test at its end unless the test asked for ``errors``; questions are cancelled,
+    file choosers return nothing (tests that want otherwise patch them again)."""
+    shown = Dialogs()
+    monkeypatch.setattr(dialogs, "show_error", lambda parent, title, message: shown.errors.append((title, message)))
+    monkeypatch.setattr(dialogs, "show_help", lambda parent, title, html: shown.others.append(("help", title)))
+    monkeypatch.setattr(dialogs, "ask_save_changes",
+                        lambda parent, action: shown.others.append(("ask", action)) or "cancel")
+    for name in ("open_path", "save_path"):
+        monkeypatch.setattr(dialogs, name, lambda parent, title, folder, file_filter, name=name:
+                            shown.others.append((name, title)) or "")
+    yield shown
+    assert shown.errors_expected or not shown.errors, f"unexpected error dialogs: {shown.errors}"
+
+
 @pytest.fixture
-def errors(monkeypatch):
-    """Dialogs recorded instead of shown."""
-    shown: list[tuple[str, str]] = []
-    monkeypatch.setattr(dialogs, "show_error", lambda parent, title, message: shown.append((title, message)))
-    return shown
+def errors(dialogs_shown):
+    """The error dialogs a test expects, recorded instead of shown."""
+    dialogs_shown.errors_expected = True
+    return dialogs_shown.errors
 
 
 def _wait(qapp, condition, timeout_ms: int) -> None:
@@ -303,6 +329,160 @@ def test_place_on_a_picked_sofa_keeps_the_body_there(qtbot, window):
     x_min, y_min, x_max, y_max = model.scene.mesh.object_region(model.scene.mesh.object_names.index("sofa"))
     pelvis = transform_points(model.prepared.body.joints[-1, 0], model.actor.transform)  # seated, last frame
     assert x_min <= pelvis[0] <= x_max and y_min <= pelvis[1] <= y_max
+
+
+def _at(view, point) -> QPoint:
+    """The widget pixel where a world point shows in the view."""
+    rect = view.image_rect()
+    x, y = view.camera.project(np.asarray(point, float), rect.width() / rect.height())
+    return QPoint(round(rect.x() + (x + 1) / 2 * rect.width()), round(rect.y() + (1 - y) / 2 * rect.height()))
+
+
+def _pixels(window, frame: np.ndarray) -> np.ndarray:
+    """A frame from ``_frame`` as [H, W, 3] RGB."""
+    width = window.view.image.width()
+    return frame[:, :3 * width].reshape(frame.shape[0], width, 3)
+
+
+def _yellow(pixels: np.ndarray) -> np.ndarray:
+    """Where a frame [H, W, 3] shows the picked furniture's outline colour."""
+    return (pixels[..., 0] > 200) & (pixels[..., 1] > 160) & (pixels[..., 2] < 60)
+
+
+def _mouse(view, kind, at: QPoint, button=Qt.MouseButton.LeftButton, modifiers=Qt.KeyboardModifier.NoModifier):
+    """A mouse event sent straight to the view (a press, move or release at a widget pixel)."""
+    from PySide6.QtGui import QMouseEvent
+
+    position = QPointF(at)
+    buttons = Qt.MouseButton.NoButton if kind == QEvent.Type.MouseButtonRelease else button
+    QApplication.sendEvent(view, QMouseEvent(kind, position, QPointF(view.mapToGlobal(at)), button, buttons,
+                                             modifiers))
+
+
+def _drag(view, start: QPoint, end: QPoint, modifiers, steps: int = 6) -> None:
+    _mouse(view, QEvent.Type.MouseButtonPress, start, modifiers=modifiers)
+    for step in range(1, steps + 1):
+        _mouse(view, QEvent.Type.MouseMove, start + (end - start) * step / steps, modifiers=modifiers)
+    _mouse(view, QEvent.Type.MouseButtonRelease, end, modifiers=modifiers)
+
+
+def _top_of(mesh, name: str) -> np.ndarray:
+    """The middle of an object's top, in the world."""
+    corners = mesh.vertices[mesh.object_faces(mesh.object_names.index(name)).reshape(-1)]
+    return np.array([*(corners.min(axis=0)[:2] + corners.max(axis=0)[:2]) / 2, corners[:, 2].max() - 0.02])
+
+
+def _look_down_at(qtbot, window, point) -> None:
+    """The camera high above a point, looking at it, and a frame of that shown (the walls cut away)."""
+    window.view.set_camera(OrbitCamera(target=tuple(point), distance=4.0, azimuth=-90.0, elevation=70.0))
+    _frame(qtbot, window)
+
+
+def test_a_click_picks_furniture_and_place_here_puts_the_body_on_it(qtbot, window):
+    model, view = window.model, window.view
+    mesh = model.scene.mesh
+    sofa = mesh.object_names.index("sofa")
+    _look_down_at(qtbot, window, _top_of(mesh, "sofa"))
+    before = _frame(qtbot, window)
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=_at(view, _top_of(mesh, "sofa")))
+    assert model.picked == sofa and model.picked_name() == "sofa (sofa)"
+    assert "Picked sofa (sofa)" in window.statusBar().currentMessage()
+    outlined = _pixels(window, _frame(qtbot, window))
+    assert _yellow(outlined).sum() > 50 and not _yellow(_pixels(window, before)).any()  # the picked sofa outlined
+    qtbot.mouseClick(view, Qt.MouseButton.LeftButton, pos=_at(view, [1.05, 2.2, 0.0]))
+    assert model.picked is None  # the floor is not furniture
+    _mouse(view, QEvent.Type.MouseButtonPress, _at(view, _top_of(mesh, "sofa")), Qt.MouseButton.RightButton)
+    _mouse(view, QEvent.Type.MouseButtonRelease, _at(view, _top_of(mesh, "sofa")), Qt.MouseButton.RightButton)
+    qtbot.waitUntil(window.context_menu.isVisible)
+    assert model.picked == sofa and window.place_here_action in window.context_menu.actions()
+    assert window.place_here_action.isEnabled()
+    with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
+        window.place_here_action.trigger()
+    window.context_menu.hide()
+    x_min, y_min, x_max, y_max = mesh.object_region(sofa)
+    pelvis = _seated_pelvis(model.actor)
+    assert ended.args == [True] and x_min <= pelvis[0] <= x_max and y_min <= pelvis[1] <= y_max
+
+
+def test_a_wall_cut_away_is_seen_through_when_picking(qtbot, window):
+    model, view = window.model, window.view
+    mesh = model.scene.mesh
+    corners = mesh.vertices[mesh.object_faces(mesh.object_names.index("armchair")).reshape(-1)]
+    armchair = (corners.min(axis=0) + corners.max(axis=0)) / 2
+    # From outside the room, low, through the wall nearest the armchair: the view cuts that wall away.
+    view.set_camera(OrbitCamera(target=tuple(armchair), distance=7.0, azimuth=90.0, elevation=15.0))
+    _frame(qtbot, window)
+    assert view.pick_at(QPointF(_at(view, armchair))) == mesh.object_names.index("armchair")
+    view.set_options(cutaway_walls=False)
+    try:
+        picked = view.pick_at(QPointF(_at(view, armchair)))
+        assert picked is None  # a wall in the way, and walls are not picked
+    finally:
+        view.set_options(cutaway_walls=True)
+
+
+def test_excluded_furniture_and_a_drawn_floor_area_are_kept_clear(qtbot, placed_window, errors):
+    model, view = placed_window.model, placed_window.view
+    mesh = model.scene.mesh
+    armchair = mesh.object_names.index("armchair")
+    x_min, y_min, x_max, y_max = mesh.object_region(armchair, margin=0.0)
+    assert x_min <= _seated_pelvis(model.actor)[0] <= x_max  # the open search sat in the armchair
+    model.set_picked(armchair)
+    placed_window.exclude_action.trigger()
+    assert model.session.exclude == [mesh.object_region(armchair, 0.1)] and model.modified
+    assert placed_window.clear_exclusions_action.isEnabled()
+    assert _place(qtbot, model, model.run_placement) == [True]
+    points = transform_points(model.prepared.body.vertices.reshape(-1, 3), model.actor.transform)
+    inside = (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
+    assert not inside.any() and errors == []
+    model.undo_stack.undo()
+    assert model.session.exclude == []
+    # Ctrl+Shift+drag on the floor: a rectangle kept clear, drawn in red while dragged and after.
+    floor = _top_of(mesh, "coffee_table")
+    floor[2] = 0.0
+    _look_down_at(qtbot, placed_window, floor)
+    modifiers = Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.ShiftModifier
+    _drag(view, _at(view, floor - [0.5, 0.3, 0]), _at(view, floor + [0.5, 0.3, 0]), modifiers)
+    (area,) = model.session.exclude
+    assert np.allclose(area, (*(floor[:2] - [0.5, 0.3]), *(floor[:2] + [0.5, 0.3])), atol=0.03)
+    red = _pixels(placed_window, _frame(qtbot, placed_window))
+    assert ((red[..., 0].astype(int) - red[..., 1] > 100) & (red[..., 1] < 120)).sum() > 50
+    model.clear_exclusions()
+    assert model.session.exclude == []
+    placed_window.clear_exclusions_action.trigger()  # nothing to clear: no undo step
+    assert model.undo_stack.undoText() == "Clear excluded areas"
+    model.set_picked(None)
+    assert not placed_window.exclude_action.isEnabled() and not placed_window.place_here_action.isEnabled()
+    assert not model.exclude_picked()
+    assert errors == [("Cannot exclude", "pick a piece of furniture first: click it in the view")]
+
+
+def test_ctrl_drag_moves_the_placed_body_on_the_floor_and_ctrl_wheel_turns_it(qtbot, placed_window):
+    from PySide6.QtGui import QWheelEvent
+
+    model, view = placed_window.model, placed_window.view
+    seated = model.actor.candidates[0]
+    grab = transform_points(model.prepared.body.joints[-1, 0], seated.transform)
+    grab[2] = seated.translation[2] + model.prepared.interactions.floor_height  # the body's floor under its pelvis
+    _look_down_at(qtbot, placed_window, grab)
+    target = grab + [0.4, -0.3, 0.0]
+    with qtbot.waitSignal(model.metricsChanged, timeout=60_000, check_params_cb=lambda: model.metrics is not None):
+        _drag(view, _at(view, grab), _at(view, target), Qt.KeyboardModifier.ControlModifier)
+    moved = model.actor.candidates[0]
+    assert np.allclose(moved.translation[:2] - seated.translation[:2], [0.4, -0.3], atol=0.03)
+    assert np.isclose(moved.yaw, seated.yaw) and "moved by hand" in placed_window.panel.candidates.item(0).text()
+    assert model.undo_stack.undoText() == "Move sit_down"
+    at = _at(view, target)
+    for _ in range(2):  # two notches of one turn
+        QApplication.sendEvent(view, QWheelEvent(QPointF(at), QPointF(view.mapToGlobal(at)), QPoint(), QPoint(0, 120),
+                                                 Qt.MouseButton.NoButton, Qt.KeyboardModifier.ControlModifier,
+                                                 Qt.ScrollPhase.NoScrollPhase, False))
+    turned = model.actor.candidates[0]
+    assert np.isclose(np.degrees(turned.yaw - seated.yaw) % 360, 10.0)
+    model.undo_stack.undo()  # the turn, one step
+    assert model.actor.candidates[0] is moved
+    model.undo_stack.undo()  # the whole drag, one step
+    assert model.actor.candidates[0] is seated
 
 
 def test_choosing_a_candidate_updates_metrics(qtbot, placed_window):
@@ -808,7 +988,9 @@ def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, m
     assert [title for title, _ in shown] == ["PAAK Studio", "Keyboard shortcuts", "Class colours"]
     assert all(name in shown[2][1] for name in ("chair", "sofa", "bed", "table"))  # the demo room's furniture
     assert "Export GLB" in shown[0][1]
-    assert all(keys in shown[1][1] for keys in ("Ctrl+Return", "Space", "Ctrl+Z", "Place All"))
+    assert all(keys in shown[1][1] for keys in ("Ctrl+Return", "Space", "Ctrl+Z", "Place All", "Place Here",
+                                                 "Ctrl+drag", "Ctrl+wheel", "Ctrl+Shift+drag", "click it"))
+    assert all(action.toolTip() for action in window.context_menu.actions())
 
 
 # --- the command line and settings ------------------------------------------------------------------

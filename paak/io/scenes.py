@@ -88,7 +88,7 @@ class SceneMesh:
             up = np.cross(offset, edge1)
             v = (up @ direction) * inverse
             distance = np.einsum("fi,fi->f", edge2, up) * inverse
-        hit = (np.abs(determinant) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (distance > 1e-6)
+            hit = (np.abs(determinant) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (distance > 1e-6)
         if not hit.any():
             return None
         nearest = int(np.argmin(np.where(hit, distance, np.inf)))

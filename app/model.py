@@ -169,6 +169,7 @@ class StudioModel(QObject):
     metricsChanged = Signal()  # the selected actor's metrics
     interActorChanged = Signal()  # ``inter_actor`` measured again
     pickedChanged = Signal()  # another piece of furniture picked in the view (or none)
+    candidateMeasured = Signal(object)  # one more of an actor's candidates measured (``candidate_metrics``)
     exclusionsChanged = Signal()  # the session's excluded areas
     liveChanged = Signal()  # the best seed so far while a search runs
     placementStarted = Signal()  # a search started: one per actor of a Place all
@@ -194,6 +195,8 @@ class StudioModel(QObject):
         self.defaults = Config()  # the settings a new actor gets: the last ones set
         self.live: Candidate | None = None
         self.picked: int | None = None  # the scene object picked in the view
+        self._measured: dict[int, tuple[Candidate, Metrics]] = {}  # candidates' metrics, by the candidate's id
+        self._measuring: Task | None = None  # measuring the selected actor's other candidates
         self._dragging = False  # a nudge of a mouse gesture is being applied
         self.placing_actor: Actor | None = None
         self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
@@ -407,6 +410,7 @@ class StudioModel(QObject):
             return
         self.actor = actor
         self.selectionChanged.emit()
+        self._measure_candidates()
 
     def duplicate_actor(self, actor: Actor | None = None) -> Actor | None:
         """A copy of an actor (default: the selected one), not placed, added undoably and selected."""
@@ -719,6 +723,8 @@ class StudioModel(QObject):
             else:  # finished just as another scene or clip came in, or the actor went: it belongs to the old ones
                 self._placement_over(False)
 
+        if self._measuring is not None:  # it would wait for the search, holding a worker
+            self._measuring.cancel()
         self.placing_actor, self.live = actor, None
         self._placement = self._start(TaskKind.PLACE, f"Placing {actor.name}", job, placed, "Placement failed",
                                       progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
@@ -727,8 +733,10 @@ class StudioModel(QObject):
         return self._placement
 
     def cancel_placement(self) -> None:
-        """Stop a running search at its next check, and a Place all with it."""
+        """Stop a running search at its next check, and a Place all with it (and measuring the candidates)."""
         self.queue = []
+        if self._measuring is not None:
+            self._measuring.cancel()
         if self._placement is not None:
             self._placement.cancel()
 
@@ -742,6 +750,7 @@ class StudioModel(QObject):
 
     def _placed(self, actor: Actor, outcome: PlacementOutcome) -> None:
         Session.install(actor, outcome)
+        self._keep_metrics(actor, actor.candidates[0], outcome.metrics)
         self.last_placed.append(actor)
         self.live = None
         self._set_modified(True)
@@ -758,6 +767,7 @@ class StudioModel(QObject):
         self.liveChanged.emit()
         self.placementEnded.emit(succeeded)
         self._send_to_placer()
+        self._measure_candidates()
         self._inter_timer.start()
 
     def nudge(self, dx: float = 0.0, dy: float = 0.0, turn_deg: float = 0.0, gesture: int | None = None) -> bool:
@@ -826,6 +836,7 @@ class StudioModel(QObject):
         candidate = actor.candidates[index]
 
         def measured(metrics: Metrics) -> None:
+            self._keep_metrics(actor, candidate, metrics)
             if actor.chosen == index and actor.candidates and actor.candidates[index] is candidate:
                 actor.metrics = metrics
                 if actor is self.actor:
@@ -833,6 +844,49 @@ class StudioModel(QObject):
 
         self._start(TaskKind.METRICS, "Measuring", lambda report, cancelled: self.placer.measure(
             scene, prepared, candidate.transform), measured, "Cannot measure", slot=(TaskKind.METRICS, id(actor)))
+
+    def candidate_metrics(self, candidate: Candidate) -> Metrics | None:
+        """A candidate's metrics, once measured."""
+        kept = self._measured.get(id(candidate))
+        return kept[1] if kept is not None and kept[0] is candidate else None
+
+    def _keep_metrics(self, actor: Actor, candidate: Candidate, metrics: Metrics) -> None:
+        self._measured[id(candidate)] = (candidate, metrics)
+        self.candidateMeasured.emit(actor)
+
+    def _measure_candidates(self) -> None:
+        """Measure the selected actor's candidates not measured yet, one after another in a worker, for their
+        doubts in the list (the chosen one is measured on its own); stopped by a placement or another selection."""
+        if self._measuring is not None:
+            self._measuring.cancel()
+            self._measuring = None
+        actor = self.actor
+        if actor is None or self.placing or self.scene is None or actor.prepared is None:
+            return
+        todo = [c for c in actor.candidates if self.candidate_metrics(c) is None and np.isfinite(c.energy)]
+        if not todo:
+            return
+        scene, prepared = self.scene, actor.prepared
+
+        def job(report, cancelled):
+            for done, candidate in enumerate(todo):
+                if cancelled():
+                    return
+                report((candidate, self.placer.measure(scene, prepared, candidate.transform), done + 1))
+
+        def progressed(payload: tuple[Candidate, Metrics, int]) -> None:
+            candidate, metrics, done = payload
+            self._keep_metrics(actor, candidate, metrics)
+            self.taskProgress.emit(TaskKind.METRICS, done / len(todo), f"Measured {done} / {len(todo)} candidates")
+
+        def over() -> None:
+            if self._measuring is task:
+                self._measuring = None
+
+        task = self._start(TaskKind.METRICS, "Measuring the candidates", job, lambda result: over(),
+                           "Cannot measure the candidates", slot="candidates", progressed=progressed,
+                           cancelled=over)
+        self._measuring = task
 
     def _measure_inter_actor(self) -> None:
         """``Session.inter_actor`` of the placed actors in a worker (on copies: the session may change meanwhile)."""
@@ -871,9 +925,13 @@ class StudioModel(QObject):
         session.frame = int(min(max(session.frame, 0), max(self.timeline_frames - 1, 0)))
         self.frameChanged.emit(session.frame)
         self._send_to_placer()
+        self._measured = {}
         for actor in session.actors:
             if actor.placed and actor.metrics is None:  # saved while they were being measured
                 self._measure(actor)
+            elif actor.placed:
+                self._keep_metrics(actor, actor.candidates[actor.chosen], actor.metrics)
+        self._measure_candidates()
         self._measure_inter_actor()
         self._set_modified(False)
 

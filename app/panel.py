@@ -4,6 +4,7 @@ candidates, metrics."""
 from __future__ import annotations
 
 import numpy as np
+from PySide6.QtGui import QColor
 from PySide6.QtWidgets import (
     QComboBox,
     QDoubleSpinBox,
@@ -29,6 +30,7 @@ from paak.session import Actor
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
                  "foot_floor": "Foot-floor", "pass_through": "Pass-through"}
+DOUBT_COLOUR = "#c0392b"
 DOUBT_ADVICE = "Pick another candidate, pin the frames that matter, or Run again."
 
 
@@ -110,6 +112,7 @@ class PlacementPanel(QWidget):
         model.placementEnded.connect(self._ended)
         model.placementChanged.connect(lambda actor: actor in (None, model.actor) and self._show_placement())
         model.metricsChanged.connect(self._show_metrics)
+        model.candidateMeasured.connect(lambda actor: actor is model.actor and self._show_placement())
         model.placementStarted.connect(self._started)
         model.selectionChanged.connect(self._show_actor)
         model.actorsChanged.connect(self._show_actor)
@@ -183,7 +186,17 @@ class PlacementPanel(QWidget):
         for index, candidate in enumerate(model.candidates):
             x, y, _ = candidate.translation
             energy = f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
-            self.candidates.addItem(f"{index + 1}. {energy}  at ({x:.2f}, {y:.2f})  {candidate.yaw_deg % 360:.0f}°")
+            metrics = model.candidate_metrics(candidate)
+            found = [] if metrics is None else doubts(metrics)
+            mark = "⚠ " if found else ""
+            self.candidates.addItem(f"{mark}{index + 1}. {energy}  at ({x:.2f}, {y:.2f})  "
+                                    f"{candidate.yaw_deg % 360:.0f}°")
+            item = self.candidates.item(index)
+            if found:
+                item.setForeground(QColor(DOUBT_COLOUR))
+                item.setToolTip("<br>".join(f"⚠ {doubt[0].upper()}{doubt[1:]}" for doubt in found))
+            else:
+                item.setToolTip("Not measured yet" if metrics is None else "No doubts: every metric reads well")
         self.candidates.setCurrentRow(model.chosen)
         self.candidates.blockSignals(False)
 
@@ -193,7 +206,7 @@ class PlacementPanel(QWidget):
             values = model.metrics.as_dict()
             lines = [f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()]
             found = doubts(model.metrics)
-            lines += [f"<b style='color:#c0392b'>⚠ {doubt[0].upper()}{doubt[1:]}</b>" for doubt in found]
+            lines += [f"<b style='color:{DOUBT_COLOUR}'>⚠ {doubt[0].upper()}{doubt[1:]}</b>" for doubt in found]
             if found:
                 lines.append(DOUBT_ADVICE)
             self.metrics.setText("<br>".join(lines))

@@ -36,7 +36,7 @@ from app.workers import TaskKind
 from paak.errors import InputError
 from paak.keyframes import geometric_weights
 from paak.keyframes.weights import KeyframeWeights, with_overrides
-from paak.metrics import Metrics
+from paak.metrics import Metrics, doubts
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, RESOURCES, PlacementOutcome, PreparedClip
 from paak.placement import Candidate
 from paak.scene import Scene
@@ -509,6 +509,19 @@ def test_metrics_panel_shows_pass_through_and_warns(window):
     model.metricsChanged.emit()
     text = window.panel.metrics.text()
     assert "feet are off the floor" in text and "right kind of furniture" in text and "Run again" in text
+
+
+def test_each_candidate_is_measured_and_a_doubtful_one_is_marked_in_the_list(qtbot, placed_window):
+    model, listing = placed_window.model, placed_window.panel.candidates
+    qtbot.waitUntil(lambda: all(model.candidate_metrics(c) is not None for c in model.candidates), timeout=120_000)
+    assert listing.count() == len(model.candidates)
+    assert all(listing.item(i).toolTip() for i in range(listing.count()))
+    shown = model.candidate_metrics(model.candidates[2])
+    model._keep_metrics(model.actor, model.candidates[2], dataclasses.replace(shown, pass_through=0.3))
+    item = listing.item(2)
+    assert item.text().startswith("⚠ 3.") and "passes through furniture in 30% of the frames" in item.toolTip()
+    clean = next(i for i in range(listing.count()) if not doubts(model.candidate_metrics(model.candidates[i])))
+    assert not listing.item(clean).text().startswith("⚠") and "No doubts" in listing.item(clean).toolTip()
 
 
 def test_a_result_for_replaced_inputs_is_dropped(qtbot, window):

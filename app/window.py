@@ -41,6 +41,9 @@ MAX_RECENT = 8
 AIMABLE = {"chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet", "shelving", "chest_of_drawers",
            "toilet", "bathtub", "sink"}
 NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degrees
+TOGGLE_STYLE = ("QToolButton { padding: 3px 6px; border: 1px solid transparent; border-radius: 3px; }"
+                "QToolButton:hover { border-color: #9bb8d9; }"
+                "QToolButton:checked { background: #cfe2fb; border-color: #3d7cc9; color: #0b3d7a; }")
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
 
@@ -155,6 +158,10 @@ class MainWindow(QMainWindow):
         self.option_actions: dict[str, QAction] = {}
         toolbar = self.addToolBar("View")
         toolbar.setObjectName("view_toolbar")
+        # Some styles (Fusion, offscreen) draw a checked tool button much like an unchecked one: a toggle that is
+        # on must look on.
+        toolbar.setStyleSheet(TOGGLE_STYLE)
+        self.toolbar = toolbar
         for name, label in OPTION_LABELS.items():
             action = QAction(label, self, checkable=True, toolTip=words.VIEW_OPTIONS[name])
             action.toggled.connect(lambda on, name=name: self.view.set_options(**{name: on}))

@@ -981,6 +981,27 @@ def test_furniture_classes_have_colours_told_apart_at_a_glance():
     assert gaps.min() > 0.25  # RGB in [0, 1]: no two of them alike (chairs, sofas and beds were all magenta)
 
 
+def test_toolbar_toggles_look_toggled(qtbot, window):
+    action = window.option_actions["show_contacts"]
+    button = window.toolbar.widgetForAction(action)
+
+    def looks() -> np.ndarray:
+        from PySide6.QtGui import QImage
+
+        image = button.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+        pixels = np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine())
+        return pixels[:, :3 * image.width()].reshape(image.height(), image.width(), 3).astype(float)
+
+    action.setChecked(True)
+    on = looks()
+    action.setChecked(False)
+    off = looks()
+    action.setChecked(True)
+    assert button.isChecked() and button.isCheckable()
+    blue = on[..., 2] - on[..., 0]  # the checked fill is a light blue; the bar around it grey
+    assert (blue > 15).mean() > 0.3 and (off[..., 2] - off[..., 0] > 15).mean() < 0.05
+
+
 def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, monkeypatch):
     from PySide6.QtWidgets import QAbstractButton, QAbstractSpinBox, QComboBox, QListWidget
 

@@ -22,11 +22,16 @@ import torch.fx.experimental.symbolic_shapes  # noqa: F401
 from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
+from app import video
+from app.geometry import BodyArrays, Frame, SceneArrays
 from app.placement_process import PlacementProcess
 from app.workers import Job, Task, TaskKind, TaskRunner
+from paak.body import BodySequence
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
+from paak.interaction import Interactions
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+from paak.io.scenes import SceneMesh
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, prepare_clip, weigh
@@ -197,6 +202,7 @@ class StudioModel(QObject):
         self.picked: int | None = None  # the scene object picked in the view
         self._measured: dict[int, tuple[Candidate, Metrics]] = {}  # candidates' metrics, by the candidate's id
         self._measuring: Task | None = None  # measuring the selected actor's other candidates
+        self._video: Task | None = None  # the last video export
         self._dragging = False  # a nudge of a mouse gesture is being applied
         self.placing_actor: Actor | None = None
         self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
@@ -1010,6 +1016,34 @@ class StudioModel(QObject):
             return path
 
         return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
+
+    def export_video(self, path: str | Path, requests: list[Frame], scene: SceneMesh | None,
+                     bodies: dict[int, tuple[BodySequence, Interactions]], fps: float) -> Task | None:
+        """Draw the view's requests (a turntable, the timeline played) in a worker and write them as an animated
+        GIF or PNG (``app.video``), atomically; cancel with ``cancel_export``."""
+        if scene is None or not requests:
+            self.error.emit("Cannot export a video", "open a scene first")
+            return None
+        path = str(path)
+
+        def job(report, cancelled):
+            images = video.render(requests, SceneArrays.of(scene),
+                                  {key: BodyArrays.of(*body) for key, body in bodies.items()},
+                                  lambda payload: report((0.95 * payload[0], payload[1])), cancelled)
+            if images is None:
+                return None
+            report((0.95, f"writing {Path(path).name}"))
+            video.write_animation(path, images, fps)
+            return path
+
+        self._video = self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit,
+                                  "Cannot export a video", progressed=self._progress(TaskKind.EXPORT))
+        return self._video
+
+    def cancel_export(self) -> None:
+        """Stop a video export at its next frame (nothing is written)."""
+        if self._video is not None:
+            self._video.cancel()
 
     def _set_modified(self, modified: bool) -> None:
         if modified != self.modified:

@@ -188,11 +188,13 @@ class ViewWidget(QWidget):
         ratio = self.devicePixelRatioF()
         return max(int(self.width() * ratio) // 2 * 2, 64), max(int(self.height() * ratio) // 2 * 2, 48)
 
-    def state(self) -> RenderState:
-        """The state the view would render now: every prepared actor at its clip frame for the scene frame."""
+    def state(self, frame: int | None = None) -> RenderState:
+        """The state the view would render now (or at another scene frame): every prepared actor at its clip
+        frame for the scene frame."""
         model = self.model
+        frame = model.frame if frame is None else frame
         drawn = [actor for actor in model.session.actors if actor.prepared is not None]
-        actors = tuple(ActorFrame(id(actor.prepared.body), actor.clip_frame(model.frame),
+        actors = tuple(ActorFrame(id(actor.prepared.body), actor.clip_frame(frame),
                                   model.display_transform(actor), actor.colour) for actor in drawn)
         selected = model.actor
         request = Frame(size=self.render_size(), camera=self.camera, options=self.options, actors=actors,

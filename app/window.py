@@ -22,7 +22,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from app import dialogs, words
+from app import dialogs, video, words
 from app.actors import ActorsPanel
 from app.curves import WeightCurves
 from app.geometry import ViewOptions, class_legend
@@ -137,6 +137,13 @@ class MainWindow(QMainWindow):
         self._action(file, "&Save Project", self.save, QKeySequence.StandardKey.Save)
         self._action(file, "Save Project &As...", self.save_as, QKeySequence.StandardKey.SaveAs)
         self._action(file, "&Export GLB...", self.choose_export, "Ctrl+E")
+        self._action(file, "Export &Turntable Video...", lambda: self.choose_video(turntable=True)).setToolTip(
+            words.VIDEO["turntable"])
+        self._action(file, "Export &Playback Video...", lambda: self.choose_video(turntable=False)).setToolTip(
+            words.VIDEO["playback"])
+        self.cancel_video_action = self._action(file, "Cancel &Video Export", self.model.cancel_export)
+        self.cancel_video_action.setEnabled(False)
+        file.setToolTipsVisible(True)
         file.addSeparator()
         self._action(file, "&Quit", self.close, QKeySequence.StandardKey.Quit)
 
@@ -343,6 +350,27 @@ class MainWindow(QMainWindow):
         path = dialogs.save_path(self, "Export GLB", default, dialogs.GLB_FILTER)
         if path:
             self.model.export_glb(path)
+
+    def choose_video(self, turntable: bool) -> None:
+        """Ask for a GIF or PNG file and write a turntable of the view (or the timeline played) to it."""
+        default = str(Path(self._folder()) / f"{self._stem('scene')}_{'turntable' if turntable else 'playback'}.gif")
+        path = dialogs.save_path(self, "Export video", default, dialogs.VIDEO_FILTER)
+        if path:
+            self.export_video(path if Path(path).suffix.lower() in video.SUFFIXES else f"{path}.gif", turntable)
+
+    def export_video(self, path: str, turntable: bool, frames: int = video.TURNTABLE_FRAMES) -> None:
+        """Write the view turning around its target in ``frames`` steps, or the scene's timeline played from the
+        view's camera, to an animated GIF or PNG."""
+        state = self.view.state()
+        if turntable:
+            requests, fps = video.turntable(state.request, frames), video.TURNTABLE_FPS
+        else:
+            requests = [self.view.state(frame).request for frame in range(self.model.timeline_frames)]
+            fps = self.model.fps
+        task = self.model.export_video(path, requests, state.scene, state.bodies, fps)
+        if task is not None:
+            self.cancel_video_action.setEnabled(True)
+            task.ended.connect(lambda: self.cancel_video_action.setEnabled(False))
 
     def dragEnterEvent(self, event: QDragEnterEvent) -> None:
         if event.mimeData().hasUrls():

@@ -59,6 +59,11 @@ AIM = {
     "clear_exclusions": "Allow the excluded areas (red outlines) again.",
 }
 
+VIDEO = {
+    "turntable": "A looping GIF or PNG of the view turning once around what it looks at, for a review.",
+    "playback": "A GIF or PNG of the whole timeline played from the view's camera, for a review.",
+}
+
 # The view's mouse, for Help > Keyboard Shortcuts: (what, how).
 MOUSE = (
     ("Orbit / pan / zoom", "left drag / right or shift drag / wheel"),

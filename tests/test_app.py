@@ -910,6 +910,35 @@ def test_export_with_two_actors_is_a_valid_glb(qtbot, placed_window, tmp_path):
 # --- errors and unsaved work --------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("name", ["turn.gif", "turn.png"])
+def test_a_turntable_video_is_written_with_every_frame(qtbot, placed_window, tmp_path, name):
+    from PIL import Image, ImageSequence
+
+    path = tmp_path / name
+    progress = []
+    placed_window.model.taskProgress.connect(
+        lambda kind, fraction, message: kind == TaskKind.EXPORT and progress.append(fraction))
+    with qtbot.waitSignal(placed_window.model.exported, timeout=PLACE_MS) as exported:
+        placed_window.export_video(str(path), turntable=True, frames=6)
+        assert placed_window.cancel_video_action.isEnabled()
+    assert exported.args == [str(path)] and sorted(p.name for p in tmp_path.iterdir()) == [name]  # no temporary
+    qtbot.waitUntil(lambda: not placed_window.cancel_video_action.isEnabled())
+    assert progress == sorted(progress) and progress[-1] >= 0.95
+    with Image.open(path) as animation:
+        frames = [np.asarray(frame.convert("RGB"), float) for frame in ImageSequence.Iterator(animation)]
+        assert animation.info.get("loop") == 0
+    assert len(frames) == 6 and frames[0].shape == (*reversed(placed_window.view.render_size()), 3)
+    assert all(np.abs(a - b).mean() > 2 for a, b in zip(frames, frames[1:], strict=False))  # the camera turned
+
+
+def test_a_cancelled_playback_video_writes_nothing(qtbot, placed_window, tmp_path):
+    model = placed_window.model
+    with qtbot.waitSignal(model.taskEnded, timeout=PLACE_MS, check_params_cb=lambda kind: kind == TaskKind.EXPORT):
+        placed_window.export_video(str(tmp_path / "play.gif"), turntable=False)
+        model.cancel_export()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_corrupt_clip_gives_a_dialog_not_a_crash(qtbot, window, errors, tmp_path):
     model = window.model
     actors, used = list(model.session.actors), model.used.copy()

@@ -28,7 +28,7 @@ from PySide6.QtWidgets import (
 
 from app import words
 from app.model import StudioModel
-from app.panel import describe_progress
+from app.panel import describe_energy, describe_progress
 from paak.placement import Progress
 from paak.session import Actor
 
@@ -163,7 +163,7 @@ class ActorsPanel(QWidget):
             if actor is self.model.placing_actor:
                 text = "placing..."
             elif actor.placed:
-                text = f"E {actor.candidates[actor.chosen].energy:.0f}"
+                text = describe_energy(actor.candidates[actor.chosen])
             else:
                 text = "not placed"
             self.table.item(row, PLACED).setText(text)

@@ -25,7 +25,7 @@ from app import words
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
 from paak.metrics import doubts
-from paak.placement import Progress
+from paak.placement import Candidate, Progress
 from paak.session import Actor
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
@@ -43,6 +43,11 @@ def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
     if progress.best is not None:
         text += f"   best E = {progress.best.energy:.2f}"
     return progress.fraction, text
+
+
+def describe_energy(candidate: Candidate) -> str:
+    """A candidate's energy as the lists show it ("E 916"), or that it was moved by hand (its energy unknown)."""
+    return f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
 
 
 def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:
@@ -185,7 +190,7 @@ class PlacementPanel(QWidget):
         self.candidates.clear()
         for index, candidate in enumerate(model.candidates):
             x, y, _ = candidate.translation
-            energy = f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
+            energy = describe_energy(candidate)
             metrics = model.candidate_metrics(candidate)
             found = [] if metrics is None else doubts(metrics)
             mark = "⚠ " if found else ""

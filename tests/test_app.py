@@ -471,6 +471,7 @@ def test_ctrl_drag_moves_the_placed_body_on_the_floor_and_ctrl_wheel_turns_it(qt
     moved = model.actor.candidates[0]
     assert np.allclose(moved.translation[:2] - seated.translation[:2], [0.4, -0.3], atol=0.03)
     assert np.isclose(moved.yaw, seated.yaw) and "moved by hand" in placed_window.panel.candidates.item(0).text()
+    assert placed_window.actors.table.item(0, 3).text() == "moved by hand"  # not "E nan"
     assert model.undo_stack.undoText() == "Move sit_down"
     at = _at(view, target)
     for _ in range(2):  # two notches of one turn

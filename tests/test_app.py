@@ -236,6 +236,12 @@ def test_camera_pan_zoom_fit():
     assert not np.allclose(camera.panned(0.1, 0).target, camera.target)
     fitted = camera.fitted(np.zeros(3), np.array([4.0, 4.0, 2.0]))
     assert np.allclose(fitted.target, (2, 2, 1)) and fitted.distance > 3
+    eye, direction = camera.ray(0.0, 0.0, 1.5)  # the middle of the image: straight at the target
+    assert np.allclose(eye + camera.distance * direction, camera.target)
+    point = np.array([0.7, -0.4, 1.1])
+    x, y = camera.project(point, 1.5)
+    eye, direction = camera.ray(x, y, 1.5)
+    assert np.allclose(np.cross(point - eye, direction), 0, atol=1e-9)  # the pixel's ray passes through the point
 
 
 def test_walls_between_camera_and_body_are_cut_away():

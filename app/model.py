@@ -58,6 +58,11 @@ def _weighing(config: Config) -> tuple[str, float, float]:
     return config.method, config.lambda_s, config.lambda_m
 
 
+def object_label(mesh: SceneMesh, index: int) -> str:
+    """A scene object as menus and the view name it: "armchair (chair)"."""
+    return f"{mesh.object_names[index]} ({CLASS_NAMES[mesh.object_classes[index]].replace('_', ' ')})"
+
+
 def describe(error: Exception) -> str:
     """One line for a dialog: ``path: problem`` for bad input, the type and message otherwise."""
     return str(error) if isinstance(error, InputError) else f"{type(error).__name__}: {error}"
@@ -647,10 +652,7 @@ class StudioModel(QObject):
 
     def picked_name(self) -> str:
         """The picked object's name and class ("sofa (sofa)"), or ""."""
-        if self.picked is None or self.scene is None:
-            return ""
-        mesh = self.scene.mesh
-        return f"{mesh.object_names[self.picked]} ({CLASS_NAMES[mesh.object_classes[self.picked]].replace('_', ' ')})"
+        return "" if self.picked is None or self.scene is None else object_label(self.scene.mesh, self.picked)
 
     def place_here(self) -> Task | None:
         """Place the selected actor on the picked piece of furniture and around it."""

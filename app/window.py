@@ -26,7 +26,7 @@ from app import dialogs, video, words
 from app.actors import ActorsPanel
 from app.curves import WeightCurves
 from app.geometry import ViewOptions, class_legend
-from app.model import StudioModel
+from app.model import StudioModel, object_label
 from app.panel import PlacementPanel
 from app.timeline import Timeline
 from app.viewer import ViewWidget
@@ -251,9 +251,9 @@ class MainWindow(QMainWindow):
         scene = self.model.scene
         if scene is None:
             return
-        for index, (name, kind) in enumerate(zip(scene.mesh.object_names, scene.mesh.object_classes, strict=True)):
+        for index, kind in enumerate(scene.mesh.object_classes):
             if CLASS_NAMES[kind] in AIMABLE:
-                action = self.place_on_menu.addAction(f"{name} ({CLASS_NAMES[kind].replace('_', ' ')})")
+                action = self.place_on_menu.addAction(object_label(scene.mesh, index))
                 action.setToolTip("Place the selected actor on this and around it, the rest of the room left out")
                 action.triggered.connect(lambda checked=False, index=index: self.model.place_on(index))
 

@@ -810,6 +810,7 @@ class StudioModel(QObject):
             self.metricsChanged.emit()
             self._drag_measure.start()
         else:
+            self._drag_measure.stop()  # measured now
             self._measure(actor)
         self._inter_timer.start()
 
@@ -1046,6 +1047,17 @@ class StudioModel(QObject):
         """Stop a video export at its next frame (nothing is written)."""
         if self._video is not None:
             self._video.cancel()
+
+    def shutdown(self) -> bool:
+        """Stop the timers, the background work and the placement process (before the application quits); False
+        when a task did not finish within 30 s."""
+        self._inter_timer.stop()
+        self._drag_measure.stop()  # it would start a measurement after the placement process has gone
+        self.cancel_placement()
+        self.cancel_export()
+        finished = self.runner.wait(30_000)
+        self.placer.stop()
+        return finished
 
     def _set_modified(self, modified: bool) -> None:
         if modified != self.modified:

@@ -444,9 +444,7 @@ class MainWindow(QMainWindow):
         event.accept()
 
     def shutdown(self) -> None:
-        """Stop the workers and the render thread."""
-        self.model.cancel_placement()
-        if not self.model.runner.wait(30_000):
+        """Stop the model's timers, workers and placement process, and the render thread."""
+        if not self.model.shutdown():
             print("paak-studio: a background task did not finish within 30 s of closing", file=sys.stderr)
-        self.model.placer.stop()
         self.view.shutdown()

@@ -427,7 +427,7 @@ def test_a_wall_cut_away_is_seen_through_when_picking(qtbot, window):
         view.set_options(cutaway_walls=True)
 
 
-def test_excluded_furniture_and_a_drawn_floor_area_are_kept_clear(qtbot, placed_window, errors):
+def test_excluded_furniture_and_a_drawn_floor_area_are_kept_clear(qtbot, placed_window, errors, tmp_path):
     model, view = placed_window.model, placed_window.view
     mesh = model.scene.mesh
     armchair = mesh.object_names.index("armchair")
@@ -441,6 +441,8 @@ def test_excluded_furniture_and_a_drawn_floor_area_are_kept_clear(qtbot, placed_
     points = transform_points(model.prepared.body.vertices.reshape(-1, 3), model.actor.transform)
     inside = (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
     assert not inside.any() and errors == []
+    assert model.save_project(tmp_path / "aside.paak.json")
+    assert read_project(tmp_path / "aside.paak.json").exclude == model.session.exclude  # kept with the project
     model.undo_stack.undo()
     assert model.session.exclude == []
     # Ctrl+Shift+drag on the floor: a rectangle kept clear, drawn in red while dragged and after.

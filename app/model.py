@@ -209,6 +209,7 @@ class StudioModel(QObject):
         self._measuring: Task | None = None  # measuring the selected actor's other candidates
         self._video: Task | None = None  # the last video export
         self._dragging = False  # a nudge of a mouse gesture is being applied
+        self._clear_of: dict[Actor, tuple] = {}  # the excluded areas each actor's placement was searched with
         self.placing_actor: Actor | None = None
         self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
         self.batch_size = 0  # how many actors the running Run (1) or Place all places
@@ -304,6 +305,12 @@ class StudioModel(QObject):
     def placing(self) -> bool:
         """Whether a placement search is running."""
         return self._placement is not None
+
+    def placement_stale(self, actor: Actor) -> bool:
+        """Whether an actor's placement was searched with other settings, weights or excluded areas than now."""
+        searched = self._clear_of.get(actor)
+        return actor.placement_stale or (actor.placed and searched is not None
+                                         and searched != tuple(self.session.exclude))
 
     def busy(self, kind: TaskKind) -> bool:
         """Whether a task of that kind is running."""
@@ -727,6 +734,7 @@ class StudioModel(QObject):
                     others = [c for i, c in enumerate(actor.candidates) if i != actor.chosen]
                     outcome = dataclasses.replace(outcome, result=dataclasses.replace(
                         outcome.result, candidates=[outcome.result.best, *others]))
+                self._clear_of[actor] = settings.exclude
                 self._placed(actor, outcome)
             else:  # finished just as another scene or clip came in, or the actor went: it belongs to the old ones
                 self._placement_over(False)
@@ -935,6 +943,8 @@ class StudioModel(QObject):
         self.frameChanged.emit(session.frame)
         self._send_to_placer()
         self._measured = {}
+        # Placements that come with the session were searched with its excluded areas, as far as anyone knows.
+        self._clear_of = {actor: tuple(session.exclude) for actor in session.actors if actor.placed}
         for actor in session.actors:
             if actor.placed and actor.metrics is None:  # saved while they were being measured
                 self._measure(actor)

@@ -123,6 +123,7 @@ class PlacementPanel(QWidget):
         model.actorsChanged.connect(self._show_actor)
         model.configChanged.connect(self._show_state)
         model.weightsChanged.connect(self._show_state)
+        model.exclusionsChanged.connect(self._show_state)
         self._show_actor()
 
     def _show_actor(self) -> None:
@@ -140,8 +141,9 @@ class PlacementPanel(QWidget):
         self.progress.setValue(0)
         if actor is None:
             self.status.setText("Ready")
-        elif actor.placement_stale:
-            self.status.setText(f"<b>{actor.name}: settings or weights changed since this placement</b>: the "
+        elif model.placement_stale(actor):
+            self.status.setText(f"<b>{actor.name}: settings, weights or excluded areas changed since this "
+                                "placement</b>: the "
                                 "candidates and metrics below are out of date; Run to update them.")
         elif actor.placed:
             self.status.setText(f"{actor.name}: placed")

@@ -437,7 +437,9 @@ def test_excluded_furniture_and_a_drawn_floor_area_are_kept_clear(qtbot, placed_
     placed_window.exclude_action.trigger()
     assert model.session.exclude == [mesh.object_region(armchair, 0.1)] and model.modified
     assert placed_window.clear_exclusions_action.isEnabled()
+    assert model.placement_stale(model.actor) and "excluded areas changed" in placed_window.panel.status.text()
     assert _place(qtbot, model, model.run_placement) == [True]
+    assert not model.placement_stale(model.actor) and "out of date" not in placed_window.panel.status.text()
     points = transform_points(model.prepared.body.vertices.reshape(-1, 3), model.actor.transform)
     inside = (points[:, 0] >= x_min) & (points[:, 0] <= x_max) & (points[:, 1] >= y_min) & (points[:, 1] <= y_max)
     assert not inside.any() and errors == []

@@ -22,10 +22,16 @@ import torch.fx.experimental.symbolic_shapes  # noqa: F401
 from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
+from app import video
+from app.geometry import BodyArrays, Frame, SceneArrays
 from app.placement_process import PlacementProcess
 from app.workers import Job, Task, TaskKind, TaskRunner
+from paak.body import BodySequence
+from paak.classes import CLASS_NAMES
 from paak.errors import InputError
+from paak.interaction import Interactions
 from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+from paak.io.scenes import SceneMesh
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, prepare_clip, weigh
@@ -37,6 +43,9 @@ from paak.transforms import transform_points
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
 NUDGE_COMMAND = DRAG_COMMAND + 1  # nudges given one gesture number merge into one undo step
 INTER_ACTOR_DELAY_MS = 200  # a burst of edits (start-frame spin box steps) is measured once, after it
+DRAG_MEASURE_MS = 150  # a dragged body's metrics are measured this long after it last moved
+STRUCTURE = {"wall", "floor", "ceiling", "void"}  # not furniture: never picked
+EXCLUDE_MARGIN = 0.1  # metres kept clear around an excluded object
 
 
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
@@ -47,6 +56,11 @@ def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
 def _weighing(config: Config) -> tuple[str, float, float]:
     """The settings the method's weights depend on."""
     return config.method, config.lambda_s, config.lambda_m
+
+
+def object_label(mesh: SceneMesh, index: int) -> str:
+    """A scene object as menus and the view name it: "armchair (chair)"."""
+    return f"{mesh.object_names[index]} ({CLASS_NAMES[mesh.object_classes[index]].replace('_', ' ')})"
 
 
 def describe(error: Exception) -> str:
@@ -135,6 +149,20 @@ class SetCandidate(QUndoCommand):
         self.model._set_candidate(self.actor, self.before)
 
 
+class SetExclusions(QUndoCommand):
+    """The session's excluded areas replaced (an object or an area excluded, or all cleared)."""
+
+    def __init__(self, model: StudioModel, before: list, after: list, text: str) -> None:
+        super().__init__(text)
+        self.model, self.before, self.after = model, list(before), list(after)
+
+    def redo(self) -> None:
+        self.model._set_exclusions(self.after)
+
+    def undo(self) -> None:
+        self.model._set_exclusions(self.before)
+
+
 class StudioModel(QObject):
     """The session, the selected actor, the undo stack and the background tasks, with signals for the views."""
 
@@ -147,8 +175,12 @@ class StudioModel(QObject):
     frameChanged = Signal(int)  # the scene frame
     timelineChanged = Signal()  # the timeline's length may have changed
     placementChanged = Signal(object)  # an actor's candidates or chosen one changed (None: any number of them)
+    candidateChosen = Signal(object)  # the user picked another of an actor's candidates (not a nudge)
     metricsChanged = Signal()  # the selected actor's metrics
     interActorChanged = Signal()  # ``inter_actor`` measured again
+    pickedChanged = Signal()  # another piece of furniture picked in the view (or none)
+    candidateMeasured = Signal(object)  # one more of an actor's candidates measured (``candidate_metrics``)
+    exclusionsChanged = Signal()  # the session's excluded areas
     liveChanged = Signal()  # the best seed so far while a search runs
     placementStarted = Signal()  # a search started: one per actor of a Place all
     placementProgress = Signal(object)  # paak.placement.Progress of ``placing_actor``
@@ -172,6 +204,12 @@ class StudioModel(QObject):
         self.actor: Actor | None = None  # the selected one
         self.defaults = Config()  # the settings a new actor gets: the last ones set
         self.live: Candidate | None = None
+        self.picked: int | None = None  # the scene object picked in the view
+        self._measured: dict[int, tuple[Candidate, Metrics]] = {}  # candidates' metrics, by the candidate's id
+        self._measuring: Task | None = None  # measuring the selected actor's other candidates
+        self._video: Task | None = None  # the last video export
+        self._dragging = False  # a nudge of a mouse gesture is being applied
+        self._clear_of: dict[Actor, tuple] = {}  # the excluded areas each actor's placement was searched with
         self.placing_actor: Actor | None = None
         self.queue: list[Actor] = []  # the actors a Place all has still to place, in order
         self.batch_size = 0  # how many actors the running Run (1) or Place all places
@@ -183,6 +221,11 @@ class StudioModel(QObject):
         self._latest: dict[Hashable, Task] = {}  # the last started task of each slot
         self._inter_timer = QTimer(self, singleShot=True, interval=INTER_ACTOR_DELAY_MS,
                                    timeout=self._measure_inter_actor)
+        # A body dragged with the mouse is measured once the pointer rests, not once per mouse move (a queue of
+        # measurements would lag behind the hand).
+        self._drag_measure = QTimer(self, singleShot=True, interval=DRAG_MEASURE_MS,
+                                    timeout=lambda: self.actor is not None and self.actor.placed
+                                    and self._measure(self.actor))
 
     # --- state queries ---------------------------------------------------------------------------
 
@@ -263,6 +306,12 @@ class StudioModel(QObject):
         """Whether a placement search is running."""
         return self._placement is not None
 
+    def placement_stale(self, actor: Actor) -> bool:
+        """Whether an actor's placement was searched with other settings, weights or excluded areas than now."""
+        searched = self._clear_of.get(actor)
+        return actor.placement_stale or (actor.placed and searched is not None
+                                         and searched != tuple(self.session.exclude))
+
     def busy(self, kind: TaskKind) -> bool:
         """Whether a task of that kind is running."""
         return bool(self.runner.running(kind))
@@ -336,10 +385,13 @@ class StudioModel(QObject):
     def _set_scene(self, path: str, scene: Scene) -> None:
         self.cancel_placement()
         self.session.scene_path, self.session.scene = path, scene
+        self.session.exclude, self.picked = [], None  # areas and objects of the old room
         for actor in self.session.actors:
             actor.clear_placement()
         self._send_to_placer()
         self.sceneChanged.emit()
+        self.pickedChanged.emit()
+        self.exclusionsChanged.emit()
         self.placementChanged.emit(None)
         self.metricsChanged.emit()
         self._inter_timer.start()
@@ -376,6 +428,7 @@ class StudioModel(QObject):
             return
         self.actor = actor
         self.selectionChanged.emit()
+        self._measure_candidates()
 
     def duplicate_actor(self, actor: Actor | None = None) -> Actor | None:
         """A copy of an actor (default: the selected one), not placed, added undoably and selected."""
@@ -590,6 +643,59 @@ class StudioModel(QObject):
             return None
         return self.run_placement(region=self.scene.mesh.object_region(index))
 
+    def pick(self, origin: np.ndarray, direction: np.ndarray, seen_through: frozenset[int] = frozenset()) -> int | None:
+        """Pick the piece of furniture a ray from the view first hits (walls, floor and ceiling are never picked;
+        ``seen_through``: walls the view has cut away), or none; the picked object."""
+        hit = None if self.scene is None else self.scene.mesh.ray_hit(origin, direction, seen_through)
+        kind = None if hit is None else CLASS_NAMES[self.scene.mesh.object_classes[hit[0]]]
+        self.set_picked(None if hit is None or kind in STRUCTURE else hit[0])
+        return self.picked
+
+    def set_picked(self, index: int | None) -> None:
+        """Pick a scene object (None: nothing)."""
+        if index != self.picked:
+            self.picked = index
+            self.pickedChanged.emit()
+
+    def picked_name(self) -> str:
+        """The picked object's name and class ("sofa (sofa)"), or ""."""
+        return "" if self.picked is None or self.scene is None else object_label(self.scene.mesh, self.picked)
+
+    def place_here(self) -> Task | None:
+        """Place the selected actor on the picked piece of furniture and around it."""
+        if self.picked is None:
+            self.error.emit("Cannot place here", "pick a piece of furniture first: click it in the view")
+            return None
+        return self.place_on(self.picked)
+
+    def exclude_picked(self) -> bool:
+        """Keep every body out of the picked object and 10 cm around it (undoable)."""
+        if self.picked is None or self.scene is None:
+            self.error.emit("Cannot exclude", "pick a piece of furniture first: click it in the view")
+            return False
+        name = self.scene.mesh.object_names[self.picked]
+        return self.exclude_area(self.scene.mesh.object_region(self.picked, EXCLUDE_MARGIN), f"Exclude {name}")
+
+    def exclude_area(self, box: tuple[float, float, float, float], text: str = "Exclude an area") -> bool:
+        """Keep every body out of a floor rectangle (x_min, y_min, x_max, y_max) from the next placement on
+        (undoable); a rectangle with no area is refused."""
+        x_min, y_min, x_max, y_max = box
+        if not (x_min < x_max and y_min < y_max):
+            return False
+        box = (float(x_min), float(y_min), float(x_max), float(y_max))
+        self.undo_stack.push(SetExclusions(self, self.session.exclude, [*self.session.exclude, box], text))
+        return True
+
+    def clear_exclusions(self) -> None:
+        """Allow every area again (undoable)."""
+        if self.session.exclude:
+            self.undo_stack.push(SetExclusions(self, self.session.exclude, [], "Clear excluded areas"))
+
+    def _set_exclusions(self, boxes: list[tuple[float, float, float, float]]) -> None:
+        self.session.exclude = list(boxes)
+        self._set_modified(True)
+        self.exclusionsChanged.emit()
+
     def place_all(self) -> Task | None:
         """Place every unlocked actor in turn, most constrained first (``Session.placement_order``), each against
         the locked actors and those placed before it in this run."""
@@ -609,7 +715,7 @@ class StudioModel(QObject):
                region: tuple[float, float, float, float] | None = None) -> Task:
         scene, prepared, start_frame = self.scene, actor.prepared, actor.start_frame
         weights = with_overrides(actor.weights, actor.weights_in_use())
-        settings = dataclasses.replace(actor.config.search_settings(), refine_from=refine_from, region=region)
+        settings = dataclasses.replace(self.session.search_settings(actor), refine_from=refine_from, region=region)
         # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
         others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
@@ -628,10 +734,13 @@ class StudioModel(QObject):
                     others = [c for i, c in enumerate(actor.candidates) if i != actor.chosen]
                     outcome = dataclasses.replace(outcome, result=dataclasses.replace(
                         outcome.result, candidates=[outcome.result.best, *others]))
+                self._clear_of[actor] = settings.exclude
                 self._placed(actor, outcome)
             else:  # finished just as another scene or clip came in, or the actor went: it belongs to the old ones
                 self._placement_over(False)
 
+        if self._measuring is not None:  # it would wait for the search, holding a worker
+            self._measuring.cancel()
         self.placing_actor, self.live = actor, None
         self._placement = self._start(TaskKind.PLACE, f"Placing {actor.name}", job, placed, "Placement failed",
                                       progressed=self._on_progress, cancelled=lambda: self._placement_over(False),
@@ -640,8 +749,10 @@ class StudioModel(QObject):
         return self._placement
 
     def cancel_placement(self) -> None:
-        """Stop a running search at its next check, and a Place all with it."""
+        """Stop a running search at its next check, and a Place all with it (and measuring the candidates)."""
         self.queue = []
+        if self._measuring is not None:
+            self._measuring.cancel()
         if self._placement is not None:
             self._placement.cancel()
 
@@ -655,6 +766,7 @@ class StudioModel(QObject):
 
     def _placed(self, actor: Actor, outcome: PlacementOutcome) -> None:
         Session.install(actor, outcome)
+        self._keep_metrics(actor, actor.candidates[0], outcome.metrics)
         self.last_placed.append(actor)
         self.live = None
         self._set_modified(True)
@@ -671,6 +783,7 @@ class StudioModel(QObject):
         self.liveChanged.emit()
         self.placementEnded.emit(succeeded)
         self._send_to_placer()
+        self._measure_candidates()
         self._inter_timer.start()
 
     def nudge(self, dx: float = 0.0, dy: float = 0.0, turn_deg: float = 0.0, gesture: int | None = None) -> bool:
@@ -691,14 +804,22 @@ class StudioModel(QObject):
         if np.isfinite(floors).all():
             translation[2] += floors[1] - floors[0]  # onto a step or a raised floor, as the floor goes
         after = Candidate(translation, (before.yaw + turn) % (2 * np.pi), float("nan"))
+        self._dragging = gesture is not None
         self.undo_stack.push(SetCandidate(self, actor, before, after, gesture))
+        self._dragging = False
         return True
 
     def _set_candidate(self, actor: Actor, candidate: Candidate) -> None:
         actor.candidates = [candidate if i == actor.chosen else c for i, c in enumerate(actor.candidates)]
         self.placementChanged.emit(actor)
         self._set_modified(True)
-        self._measure(actor)
+        if self._dragging:
+            actor.metrics = None
+            self.metricsChanged.emit()
+            self._drag_measure.start()
+        else:
+            self._drag_measure.stop()  # measured now
+            self._measure(actor)
         self._inter_timer.start()
 
     def refine_from_here(self) -> Task | None:
@@ -718,6 +839,7 @@ class StudioModel(QObject):
             return
         actor.chosen = index
         self.placementChanged.emit(actor)
+        self.candidateChosen.emit(actor)
         self._set_modified(True)
         self._measure(actor)
         self._inter_timer.start()
@@ -731,6 +853,7 @@ class StudioModel(QObject):
         candidate = actor.candidates[index]
 
         def measured(metrics: Metrics) -> None:
+            self._keep_metrics(actor, candidate, metrics)
             if actor.chosen == index and actor.candidates and actor.candidates[index] is candidate:
                 actor.metrics = metrics
                 if actor is self.actor:
@@ -738,6 +861,49 @@ class StudioModel(QObject):
 
         self._start(TaskKind.METRICS, "Measuring", lambda report, cancelled: self.placer.measure(
             scene, prepared, candidate.transform), measured, "Cannot measure", slot=(TaskKind.METRICS, id(actor)))
+
+    def candidate_metrics(self, candidate: Candidate) -> Metrics | None:
+        """A candidate's metrics, once measured."""
+        kept = self._measured.get(id(candidate))
+        return kept[1] if kept is not None and kept[0] is candidate else None
+
+    def _keep_metrics(self, actor: Actor, candidate: Candidate, metrics: Metrics) -> None:
+        self._measured[id(candidate)] = (candidate, metrics)
+        self.candidateMeasured.emit(actor)
+
+    def _measure_candidates(self) -> None:
+        """Measure the selected actor's candidates not measured yet, one after another in a worker, for their
+        doubts in the list (the chosen one is measured on its own); stopped by a placement or another selection."""
+        if self._measuring is not None:
+            self._measuring.cancel()
+            self._measuring = None
+        actor = self.actor
+        if actor is None or self.placing or self.scene is None or actor.prepared is None:
+            return
+        todo = [c for c in actor.candidates if self.candidate_metrics(c) is None and np.isfinite(c.energy)]
+        if not todo:
+            return
+        scene, prepared = self.scene, actor.prepared
+
+        def job(report, cancelled):
+            for done, candidate in enumerate(todo):
+                if cancelled():
+                    return
+                report((candidate, self.placer.measure(scene, prepared, candidate.transform), done + 1))
+
+        def progressed(payload: tuple[Candidate, Metrics, int]) -> None:
+            candidate, metrics, done = payload
+            self._keep_metrics(actor, candidate, metrics)
+            self.taskProgress.emit(TaskKind.METRICS, done / len(todo), f"Measured {done} / {len(todo)} candidates")
+
+        def over() -> None:
+            if self._measuring is task:
+                self._measuring = None
+
+        task = self._start(TaskKind.METRICS, "Measuring the candidates", job, lambda result: over(),
+                           "Cannot measure the candidates", slot="candidates", progressed=progressed,
+                           cancelled=over)
+        self._measuring = task
 
     def _measure_inter_actor(self) -> None:
         """``Session.inter_actor`` of the placed actors in a worker (on copies: the session may change meanwhile)."""
@@ -764,9 +930,11 @@ class StudioModel(QObject):
         self.cancel_placement()
         self.session, self.project_path = session, project_path
         self.actor = session.actors[0] if session.actors else None
-        self.live, self.inter_actor = None, None
+        self.live, self.inter_actor, self.picked = None, None, None
         self.undo_stack.clear()
         self.sceneChanged.emit()
+        self.pickedChanged.emit()
+        self.exclusionsChanged.emit()
         self.actorsChanged.emit()
         self.selectionChanged.emit()
         self.timelineChanged.emit()
@@ -774,9 +942,15 @@ class StudioModel(QObject):
         session.frame = int(min(max(session.frame, 0), max(self.timeline_frames - 1, 0)))
         self.frameChanged.emit(session.frame)
         self._send_to_placer()
+        self._measured = {}
+        # Placements that come with the session were searched with its excluded areas, as far as anyone knows.
+        self._clear_of = {actor: tuple(session.exclude) for actor in session.actors if actor.placed}
         for actor in session.actors:
             if actor.placed and actor.metrics is None:  # saved while they were being measured
                 self._measure(actor)
+            elif actor.placed:
+                self._keep_metrics(actor, actor.candidates[actor.chosen], actor.metrics)
+        self._measure_candidates()
         self._measure_inter_actor()
         self._set_modified(False)
 
@@ -855,6 +1029,45 @@ class StudioModel(QObject):
             return path
 
         return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
+
+    def export_video(self, path: str | Path, requests: list[Frame], scene: SceneMesh | None,
+                     bodies: dict[int, tuple[BodySequence, Interactions]], fps: float) -> Task | None:
+        """Draw the view's requests (a turntable, the timeline played) in a worker and write them as an animated
+        GIF or PNG (``app.video``), atomically; cancel with ``cancel_export``."""
+        if scene is None or not requests:
+            self.error.emit("Cannot export a video", "open a scene first")
+            return None
+        path = str(path)
+
+        def job(report, cancelled):
+            images = video.render(requests, SceneArrays.of(scene),
+                                  {key: BodyArrays.of(*body) for key, body in bodies.items()},
+                                  lambda payload: report((0.95 * payload[0], payload[1])), cancelled)
+            if images is None:
+                return None
+            report((0.95, f"writing {Path(path).name}"))
+            video.write_animation(path, images, fps)
+            return path
+
+        self._video = self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit,
+                                  "Cannot export a video", progressed=self._progress(TaskKind.EXPORT))
+        return self._video
+
+    def cancel_export(self) -> None:
+        """Stop a video export at its next frame (nothing is written)."""
+        if self._video is not None:
+            self._video.cancel()
+
+    def shutdown(self) -> bool:
+        """Stop the timers, the background work and the placement process (before the application quits); False
+        when a task did not finish within 30 s."""
+        self._inter_timer.stop()
+        self._drag_measure.stop()  # it would start a measurement after the placement process has gone
+        self.cancel_placement()
+        self.cancel_export()
+        finished = self.runner.wait(30_000)
+        self.placer.stop()
+        return finished
 
     def _set_modified(self, modified: bool) -> None:
         if modified != self.modified:

@@ -4,6 +4,7 @@ candidates, metrics."""
 from __future__ import annotations
 
 import numpy as np
+from PySide6.QtGui import QColor
 from PySide6.QtWidgets import (
     QComboBox,
     QDoubleSpinBox,
@@ -24,11 +25,12 @@ from app import words
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
 from paak.metrics import doubts
-from paak.placement import Progress
+from paak.placement import Candidate, Progress
 from paak.session import Actor
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
                  "foot_floor": "Foot-floor", "pass_through": "Pass-through"}
+DOUBT_COLOUR = "#c0392b"
 DOUBT_ADVICE = "Pick another candidate, pin the frames that matter, or Run again."
 
 
@@ -41,6 +43,11 @@ def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
     if progress.best is not None:
         text += f"   best E = {progress.best.energy:.2f}"
     return progress.fraction, text
+
+
+def describe_energy(candidate: Candidate) -> str:
+    """A candidate's energy as the lists show it ("E 916"), or that it was moved by hand (its energy unknown)."""
+    return f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
 
 
 def _spin(low: float, high: float, step: float, decimals: int) -> QDoubleSpinBox:
@@ -110,11 +117,13 @@ class PlacementPanel(QWidget):
         model.placementEnded.connect(self._ended)
         model.placementChanged.connect(lambda actor: actor in (None, model.actor) and self._show_placement())
         model.metricsChanged.connect(self._show_metrics)
+        model.candidateMeasured.connect(lambda actor: actor is model.actor and self._show_placement())
         model.placementStarted.connect(self._started)
         model.selectionChanged.connect(self._show_actor)
         model.actorsChanged.connect(self._show_actor)
         model.configChanged.connect(self._show_state)
         model.weightsChanged.connect(self._show_state)
+        model.exclusionsChanged.connect(self._show_state)
         self._show_actor()
 
     def _show_actor(self) -> None:
@@ -132,8 +141,9 @@ class PlacementPanel(QWidget):
         self.progress.setValue(0)
         if actor is None:
             self.status.setText("Ready")
-        elif actor.placement_stale:
-            self.status.setText(f"<b>{actor.name}: settings or weights changed since this placement</b>: the "
+        elif model.placement_stale(actor):
+            self.status.setText(f"<b>{actor.name}: settings, weights or excluded areas changed since this "
+                                "placement</b>: the "
                                 "candidates and metrics below are out of date; Run to update them.")
         elif actor.placed:
             self.status.setText(f"{actor.name}: placed")
@@ -182,8 +192,18 @@ class PlacementPanel(QWidget):
         self.candidates.clear()
         for index, candidate in enumerate(model.candidates):
             x, y, _ = candidate.translation
-            energy = f"E {candidate.energy:.0f}" if np.isfinite(candidate.energy) else "moved by hand"
-            self.candidates.addItem(f"{index + 1}. {energy}  at ({x:.2f}, {y:.2f})  {candidate.yaw_deg % 360:.0f}°")
+            energy = describe_energy(candidate)
+            metrics = model.candidate_metrics(candidate)
+            found = [] if metrics is None else doubts(metrics)
+            mark = "⚠ " if found else ""
+            self.candidates.addItem(f"{mark}{index + 1}. {energy}  at ({x:.2f}, {y:.2f})  "
+                                    f"{candidate.yaw_deg % 360:.0f}°")
+            item = self.candidates.item(index)
+            if found:
+                item.setForeground(QColor(DOUBT_COLOUR))
+                item.setToolTip("<br>".join(f"⚠ {doubt[0].upper()}{doubt[1:]}" for doubt in found))
+            else:
+                item.setToolTip("Not measured yet" if metrics is None else "No doubts: every metric reads well")
         self.candidates.setCurrentRow(model.chosen)
         self.candidates.blockSignals(False)
 
@@ -193,7 +213,7 @@ class PlacementPanel(QWidget):
             values = model.metrics.as_dict()
             lines = [f"{METRIC_LABELS.get(k, k)}: {v:.3f}" for k, v in values.items()]
             found = doubts(model.metrics)
-            lines += [f"<b style='color:#c0392b'>⚠ {doubt[0].upper()}{doubt[1:]}</b>" for doubt in found]
+            lines += [f"<b style='color:{DOUBT_COLOUR}'>⚠ {doubt[0].upper()}{doubt[1:]}</b>" for doubt in found]
             if found:
                 lines.append(DOUBT_ADVICE)
             self.metrics.setText("<br>".join(lines))

@@ -7,13 +7,14 @@ import sys
 from dataclasses import asdict, fields
 from pathlib import Path
 
-from PySide6.QtCore import QSettings, Qt
+from PySide6.QtCore import QPoint, QSettings, Qt
 from PySide6.QtGui import QAction, QCloseEvent, QDragEnterEvent, QDropEvent, QKeySequence, QShowEvent
 from PySide6.QtWidgets import (
     QDockWidget,
     QFrame,
     QLabel,
     QMainWindow,
+    QMenu,
     QProgressBar,
     QScrollArea,
     QSplitter,
@@ -21,11 +22,11 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from app import dialogs, words
+from app import dialogs, video, words
 from app.actors import ActorsPanel
 from app.curves import WeightCurves
 from app.geometry import ViewOptions, class_legend
-from app.model import StudioModel
+from app.model import StudioModel, object_label
 from app.panel import PlacementPanel
 from app.timeline import Timeline
 from app.viewer import ViewWidget
@@ -40,6 +41,9 @@ MAX_RECENT = 8
 AIMABLE = {"chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet", "shelving", "chest_of_drawers",
            "toilet", "bathtub", "sink"}
 NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degrees
+TOGGLE_STYLE = ("QToolButton { padding: 3px 6px; border: 1px solid transparent; border-radius: 3px; }"
+                "QToolButton:hover { border-color: #9bb8d9; }"
+                "QToolButton:checked { background: #cfe2fb; border-color: #3d7cc9; color: #0b3d7a; }")
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
 
@@ -105,6 +109,9 @@ class MainWindow(QMainWindow):
         model.taskStarted.connect(self._task_started)
         model.taskProgress.connect(self._task_progress)
         model.taskEnded.connect(self._task_ended)
+        model.pickedChanged.connect(self._picked)
+        model.exclusionsChanged.connect(lambda: self.clear_exclusions_action.setEnabled(bool(model.session.exclude)))
+        self._picked()
         self._update_title()
 
     # --- menus -----------------------------------------------------------------------------------
@@ -130,6 +137,13 @@ class MainWindow(QMainWindow):
         self._action(file, "&Save Project", self.save, QKeySequence.StandardKey.Save)
         self._action(file, "Save Project &As...", self.save_as, QKeySequence.StandardKey.SaveAs)
         self._action(file, "&Export GLB...", self.choose_export, "Ctrl+E")
+        self._action(file, "Export &Turntable Video...", lambda: self.choose_video(turntable=True)).setToolTip(
+            words.VIDEO["turntable"])
+        self._action(file, "Export &Playback Video...", lambda: self.choose_video(turntable=False)).setToolTip(
+            words.VIDEO["playback"])
+        self.cancel_video_action = self._action(file, "Cancel &Video Export", self.model.cancel_export)
+        self.cancel_video_action.setEnabled(False)
+        file.setToolTipsVisible(True)
         file.addSeparator()
         self._action(file, "&Quit", self.close, QKeySequence.StandardKey.Quit)
 
@@ -151,6 +165,10 @@ class MainWindow(QMainWindow):
         self.option_actions: dict[str, QAction] = {}
         toolbar = self.addToolBar("View")
         toolbar.setObjectName("view_toolbar")
+        # Some styles (Fusion, offscreen) draw a checked tool button much like an unchecked one: a toggle that is
+        # on must look on.
+        toolbar.setStyleSheet(TOGGLE_STYLE)
+        self.toolbar = toolbar
         for name, label in OPTION_LABELS.items():
             action = QAction(label, self, checkable=True, toolTip=words.VIEW_OPTIONS[name])
             action.toggled.connect(lambda on, name=name: self.view.set_options(**{name: on}))
@@ -176,6 +194,19 @@ class MainWindow(QMainWindow):
                                  ("T&urn Right", "Alt+]", (0, 0, -NUDGE_DEG))):
             self._action(placement, text, lambda move=move: self.model.nudge(*move), keys)
         self._action(placement, "Re&fine from Here", self.model.refine_from_here, "Alt+R")
+        placement.addSeparator()
+        self.place_here_action = self._action(placement, "Place &Here (Picked Furniture)",
+                                              lambda: self.model.place_here(), "P")
+        self.exclude_action = self._action(placement, "E&xclude Picked Furniture", self.model.exclude_picked, "X")
+        self.clear_exclusions_action = self._action(placement, "C&lear Excluded Areas", self.model.clear_exclusions)
+        for action, key in ((self.place_here_action, "place_here"), (self.exclude_action, "exclude"),
+                            (self.clear_exclusions_action, "clear_exclusions")):
+            action.setToolTip(words.AIM[key])
+        placement.setToolTipsVisible(True)
+        self.context_menu = QMenu(self)
+        self.context_menu.setToolTipsVisible(True)
+        self.context_menu.addActions([self.place_here_action, self.exclude_action, self.clear_exclusions_action])
+        self.view.contextRequested.connect(self._view_menu)
         self.place_on_menu = placement.addMenu("Place &On")
         self.place_on_menu.setToolTipsVisible(True)
         self.model.sceneChanged.connect(self._fill_place_on)
@@ -187,6 +218,22 @@ class MainWindow(QMainWindow):
         self._action(help_menu, "&Keyboard Shortcuts",
                      lambda: dialogs.show_help(self, "Keyboard shortcuts", self.shortcuts_html()))
         self._action(help_menu, "&Class Colours", lambda: dialogs.show_help(self, "Class colours", self.legend_html()))
+
+    def _view_menu(self, position: QPoint) -> None:
+        """The view's right-click menu: what to do with the furniture just picked (not blocking: popup)."""
+        picked = self.model.picked is not None
+        self.place_here_action.setEnabled(picked)
+        self.exclude_action.setEnabled(picked)
+        self.clear_exclusions_action.setEnabled(bool(self.model.session.exclude))
+        self.context_menu.popup(position)
+
+    def _picked(self) -> None:
+        """The picked furniture's name in the status bar; the aim actions on once something is picked."""
+        name = self.model.picked_name()
+        self.statusBar().showMessage(f"Picked {name}: P places the selected actor here, X keeps everyone out"
+                                     if name else "", 0)
+        for action in (self.place_here_action, self.exclude_action):
+            action.setEnabled(bool(name))
 
     def legend_html(self) -> str:
         """What each colour means with "Colour scene by class" on: the classes of the open scene, largest first."""
@@ -204,9 +251,9 @@ class MainWindow(QMainWindow):
         scene = self.model.scene
         if scene is None:
             return
-        for index, (name, kind) in enumerate(zip(scene.mesh.object_names, scene.mesh.object_classes, strict=True)):
+        for index, kind in enumerate(scene.mesh.object_classes):
             if CLASS_NAMES[kind] in AIMABLE:
-                action = self.place_on_menu.addAction(f"{name} ({CLASS_NAMES[kind].replace('_', ' ')})")
+                action = self.place_on_menu.addAction(object_label(scene.mesh, index))
                 action.setToolTip("Place the selected actor on this and around it, the rest of the room left out")
                 action.triggered.connect(lambda checked=False, index=index: self.model.place_on(index))
 
@@ -218,8 +265,7 @@ class MainWindow(QMainWindow):
                 if not action.shortcut().isEmpty():
                     keys = action.shortcut().toString(QKeySequence.SequenceFormat.NativeText)
                     rows.append(f"<tr><td>{action.text().replace('&', '')}</td><td><b>{keys}</b></td></tr>")
-        view = ("<tr><td>Orbit / pan / zoom</td><td><b>left drag / right or shift drag / wheel</b></td></tr>"
-                "<tr><td>Pin a frame / zero a range</td><td><b>click the curves / shift-drag, Delete</b></td></tr>")
+        view = "".join(f"<tr><td>{what}</td><td><b>{how}</b></td></tr>" for what, how in words.MOUSE)
         return f"<table cellspacing='6'>{''.join(rows)}{view}</table>"
 
     # --- files -----------------------------------------------------------------------------------
@@ -305,6 +351,27 @@ class MainWindow(QMainWindow):
         if path:
             self.model.export_glb(path)
 
+    def choose_video(self, turntable: bool) -> None:
+        """Ask for a GIF or PNG file and write a turntable of the view (or the timeline played) to it."""
+        default = str(Path(self._folder()) / f"{self._stem('scene')}_{'turntable' if turntable else 'playback'}.gif")
+        path = dialogs.save_path(self, "Export video", default, dialogs.VIDEO_FILTER)
+        if path:
+            self.export_video(path if Path(path).suffix.lower() in video.SUFFIXES else f"{path}.gif", turntable)
+
+    def export_video(self, path: str, turntable: bool, frames: int = video.TURNTABLE_FRAMES) -> None:
+        """Write the view turning around its target in ``frames`` steps, or the scene's timeline played from the
+        view's camera, to an animated GIF or PNG."""
+        state = self.view.state()
+        if turntable:
+            requests, fps = video.turntable(state.request, frames), video.TURNTABLE_FPS
+        else:
+            requests = [self.view.state(frame).request for frame in range(self.model.timeline_frames)]
+            fps = self.model.fps
+        task = self.model.export_video(path, requests, state.scene, state.bodies, fps)
+        if task is not None:
+            self.cancel_video_action.setEnabled(True)
+            task.ended.connect(lambda: self.cancel_video_action.setEnabled(False))
+
     def dragEnterEvent(self, event: QDragEnterEvent) -> None:
         if event.mimeData().hasUrls():
             event.acceptProposedAction()
@@ -377,9 +444,7 @@ class MainWindow(QMainWindow):
         event.accept()
 
     def shutdown(self) -> None:
-        """Stop the workers and the render thread."""
-        self.model.cancel_placement()
-        if not self.model.runner.wait(30_000):
+        """Stop the model's timers, workers and placement process, and the render thread."""
+        if not self.model.shutdown():
             print("paak-studio: a background task did not finish within 30 s of closing", file=sys.stderr)
-        self.model.placer.stop()
         self.view.shutdown()

@@ -6,8 +6,9 @@ import argparse
 import sys
 import time
 from collections import Counter
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
@@ -17,6 +18,10 @@ from paak.errors import InputError
 from paak.io.atomic import write_json, write_npz
 from paak.io.formats import is_scene
 from paak.io.json_file import read_json
+
+if TYPE_CHECKING:
+    from paak.pipeline import PlacementOutcome
+    from paak.scene import Scene
 
 PROGRESS_DELAY_S = 1.0
 
@@ -57,6 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     populate.add_argument("--body-model", help="folder or file of real SMPL-X model files")
     populate.add_argument("--scale", type=float, default=1.0, help="unit scale of the scene")
     populate.add_argument("--json", dest="json_out")
+    populate.add_argument("--npz", dest="npz_out", help="the placed bodies: vertices_k, faces_k, frames_k per actor k")
     populate.add_argument("--glb", dest="glb_out", help="the populated scene as GLB, every actor animated")
     populate.add_argument("--project", dest="project_out", help="a project (.paak.json) PAAK Studio opens")
 
@@ -223,23 +229,29 @@ class _TerminalProgress:
         self._bar.close()
 
 
-def _place(args: argparse.Namespace) -> int:
-    from paak.metrics import doubts
+def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, keyframes: str | None = None,
+               body_model: str | None = None, scale: float = 1.0, scene: Scene | None = None,
+               json_out: str | Path | None = None, npz_out: str | Path | None = None,
+               glb_out: str | Path | None = None, body_only: bool = False,
+               show_progress: bool = True) -> tuple[dict, PlacementOutcome]:
+    """Place one clip and write the outputs asked for (``paak place``; ``paak batch`` passes its shared ``scene``):
+    the design-5 record and the outcome."""
     from paak.pipeline import placed_vertices, placement_record, prepare_clip, run_placement, weigh
     from paak.placement import SearchSettings
 
     started = time.perf_counter()
-    scene = _load_scene(args.scene, args.scale)
+    scene = scene if scene is not None else _load_scene(scene_path, scale)
     scene_loaded = time.perf_counter()
-    prepared = prepare_clip(args.clip, args.body_model)
+    prepared = prepare_clip(clip_path, body_model)
     weighed_at = time.perf_counter()
-    weights = weigh(prepared, args.method, args.keyframes)
+    weights = weigh(prepared, method, keyframes)
     keyframes_at = time.perf_counter()
-    bar = _TerminalProgress()
+    bar = _TerminalProgress() if show_progress else None
     try:
-        outcome = run_placement(scene, prepared, weights, SearchSettings(seed=args.seed), bar)
+        outcome = run_placement(scene, prepared, weights, SearchSettings(seed=seed), bar)
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     timings = {
         "load": (scene_loaded - started) + prepared.timings_s["load"],
         "interactions": prepared.timings_s["interactions"],
@@ -248,17 +260,26 @@ def _place(args: argparse.Namespace) -> int:
         "refine": outcome.timings_s["refine"],
     }
     timings["total"] = time.perf_counter() - started
-    record = placement_record(args.scene, prepared, outcome, timings)
-    if args.json_out:
-        write_json(args.json_out, record)
-    if args.npz_out:
-        write_npz(args.npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
+    record = placement_record(scene_path, prepared, outcome, timings)
+    if json_out:
+        write_json(json_out, record)
+    if npz_out:
+        write_npz(npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
                   faces=prepared.body.faces, frames=prepared.clip.source_frames)
-    if args.glb_out:
+    if glb_out:
         from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 
-        meshes = [] if args.body_only else scene_export_meshes(scene.mesh)
-        export_glb(args.glb_out, meshes, [PlacedBody(Path(args.clip).stem, prepared.body, outcome.transform)])
+        meshes = [] if body_only else scene_export_meshes(scene.mesh)
+        export_glb(glb_out, meshes, [PlacedBody(Path(clip_path).stem, prepared.body, outcome.transform)])
+    return record, outcome
+
+
+def _place(args: argparse.Namespace) -> int:
+    from paak.metrics import doubts
+
+    record, outcome = place_clip(args.scene, args.clip, method=args.method, seed=args.seed, keyframes=args.keyframes,
+                                 body_model=args.body_model, scale=args.scale, json_out=args.json_out,
+                                 npz_out=args.npz_out, glb_out=args.glb_out, body_only=args.body_only)
     best = outcome.result.best
     metrics = outcome.metrics
     print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
@@ -266,7 +287,7 @@ def _place(args: argparse.Namespace) -> int:
           f"energy {best.energy:.4g}")
     print(f"metrics: non-collision {metrics.non_collision:.3f}  contact {metrics.contact:.3f}  "
           f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
-          f"pass-through {metrics.pass_through:.3f}  ({timings['total']:.2f} s)")
+          f"pass-through {metrics.pass_through:.3f}  ({record['timings_s']['total']:.2f} s)")
     found = doubts(metrics)
     for doubt in found:
         sys.stderr.write(f"paak: warning: {doubt}\n")
@@ -275,58 +296,76 @@ def _place(args: argparse.Namespace) -> int:
     return 0
 
 
-def _populate(args: argparse.Namespace) -> int:
-    from paak.pipeline import placement_record, prepare_clip
+def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1, method: str, seed: int = 0,
+                   body_model: str | None = None, scale: float = 1.0, scene: Scene | None = None,
+                   json_out: str | Path | None = None, npz_out: str | Path | None = None,
+                   glb_out: str | Path | None = None, project_out: str | Path | None = None,
+                   show_progress: bool = True, report: Callable[[str], None] = print) -> dict:
+    """Place ``count`` actors per clip, each clear of the others, write the outputs asked for (``paak populate``;
+    ``paak batch`` passes its shared ``scene``) and give the populate record; ``report`` gets a line per actor."""
+    from paak.pipeline import placed_vertices, placement_record, prepare_clip
     from paak.session import Config, Session, write_project
 
-    if args.count < 1:
-        raise InputError(None, f"--count must be 1 or more, got {args.count}")
-    started = time.perf_counter()
-    scene = _load_scene(args.scene, args.scale)
-    session = Session(scene_path=args.scene, scene=scene)
-    config = Config(method=args.method, seed=args.seed)
-    for clip in args.clips:
-        prepared = prepare_clip(clip, args.body_model)
-        for _ in range(args.count):
+    if count < 1:
+        raise InputError(None, f"--count must be 1 or more, got {count}")
+    scene = scene if scene is not None else _load_scene(scene_path, scale)
+    session = Session(scene_path=scene_path, scene=scene)
+    config = Config(method=method, seed=seed)
+    for clip in clip_paths:
+        prepared = prepare_clip(clip, body_model)
+        for _ in range(count):
             session.add_actor(clip, prepared, config=config)
     records = {}
     for actor in session.placement_order():
         begun = time.perf_counter()
-        bar = _TerminalProgress()
+        bar = _TerminalProgress() if show_progress else None
         try:
             outcome = session.place(actor, bar)
         finally:
-            bar.close()
+            if bar is not None:
+                bar.close()
         seconds = time.perf_counter() - begun
-        records[actor.name] = {**placement_record(args.scene, actor.ready, outcome,
+        records[actor.name] = {**placement_record(scene_path, actor.ready, outcome,
                                                   {**outcome.timings_s, "total": seconds}),
                                "name": actor.name, "start_frame": actor.start_frame}
         best, m = outcome.result.best, outcome.metrics
-        print(f"{actor.name}: {Path(actor.clip_path).name} at {np.round(best.translation[:2], 2).tolist()} "
-              f"yaw {best.yaw_deg:.0f} deg  non-collision {m.non_collision:.3f}  contact {m.contact:.3f}  "
-              f"semantic {m.semantic_match:.3f}  foot-floor {m.foot_floor:.3f}  pass-through {m.pass_through:.3f}  "
-              f"({seconds:.1f} s)")
-    inter = session.inter_actor()
-    print(f"{len(session.actors)} actors in {Path(args.scene).name}: closest approach between bodies "
+        report(f"{actor.name}: {Path(actor.clip_path).name} at {np.round(best.translation[:2], 2).tolist()} "
+               f"yaw {best.yaw_deg:.0f} deg  non-collision {m.non_collision:.3f}  contact {m.contact:.3f}  "
+               f"semantic {m.semantic_match:.3f}  foot-floor {m.foot_floor:.3f}  pass-through {m.pass_through:.3f}  "
+               f"({seconds:.1f} s)")
+    record = {"version": __version__, "scene": str(scene_path), "actors": [records[a.name] for a in session.actors],
+              "metrics": {"inter_actor": session.inter_actor()}}
+    if json_out:
+        write_json(json_out, record)
+    if npz_out:  # per actor k, in the order of the record's actors: vertices_k [T, N, 3] world, faces_k, frames_k
+        arrays: dict[str, np.ndarray] = {}
+        for k, actor in enumerate(session.actors):
+            arrays |= {f"vertices_{k}": placed_vertices(actor.ready.body, actor.transform),
+                       f"faces_{k}": actor.ready.body.faces, f"frames_{k}": actor.ready.clip.source_frames}
+        write_npz(npz_out, False, names=np.array([a.name for a in session.actors]), **arrays)
+    if glb_out:
+        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+
+        bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
+                  for a in session.actors]
+        export_glb(glb_out, scene_export_meshes(scene.mesh), bodies, one_animation="populated")
+    if project_out:
+        write_project(project_out, session)
+    return record
+
+
+def _populate(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    record = populate_scene(args.scene, args.clips, count=args.count, method=args.method, seed=args.seed,
+                            body_model=args.body_model, scale=args.scale, json_out=args.json_out,
+                            npz_out=args.npz_out, glb_out=args.glb_out, project_out=args.project_out)
+    inter = record["metrics"]["inter_actor"]
+    print(f"{len(record['actors'])} actors in {Path(args.scene).name}: closest approach between bodies "
           f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames "
           f"({time.perf_counter() - started:.1f} s)")
     if inter["penetration_m"] > 0:
         sys.stderr.write(f"paak: warning: two bodies intersect by up to {inter['penetration_m']:.3f} m; try --seed, "
                          "or fewer actors in this room\n")
-    if args.json_out:
-        from paak import __version__
-
-        write_json(args.json_out, {"version": __version__, "scene": str(args.scene),
-                                   "actors": [records[a.name] for a in session.actors],
-                                   "metrics": {"inter_actor": inter}})
-    if args.glb_out:
-        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
-
-        bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
-                  for a in session.actors]
-        export_glb(args.glb_out, scene_export_meshes(scene.mesh), bodies, one_animation="populated")
-    if args.project_out:
-        write_project(args.project_out, session)
     return 0
 
 

@@ -1,8 +1,9 @@
-"""The ``paak`` command (design 5): info, weights, place, populate, evaluate, export-bvh, demo."""
+"""The ``paak`` command (design 5): info, weights, place, populate, batch, evaluate, export-bvh, demo."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections import Counter
@@ -66,6 +67,16 @@ def _parser() -> argparse.ArgumentParser:
     populate.add_argument("--glb", dest="glb_out", help="the populated scene as GLB, every actor animated")
     populate.add_argument("--project", dest="project_out", help="a project (.paak.json) PAAK Studio opens")
 
+    batch = commands.add_parser("batch", help="run a manifest of place/populate jobs on Ray (local or a cluster)")
+    batch.add_argument("manifest", help="JSON Lines (or .csv): id, scene, clip or clips, count, method, seed")
+    batch.add_argument("--out", required=True, help="one folder per job and summary.jsonl; rerun to resume")
+    batch.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                       help="CPUs of the local Ray instance, one job each (default: all)")
+    batch.add_argument("--address", help="a running Ray cluster's address instead of a local instance")
+    batch.add_argument("--method", choices=_methods(), default=_default_method(), help="for jobs that name none")
+    batch.add_argument("--seed", type=int, default=0, help="for jobs that give none")
+    batch.add_argument("--retries", type=int, default=2, help="attempts after a job raises or its worker dies")
+
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
     evaluate.add_argument("clip")
@@ -116,8 +127,8 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
         return int(exit_.code or 0)
-    handlers = {"info": _info, "weights": _weights, "place": _place, "populate": _populate, "evaluate": _evaluate,
-                "export-bvh": _export_bvh, "demo": _demo, "train": _train}
+    handlers = {"info": _info, "weights": _weights, "place": _place, "populate": _populate, "batch": _batch,
+                "evaluate": _evaluate, "export-bvh": _export_bvh, "demo": _demo, "train": _train}
     try:
         return handlers[args.command](args)
     except InputError as error:
@@ -367,6 +378,28 @@ def _populate(args: argparse.Namespace) -> int:
         sys.stderr.write(f"paak: warning: two bodies intersect by up to {inter['penetration_m']:.3f} m; try --seed, "
                          "or fewer actors in this room\n")
     return 0
+
+
+def _batch(args: argparse.Namespace) -> int:
+    if args.workers < 1:
+        raise InputError(None, f"--workers must be 1 or more, got {args.workers}")
+    if args.retries < 0:
+        raise InputError(None, f"--retries must be 0 or more, got {args.retries}")
+    try:
+        import ray  # noqa: F401 (only whether it is installed)
+    except ImportError:
+        raise InputError(None, "paak batch needs Ray: pip install 'paak-studio[batch]'") from None
+    from paak.batch import BatchOptions, read_manifest, run_batch, summary_table
+
+    jobs = read_manifest(args.manifest, method=args.method, seed=args.seed)
+    summary = run_batch(jobs, BatchOptions(out=Path(args.out), workers=args.workers, address=args.address,
+                                           retries=args.retries))
+    print(summary_table(summary))
+    if summary.interrupted:
+        sys.stderr.write(f"paak: interrupted; the finished jobs are kept in {args.out}: run the same command to "
+                         "resume\n")
+        return 130
+    return 1 if summary.count("failed") else 0
 
 
 def _read_placement(path: str) -> np.ndarray:

@@ -42,7 +42,8 @@ hiddenimports = [
 
 # --- trimming -----------------------------------------------------------------------------------------------------
 excludes = ["tkinter", "_tkinter", "tensorboard", "torch.utils.tensorboard", "IPython", "jedi", "pytest", "_pytest",
-            "pytest_qt", "ruff", "setuptools", "pip"]
+            "pytest_qt", "ruff", "setuptools", "pip",
+            "ray"]  # paak batch is for clusters and pip installs (the [batch] extra); the bundle's says it needs Ray
 runtime_hooks = []
 if TRIM:
     excludes += [

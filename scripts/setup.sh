@@ -28,7 +28,7 @@ PYTHON=${PYTHON:-python3}
 .venv/bin/python -m pip install --quiet --upgrade pip
 # torch first and pinned: an unpinned resolve would pull a multi-gigabyte CUDA build.
 .venv/bin/python -m pip install --quiet "torch==2.13.0"
-.venv/bin/python -m pip install --quiet -e ".[app,dev]"
+.venv/bin/python -m pip install --quiet -e ".[app,dev,batch]"  # batch: Ray, for paak batch and its tests
 # The Khronos glTF validator the export tests run, pinned by tools/gltf/package-lock.json.
 if command -v npm >/dev/null; then
     (cd tools/gltf && npm ci --no-audit --no-fund --silent)

@@ -1,9 +1,10 @@
-"""Atomic file writes: a temporary file beside the target, then a rename, so no half-written output."""
+"""Atomic writes: a temporary file (or folder) beside the target, then a rename, so no half-written output."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -11,6 +12,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+PARTIAL_SUFFIX = ".partial"  # the temporary folders of atomic_directory (what a killed writer leaves behind)
 
 
 @contextmanager
@@ -28,6 +31,28 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
         os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_directory(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path`` to fill; on success it becomes ``path`` by a rename, so the folder
+    appears complete or not at all. A folder already at ``path`` is renamed aside first, then removed."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    temporary = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}{PARTIAL_SUFFIX}"
+    temporary.mkdir()
+    try:
+        yield temporary
+        if target.exists():
+            replaced = temporary.with_name(f".{target.name}.{uuid.uuid4().hex[:12]}.old")
+            os.replace(target, replaced)
+            os.replace(temporary, target)
+            shutil.rmtree(replaced, ignore_errors=True)
+        else:
+            os.replace(temporary, target)
+    except BaseException:
+        shutil.rmtree(temporary, ignore_errors=True)
         raise
 
 

@@ -1,0 +1,159 @@
+"""``paak batch`` on a local Ray instance (issue 13): outputs equal to ``paak place``, resume, failures, retries."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from paak.batch import KILL_ONCE_ENV, BatchOptions, read_manifest, run_batch  # noqa: E402
+from paak.cli import main  # noqa: E402
+from paak.pipeline import DEMO_SCENE, RESOURCES  # noqa: E402
+
+BEDROOM = RESOURCES / "rooms" / "bedroom.glb"
+WALK = RESOURCES / "validation" / "clips" / "walk_short.npz"
+SIT = RESOURCES / "clips" / "sit_down.npz"
+KILLED = "demo-sit"  # the job whose first attempt kills its worker
+SIX_JOBS = [
+    {"id": "demo-walk", "scene": str(DEMO_SCENE), "clip": str(WALK), "seed": 1},
+    {"id": KILLED, "scene": str(DEMO_SCENE), "clip": str(SIT), "seed": 2},
+    {"id": "demo-walk-uniform", "scene": str(DEMO_SCENE), "clip": str(WALK), "method": "uniform", "seed": 3},
+    {"id": "bedroom-sit", "scene": str(BEDROOM), "clip": str(SIT), "seed": 4},
+    {"id": "bedroom-walk", "scene": str(BEDROOM), "clip": str(WALK), "seed": 5},
+    {"id": "bedroom-sit-geometric", "scene": str(BEDROOM), "clip": str(SIT), "method": "geometric", "seed": 6},
+]
+
+
+def write_manifest(path, jobs):
+    path.write_text("".join(json.dumps(job) + "\n" for job in jobs))
+    return path
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance of 2 CPUs for the module (run_batch keeps an instance it did not start)."""
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def six_jobs(local_ray, tmp_path_factory):
+    """The 6-job batch over the demo room and the bedroom with 2 workers, one worker killed once, and among its
+    jobs a corrupt scene and a missing clip; then the 6 placements by single ``paak place`` runs, two at a time on
+    the same instance (one torch thread each, as a job has)."""
+    folder = tmp_path_factory.mktemp("batch")
+    (folder / "corrupt.glb").write_bytes(b"not a scene at all")
+    bad_jobs = [{"id": "corrupt", "scene": "corrupt.glb", "clip": str(WALK)},  # relative to the manifest
+                {"id": "missing", "scene": str(BEDROOM), "clip": "nowhere.npz"}]
+    manifest = write_manifest(folder / "jobs.jsonl", [*SIX_JOBS[:3], bad_jobs[0], *SIX_JOBS[3:], bad_jobs[1]])
+    os.environ[KILL_ONCE_ENV] = KILLED
+    try:
+        summary = run_batch(read_manifest(manifest, "active", 0),
+                            BatchOptions(out=folder / "out", workers=2, retries=2, show_progress=False))
+    finally:
+        del os.environ[KILL_ONCE_ENV]
+    place = ray.remote(main).options(num_cpus=1)
+    references = [place.remote(["place", job["scene"], job["clip"], "--seed", str(job["seed"]),
+                                "--method", job.get("method", "active"),
+                                "--json", str(folder / "reference" / f"{job['id']}.json")])
+                  for job in SIX_JOBS]
+    assert ray.get(references) == [0] * len(SIX_JOBS)
+    return folder, manifest, summary
+
+
+def without_timings(record):
+    return {k: v for k, v in record.items() if k != "timings_s"}
+
+
+def status_of(folder, job_id):
+    return json.loads((folder / "out" / job_id / "status.json").read_text())
+
+
+def test_six_jobs_equal_single_place_runs_with_their_seeds(six_jobs):
+    folder, _, summary = six_jobs
+    ok = {r.id: r for r in summary.results if r.ok}
+    assert sorted(ok) == sorted(job["id"] for job in SIX_JOBS)
+    for job in SIX_JOBS:
+        out = folder / "out" / job["id"]
+        assert sorted(p.name for p in out.iterdir()) == ["placement.json", "placement.npz", "populated.glb",
+                                                         "status.json"]
+        record = json.loads((out / "placement.json").read_text())
+        reference = json.loads((folder / "reference" / f"{job['id']}.json").read_text())
+        assert without_timings(record) == without_timings(reference), job["id"]
+        placed = np.load(out / "placement.npz")
+        assert placed["vertices"].dtype == np.float32 and len(placed["vertices"]) == len(record["frames"])
+        status = status_of(folder, job["id"])
+        assert status["status"] == "ok" and status["reason"] == "" and status["host"]
+        assert {"placement", "outputs", "total"} <= set(status["timings_s"])
+        assert status["metrics"] == {k: v for k, v in record["metrics"].items()}
+        assert (out / "populated.glb").read_bytes()[:4] == b"glTF"
+    lines = [json.loads(line) for line in (folder / "out" / "summary.jsonl").read_text().splitlines()]
+    assert [line["id"] for line in lines] == [r.id for r in summary.results]
+    assert [line["status"] for line in lines] == ["ok"] * 3 + ["failed"] + ["ok"] * 3 + ["failed"]
+
+
+def test_a_worker_killed_mid_job_is_retried(six_jobs):
+    folder, _, summary = six_jobs
+    assert (folder / "out" / f".{KILLED}.killed").exists()  # its first attempt's worker was SIGKILLed
+    assert next(r for r in summary.results if r.id == KILLED).ok
+
+
+def test_a_corrupt_scene_and_a_missing_clip_fail_their_jobs_alone_with_the_cli_errors(six_jobs, capsys):
+    folder, _, summary = six_jobs
+    assert [r.status for r in summary.results].count("failed") == 2
+    for job_id, argv in (("corrupt", ["place", str(folder / "corrupt.glb"), str(WALK)]),
+                         ("missing", ["place", str(BEDROOM), str(folder / "nowhere.npz")])):
+        assert main(argv) == 2
+        cli_error = capsys.readouterr().err.strip()
+        status = status_of(folder, job_id)
+        assert status["status"] == "failed" and f"paak: {status['reason']}" == cli_error
+        assert sorted(p.name for p in (folder / "out" / job_id).iterdir()) == ["status.json"]
+
+
+def test_a_rerun_skips_every_finished_job(six_jobs, capsys):
+    folder, manifest, _ = six_jobs
+    before = {job["id"]: (folder / "out" / job["id"] / "status.json").stat().st_mtime_ns for job in SIX_JOBS}
+    code = main(["batch", str(manifest), "--out", str(folder / "out"), "--workers", "2"])
+    out = capsys.readouterr().out
+    assert code == 1  # the two bad jobs are tried again, and fail again
+    assert out.splitlines()[1].split()[:5] == ["8", "6", "2", "6", "0"]  # jobs, ok, failed, skipped, not run
+    assert "failed corrupt: " in out and "failed missing: " in out
+    after = {job["id"]: (folder / "out" / job["id"] / "status.json").stat().st_mtime_ns for job in SIX_JOBS}
+    assert after == before
+    lines = [json.loads(line) for line in (folder / "out" / "summary.jsonl").read_text().splitlines()]
+    assert [line["skipped"] for line in lines] == [True] * 3 + [False] + [True] * 3 + [False]
+    assert all(line["metrics"] for line in lines if line["skipped"])
+
+
+@pytest.mark.parametrize(("name", "content", "expected"), [
+    ("jobs.jsonl", '{"scene": "a.glb", "clip": "b.npz"}\nnot json\n', "line 2: not JSON"),
+    ("jobs.jsonl", '{"clip": "b.npz"}\n', 'line 1: no "scene"'),
+    ("jobs.jsonl", '{"scene": "a.glb", "clip": "b.npz", "clipz": 1}\n', "unknown column 'clipz'"),
+    ("jobs.jsonl", '{"scene": "a.glb", "clip": "b.npz", "method": "best"}\n', "method 'best' is not one of"),
+    ("jobs.jsonl", '{"id": "x", "scene": "a.glb", "clip": "b.npz"}\n{"id": "x", "scene": "a.glb", "clip": "c.npz"}\n',
+     "id 'x' is used twice"),
+    ("jobs.csv", "clip,seed\nb.npz,1\n", 'must name the columns, with "scene"'),
+    ("jobs.csv", "scene,clip,seed\na.glb,b.npz,one\n", '"seed" must be a whole number'),
+])
+def test_a_bad_manifest_is_one_line_and_exit_2(tmp_path, capsys, name, content, expected):
+    manifest = tmp_path / name
+    manifest.write_text(content)
+    assert main(["batch", str(manifest), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"paak: {manifest}: ") and expected in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_csv_manifest_columns_defaults_and_relative_paths(tmp_path):
+    manifest = tmp_path / "jobs.csv"
+    manifest.write_text("id,scene,clips,count,seed\n,rooms/a.glb,x.npz;y.bvh,2,\nkeep,/abs/b.glb,z.npz,,7\n")
+    first, second = read_manifest(manifest, method="uniform", seed=3)
+    assert first.scene == str(tmp_path / "rooms" / "a.glb") and first.clips == (str(tmp_path / "x.npz"),
+                                                                                  str(tmp_path / "y.bvh"))
+    assert (first.count, first.method, first.seed, first.populates) == (2, "uniform", 3, True)
+    assert first.id == "a-x_y-x2-uniform-s3" and first.outputs[0] == "populate.json"
+    assert (second.id, second.scene, second.seed, second.populates) == ("keep", "/abs/b.glb", 7, False)

@@ -305,11 +305,7 @@ def run_batch(jobs: list[Job], options: BatchOptions) -> BatchSummary:
     out.mkdir(parents=True, exist_ok=True)
     for leftover in out.glob(f".*{PARTIAL_SUFFIX}"):  # what a run killed in the middle of a commit left
         shutil.rmtree(leftover, ignore_errors=True)
-    done: dict[str, JobResult] = {}
-    for job in jobs:
-        previous = _finished(out / job.id, job)
-        if previous is not None:
-            done[job.id] = previous
+    done = {job.id: result for job in jobs if (result := _recorded(out / job.id, job)) is not None and result.ok}
     skipped = set(done)
     todo = [job for job in jobs if job.id not in done]
     interrupted = False
@@ -332,7 +328,8 @@ def run_batch(jobs: list[Job], options: BatchOptions) -> BatchSummary:
     finally:
         if started_ray:
             ray.shutdown()
-    results = [done.get(job.id) or JobResult(job.id, "not run") for job in jobs]
+    # after Ctrl+C, what the folders hold (a job committed just before it came, a failure of an earlier run)
+    results = [done.get(job.id) or _recorded(out / job.id, job) or JobResult(job.id, "not run") for job in jobs]
     summary = BatchSummary(results, skipped, time.perf_counter() - started, interrupted, cpus)
     _write_summary(out / SUMMARY_FILE, jobs, summary)
     return summary
@@ -396,18 +393,18 @@ def _collect(ref: Any, job: Job, retries: int) -> JobResult:
     return JobResult(job.id, "failed", f"{first_line} (after {retries + 1} attempts)", host="")
 
 
-def _finished(folder: Path, job: Job) -> JobResult | None:
-    """The job's result read back from its folder if it is complete and ok, else None (run it)."""
+def _recorded(folder: Path, job: Job) -> JobResult | None:
+    """The job's result read back from its folder (an ok one only if its outputs are all there), else None."""
     try:
         status = json.loads((folder / STATUS_FILE).read_text())
     except (OSError, ValueError):
         return None
-    if not isinstance(status, dict) or status.get("status") != "ok":
+    if not isinstance(status, dict) or status.get("status") not in ("ok", "failed"):
         return None
-    if not all((folder / name).is_file() for name in job.outputs):
+    if status["status"] == "ok" and not all((folder / name).is_file() for name in job.outputs):
         return None
-    return JobResult(job.id, "ok", "", status.get("timings_s", {}), status.get("host", ""),
-                     status.get("metrics", {}))
+    return JobResult(job.id, status["status"], status.get("reason", ""), status.get("timings_s", {}),
+                     status.get("host", ""), status.get("metrics", {}))
 
 
 def _commit(out: Path, result: JobResult) -> None:

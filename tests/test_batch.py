@@ -157,3 +157,24 @@ def test_csv_manifest_columns_defaults_and_relative_paths(tmp_path):
     assert (first.count, first.method, first.seed, first.populates) == (2, "uniform", 3, True)
     assert first.id == "a-x_y-x2-uniform-s3" and first.outputs[0] == "populate.json"
     assert (second.id, second.scene, second.seed, second.populates) == ("keep", "/abs/b.glb", 7, False)
+
+
+def test_ctrl_c_keeps_the_finished_jobs_and_leaves_no_partial_folder(local_ray, tmp_path, monkeypatch):
+    import paak.batch
+
+    jobs = [{"id": f"job{k}", "scene": str(BEDROOM), "clip": f"missing{k}.npz"} for k in range(3)]  # quick to fail
+    commit = paak.batch._commit
+
+    def commit_then_ctrl_c(out, result):
+        commit(out, result)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(paak.batch, "_commit", commit_then_ctrl_c)
+    summary = run_batch(read_manifest(write_manifest(tmp_path / "jobs.jsonl", jobs), "active", 0),
+                        BatchOptions(out=tmp_path / "out", workers=2, show_progress=False))
+    assert summary.interrupted
+    (finished,) = [r for r in summary.results if r.status != "not run"]
+    assert status_of(tmp_path, finished.id)["status"] == "failed"
+    lines = [json.loads(line) for line in (tmp_path / "out" / "summary.jsonl").read_text().splitlines()]
+    assert sorted(line["status"] for line in lines) == ["failed", "not run", "not run"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [finished.id, "summary.jsonl"]

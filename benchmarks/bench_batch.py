@@ -5,9 +5,10 @@ Run: .venv/bin/python benchmarks/bench_batch.py [--jobs 12] [--sharing-jobs 4]
 Every run starts its own local Ray instance and is timed whole (start-up, scene tasks, jobs, shutdown), as
 ``paak batch`` runs. The worker comparison runs the same manifest (``--jobs`` placements of walk_short and
 sit_down over the demo room and the bedroom, seeds 0, 1, ...) on 1 and 2 workers with the grids already in the
-on-disk cache. The sharing comparison starts from an empty grid cache each time: shared through the object store
-(each room's grids built once, by one task), not shared with the on-disk cache off (every job builds its room's
-grids), and not shared with a warm on-disk cache (every job reads them from disk, as on a shared filesystem).
+on-disk cache. The sharing comparison runs ``--sharing-jobs`` jobs on 2 workers four ways: from an empty grid
+cache, shared through the object store (each room's grids built once, by one task) or not shared with the on-disk
+cache off (every job builds its room's grids); with the grids in the on-disk cache, shared (one task per room reads
+them, the jobs map them from the object store) or not (every job reads them from disk, as from a shared path).
 """
 
 from __future__ import annotations
@@ -66,12 +67,11 @@ def main() -> None:
         no_cache = Path(scratch) / "not-a-folder"
         no_cache.write_text("")  # a cache under a file cannot be written: every load builds the grids
         rows += [
-            (f"{args.sharing_jobs} jobs, 2 workers, shared (object store), cold",
-             timed_run(sharing, 2, True, Path(scratch) / "cold")),
+            (f"{args.sharing_jobs} jobs, 2 workers, shared, cold", timed_run(sharing, 2, True, Path(scratch) / "cold")),
             (f"{args.sharing_jobs} jobs, 2 workers, not shared, no disk cache",
              timed_run(sharing, 2, False, no_cache / "grids")),
-            (f"{args.sharing_jobs} jobs, 2 workers, not shared, warm disk cache",
-             timed_run(sharing, 2, False, warm)),
+            (f"{args.sharing_jobs} jobs, 2 workers, shared, warm disk cache", timed_run(sharing, 2, True, warm)),
+            (f"{args.sharing_jobs} jobs, 2 workers, not shared, warm disk cache", timed_run(sharing, 2, False, warm)),
         ]
     print(f"{'run':<52} {'jobs/min':>9} {'s/job in a worker':>18}")
     for name, (rate, job_seconds) in rows:

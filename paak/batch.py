@@ -40,9 +40,10 @@ PLACE_FILES = ("placement.json", "placement.npz", "populated.glb")
 POPULATE_FILES = ("populate.json", "placement.npz", "populated.glb")
 METRICS = ("non_collision", "contact", "semantic_match", "foot_floor", "pass_through")
 CPUS_PER_JOB = 1  # torch threads per task too: the tasks of a node together use its CPUs, no more
-JOB_MEMORY_BYTES = 2 * 1024**3  # measured peak of a demo placement with its GLB export, about 1.2 GB, plus headroom
-ACTOR_MEMORY_BYTES = 512 * 1024**2  # more per extra actor of a populate job
-SCENE_MEMORY_BYTES = 2 * 1024**3  # building the grids of a room (Open3D, libigl)
+# Memory declared to Ray's scheduler per task, so a node runs no more tasks at once than its memory holds.
+JOB_MEMORY_BYTES = 3 * 512 * 1024**2  # a demo placement with its outputs peaked at 0.8 GB (ru_maxrss), and headroom
+ACTOR_MEMORY_BYTES = 512 * 1024**2  # per extra actor of a populate job (an estimate: its body and obstacle spheres)
+SCENE_MEMORY_BYTES = 2 * 1024**3  # building a room's grids with Open3D and libigl (an estimate)
 POLL_S = 0.5  # how often the progress bar is refreshed while no job finishes
 # Test hook: the first attempt of the job with this id SIGKILLs its own worker process a moment after it starts, so
 # Ray sees a real worker death and retries the task; the marker file in the output folder records the attempt.
@@ -264,11 +265,13 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
     started = time.perf_counter()
     host = socket.gethostname()
     torch.set_num_threads(CPUS_PER_JOB)  # paak.threads.threads_on_free_cores never raises it during the search
-    if kill_marker is not None and not Path(kill_marker).exists():
-        Path(kill_marker).touch()
-        threading.Timer(KILL_AFTER_S, os.kill, (os.getpid(), signal.SIGKILL)).start()
     if isinstance(scene, str):
         return JobResult(job.id, "failed", scene, {"total": time.perf_counter() - started}, host)
+    killer = None
+    if kill_marker is not None and not Path(kill_marker).exists():
+        Path(kill_marker).touch()
+        killer = threading.Timer(KILL_AFTER_S, os.kill, (os.getpid(), signal.SIGKILL))
+        killer.start()
     try:
         with tempfile.TemporaryDirectory(prefix="paak-batch-") as folder:
             paths = {name: Path(folder) / name for name in job.outputs}
@@ -288,6 +291,9 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
             files = {name: path.read_bytes() for name, path in paths.items()}
     except InputError as error:
         return JobResult(job.id, "failed", str(error), {"total": time.perf_counter() - started}, host)
+    finally:
+        if killer is not None:
+            killer.cancel()
     total = time.perf_counter() - started
     return JobResult(job.id, "ok", "", {"placement": placing, "outputs": total - placing, "total": total}, host,
                      metrics, files)
@@ -311,8 +317,9 @@ def run_batch(jobs: list[Job], options: BatchOptions) -> BatchSummary:
     interrupted = False
     started_ray = _start_ray(options) if todo else False
     cpus = int(ray.cluster_resources().get("CPU", 1)) if ray.is_initialized() else 0
+    pending: dict[Any, Job] = {}
     try:
-        pending = _submit(todo, options)
+        pending.update(_submit(todo, options))
         with _ProgressBar(len(todo), cpus // CPUS_PER_JOB, options.show_progress) as progress:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
@@ -386,11 +393,12 @@ def _collect(ref: Any, job: Job, retries: int) -> JobResult:
         cause = error.cause if isinstance(error.cause, BaseException) else error
         reason = f"{type(cause).__name__}: {cause}"
     except WorkerCrashedError:
-        reason = f"its worker died {retries + 1} times"
+        reason = "its worker died"
     except ray.exceptions.RayError as error:
         reason = f"{type(error).__name__}: {error}"
     first_line = reason.strip().splitlines()[0] if reason.strip() else "failed"
-    return JobResult(job.id, "failed", f"{first_line} (after {retries + 1} attempts)", host="")
+    attempts = retries + 1
+    return JobResult(job.id, "failed", f"{first_line} (after {attempts} attempt{'s' if attempts > 1 else ''})")
 
 
 def _recorded(folder: Path, job: Job) -> JobResult | None:

@@ -102,6 +102,17 @@ def test_a_worker_killed_mid_job_is_retried(six_jobs):
     assert next(r for r in summary.results if r.id == KILLED).ok
 
 
+def test_a_worker_killed_with_no_retries_left_fails_its_job_alone(local_ray, tmp_path, monkeypatch):
+    jobs = [{"id": "killed", "scene": str(BEDROOM), "clip": str(WALK)},
+            {"id": "missing", "scene": str(BEDROOM), "clip": "nowhere.npz"}]
+    monkeypatch.setenv(KILL_ONCE_ENV, "killed")
+    summary = run_batch(read_manifest(write_manifest(tmp_path / "jobs.jsonl", jobs), "active", 0),
+                        BatchOptions(out=tmp_path / "out", workers=2, retries=0, show_progress=False))
+    assert [(r.status, r.reason) for r in summary.results][0] == ("failed", "its worker died (after 1 attempt)")
+    assert status_of(tmp_path, "killed")["reason"] == "its worker died (after 1 attempt)"
+    assert status_of(tmp_path, "missing")["reason"].endswith("nowhere.npz: file not found")
+
+
 def test_a_corrupt_scene_and_a_missing_clip_fail_their_jobs_alone_with_the_cli_errors(six_jobs, capsys):
     folder, _, summary = six_jobs
     assert [r.status for r in summary.results].count("failed") == 2

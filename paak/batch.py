@@ -353,7 +353,8 @@ def _start_ray(options: BatchOptions) -> bool:
     if options.address:
         ray.init(address=options.address, log_to_driver=False, logging_level=logging.WARNING)
     else:
-        ray.init(num_cpus=options.workers, include_dashboard=False, log_to_driver=False,
+        # "local": a new instance even when a cluster started by `ray start` runs on this machine
+        ray.init(address="local", num_cpus=options.workers, include_dashboard=False, log_to_driver=False,
                  logging_level=logging.WARNING)
     return True
 

@@ -35,7 +35,7 @@ def write_manifest(path, jobs):
 def local_ray():
     """One local Ray instance of 2 CPUs for the module (run_batch keeps an instance it did not start)."""
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
     yield
     ray.shutdown()
 

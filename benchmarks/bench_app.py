@@ -1,14 +1,17 @@
-"""Responsiveness of the desktop application on the demo: view frame rate while orbiting (one actor, then three),
-a weight edit, Run to first live seed, Place all of three actors.
+"""Responsiveness of the desktop application on the demo: the room drawn after the process started, view frame
+rate while orbiting (one actor, then three) and playing, a weight edit, Run to first live seed and to result,
+Place all of three actors.
 
 Run: .venv/bin/python benchmarks/bench_app.py [--size 1400x900] [--seconds 6]
 Offscreen (QT_QPA_PLATFORM=offscreen, EGL_PLATFORM=surfaceless). Also reports the longest stall of the
-GUI event loop (a 10 ms QTimer's largest gap) during each phase, and the cost of one weight edit.
+GUI event loop (a 10 ms QTimer's largest gap) during each phase, and the cost of one weight edit. The last line
+is the main figures as JSON (``benchmarks/bench_speed.py`` reads it).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -24,6 +27,13 @@ from PySide6.QtCore import QSettings, QTimer
 from PySide6.QtWidgets import QApplication
 
 from app.main import wait_until
+
+
+def seconds_since_process_start() -> float:
+    """How long this process has run, from the kernel's record of its start (imports included)."""
+    start_ticks = float(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+    uptime = float(Path("/proc/uptime").read_text().split()[0])
+    return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
 
 
 class StallMeter:
@@ -75,28 +85,37 @@ def main() -> None:
     shown = view.request()
     wait_until(lambda: view.shown_serial >= shown, 60)
     first = time.perf_counter() - started
-    print(f"scene + clip loaded in workers: {loaded:.2f} s; first frame shown after {first:.2f} s; "
-          f"longest GUI stall {meter.stop():.0f} ms")
+    room_drawn = seconds_since_process_start()
+    print(f"scene + clip loaded in workers: {loaded:.2f} s; first frame shown after {first:.2f} s "
+          f"({room_drawn:.2f} s after the process started); longest GUI stall {meter.stop():.0f} ms")
+    figures: dict[str, float] = {"room_drawn_after_start_s": room_drawn}
 
     size = view.render_size()
     frames: list[float] = []
     view.frameShown.connect(lambda serial: frames.append(time.perf_counter()))
 
-    def orbit(label: str) -> None:
+    def frame_rate(label: str, start: Callable[[], object], stop: Callable[[], object]) -> float:
         frames.clear()
-        timer = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
         meter.start()
-        timer.start()
+        start()
         wait_until(lambda: False, args.seconds)
-        timer.stop()
+        stop()
         stall = meter.stop()
         count = len(frames)
         fps = (count - 1) / (frames[-1] - frames[0]) if count > 1 else 0.0
-        print(f"orbiting {label} (a camera move every 16 ms) at {size[0]}x{size[1]} render size: {fps:.1f} frames/s "
-              f"({count} frames in {args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
+        print(f"{label} at {size[0]}x{size[1]} render size: {fps:.1f} frames/s ({count} frames in "
+              f"{args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
               f"longest GUI stall {stall:.0f} ms")
+        return fps
 
-    orbit("one actor")
+    def orbit(label: str) -> float:
+        timer = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
+        return frame_rate(f"orbiting {label} (a camera move every 16 ms)", timer.start, timer.stop)
+
+    figures["orbit_fps"] = orbit("one actor")
+    figures["playback_fps"] = frame_rate(f"playing the clip ({model.fps:.0f} frames/s)",
+                                         lambda: window.timeline.set_playing(True),
+                                         lambda: window.timeline.set_playing(False))
 
     meter.start()
     edits = 40
@@ -125,18 +144,20 @@ def main() -> None:
     seed, total, drawn, stall = placing(model.run_placement, 300)
     print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({drawn} live frames "
           f"drawn); longest GUI stall {stall:.0f} ms; metrics {model.metrics}")
+    figures["run_to_result_s"] = total
 
     model.duplicate_actor(model.session.actors[0])
     model.duplicate_actor(model.session.actors[0])
     wait_until(lambda: False, 1.0)  # the duplicates' bodies are the first's: nothing new to send
     view.fit_scene()
-    orbit("three actors")
+    figures["orbit_fps_three_actors"] = orbit("three actors")
 
     _, total, drawn, stall = placing(model.place_all, 600)
     inter = model.session.inter_actor()
     print(f"Place all, three actors: {total:.2f} s ({drawn} live frames drawn); longest GUI stall "
           f"{stall:.0f} ms; closest approach between bodies {inter['closest_m']:.3f} m")
     window.shutdown()
+    print(json.dumps(figures))
 
 
 if __name__ == "__main__":

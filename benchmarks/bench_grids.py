@@ -130,13 +130,14 @@ def compare_with(revision: str) -> None:
     exact = raycaster.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy()
     above = points[:, 2] > 1e-3  # below the floor top both are the depth
     now, then = scene.sdf.reshape(-1)[flat], sdf_before.reshape(-1)[flat]
-    print("\n| distance to a surface | nodes | now - exact: max, 99 % (cm) | before - exact (cm) | now - before (cm) |")
+    print("\n| distance to a surface | nodes | now - exact: max, 99 % (cm) | before - exact (cm) "
+          "| |now| - |before| (cm) |")
     print("|---|---:|---|---|---|")
     band = paak.grids.EXACT_BAND_CELLS * cell
     for lo, hi in ((0, band), (band, 2 * band), (2 * band, 0.5), (0.5, 99.0)):
         m = above & (exact > lo) & (exact <= hi)
         err_now, err_then = np.abs(np.abs(now[m]) - exact[m]), np.abs(np.abs(then[m]) - exact[m])
-        diff = np.abs(now[m] - then[m])
+        diff = np.abs(np.abs(now[m]) - np.abs(then[m]))  # the sign apart (counted below)
         print(f"| {lo:.2f}-{hi:.2f} m | {m.sum()} | {100 * err_now.max():.2f}, {100 * np.percentile(err_now, 99):.2f} "
               f"| {100 * err_then.max():.2f}, {100 * np.percentile(err_then, 99):.2f} "
               f"| {100 * diff.max():.2f}, {100 * np.percentile(diff, 99):.2f} |")

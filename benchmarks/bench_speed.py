@@ -1,27 +1,34 @@
-"""Speed on an idle and on a busy machine, in one run: grids cold and cached, each demo clip's placement.
+"""Speed on an idle and on a busy machine, in one run: grids cold and cached, each demo clip's placement, the app.
 
-Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2]
+Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--no-app]
 
 "Busy" is a helper process this script starts and stops itself, spinning on one core, as another program
 beside PAAK Studio would. Each placement is timed with the thread count ``paak.threads`` chooses (the cores
 free when the search starts) and, for comparison, with torch on every core whatever the load (the rule before
-``paak.threads``). Prints seconds per clip (median of the repeats) and the busy / idle ratios.
+``paak.threads``). Prints seconds per clip (median of the repeats) and the busy / idle ratios, then the app's
+figures from ``benchmarks/bench_app.py`` (run offscreen in its own process, idle and busy): the room drawn after
+the process started, Run to result against the command line's placement of the same clip, orbit and playback
+frame rates.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from contextlib import nullcontext
+from pathlib import Path
 
 import torch
 
 from paak import threads
-from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
+from paak.pipeline import DEMO_CLIP, DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
 from paak.scene import load_scene
 
 CLIPS = ("sit_down", "walk", "reach_table", "lie_back")
@@ -59,9 +66,17 @@ def median_seconds(run: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
+def app_figures() -> dict[str, float]:
+    """The main figures of ``bench_app.py``, run in a process of its own."""
+    script = Path(__file__).with_name("bench_app.py")
+    out = subprocess.run([sys.executable, str(script), "--seconds", "4"], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--no-app", action="store_true", help="skip the application's figures")
     args = parser.parse_args()
     cores = torch.get_num_threads()
     print(f"{multiprocessing.cpu_count()} cores, torch {torch.__version__} with {cores} threads at most")
@@ -99,6 +114,23 @@ def main() -> None:
         loaded = next(r for r in rows if r[1] == label and r[0])
         print(f"{label:<22} {idle[2]:>14.2f}s {idle[3]:>9.2f}s   {loaded[2]:>14.2f}s {loaded[3]:>9.2f}s"
               f"   {loaded[2] / idle[2]:>16.2f} {loaded[3] / idle[3]:>6.2f}")
+    if args.no_app:
+        return
+    demo = prepare_clip(DEMO_CLIP)
+    demo_weights = weigh(demo, "active")
+    print(f"\n{'app (bench_app.py)':<34} {'idle':>8} {'busy':>8}")
+    figures, command_line = [], []
+    for busy in (False, True):
+        with Busy() if busy else nullcontext():
+            command_line.append(median_seconds(lambda: run_placement(scene, demo, demo_weights), args.repeats))
+            figures.append(app_figures())
+    rows_app = (("room_drawn_after_start_s", "room drawn after start, s"), ("run_to_result_s", "Run to result, s"),
+                ("orbit_fps", "orbit, frames/s"), ("playback_fps", "playback, frames/s"))
+    for key, label in rows_app:
+        print(f"{label:<34} {figures[0][key]:>8.2f} {figures[1][key]:>8.2f}")
+    print(f"{'command line placement, s':<34} {command_line[0]:>8.2f} {command_line[1]:>8.2f}")
+    print(f"{'Run to result / command line':<34} {figures[0]['run_to_result_s'] / command_line[0]:>8.2f} "
+          f"{figures[1]['run_to_result_s'] / command_line[1]:>8.2f}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from pathlib import Path
 
 import torch
@@ -51,12 +51,16 @@ def free_cores(sample_s: float = SAMPLE_S) -> int:
 
 
 @contextmanager
-def threads_on_free_cores() -> Iterator[int]:
-    """Run the block with torch on the free cores (at most the threads torch had), and give the count back."""
+def torch_threads(count: int) -> Iterator[int]:
+    """Run the block with torch on ``count`` threads, and give the count back."""
     previous = torch.get_num_threads()
-    count = min(previous, free_cores())
     torch.set_num_threads(count)
     try:
         yield count
     finally:
         torch.set_num_threads(previous)
+
+
+def threads_on_free_cores() -> AbstractContextManager[int]:
+    """Run the block with torch on the free cores (at most the threads torch had), and give the count back."""
+    return torch_threads(min(torch.get_num_threads(), free_cores()))

@@ -18,7 +18,7 @@ from paak.keyframes.active import active_weights
 from paak.keyframes.diversity import badge_scores, gradient_embeddings
 from paak.keyframes.network import ClipFeatures, KeyframeNet, NetworkConfig, load_network, window_starts
 from paak.keyframes.train import load_examples, pearson, train_network
-from paak.pipeline import prepare_clip
+from paak.pipeline import prepare_clip, weigh
 
 ROOT = Path(__file__).resolve().parents[1]
 SPLIT = ROOT / "paak" / "resources" / "keyframes" / "split.json"
@@ -123,3 +123,18 @@ def test_train_network_writes_a_loadable_model(tmp_path: Path) -> None:
     report = train_network(tmp_path, tmp_path / "model.pt", epochs=1, lr=1e-3, progress=lambda *a: steps.append(a))
     assert report.train_clips + report.held_out_clips == 2 and len(steps) == report.train_clips
     assert load_network(tmp_path / "model.pt").config.vertices == 1000
+
+
+def test_active_weights_do_not_depend_on_the_threads_torch_has() -> None:
+    """The same clip weighs the same on a one-core and a many-core machine (so the same seed places it alike):
+    with torch's own thread count the walk's weights differed in the eighth digit."""
+    clip = prepare_clip(ROOT / "paak" / "resources" / "validation" / "clips" / "walk_short.npz")
+    previous = torch.get_num_threads()
+    weights = []
+    try:
+        for count in (1, 2):
+            torch.set_num_threads(count)
+            weights.append(weigh(clip, "active").used)
+    finally:
+        torch.set_num_threads(previous)
+    assert np.array_equal(weights[0], weights[1])

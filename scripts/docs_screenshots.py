@@ -1,5 +1,5 @@
 """The application's pictures in docs/app.md, drawn by the real window (offscreen): aiming at the sofa, the
-armchair left out, the body dragged by hand, and a tooltip.
+armchair left out, the body dragged by hand, and two tooltips (a candidate's doubts, a control's words).
 
 ``python scripts/docs_screenshots.py [OUT_FOLDER]`` (default: docs/). Each picture is driven as a designer would:
 clicks and drags sent to the 3D view at the pixels where the furniture and the body show.
@@ -134,6 +134,14 @@ def main(argv: list[str]) -> int:
     QToolTip.showText(where, listing.item(0).toolTip(), listing)
     wait_until(lambda: False, 0.5)
     save("screenshot_tooltip.png", tooltip_at=where)
+    QToolTip.hideText()
+
+    # A control's tooltip in plain words: lambda_s.
+    spin = window.panel.lambda_s
+    where = spin.mapToGlobal(spin.rect().center())
+    QToolTip.showText(where, spin.toolTip(), spin)
+    wait_until(lambda: False, 0.5)
+    save("screenshot_tooltip_control.png", tooltip_at=where)
     QToolTip.hideText()
     model.modified = False
     window.shutdown()

@@ -27,6 +27,7 @@ import numpy as np
 from paak.io.scenes import SceneMesh
 
 ROOT = Path(__file__).resolve().parents[1]
+CELL = 0.02  # build_scene's default
 BEFORE = "4a0da72"  # main before the pyramid: dense exact distances on a grid twice as coarse
 
 
@@ -75,15 +76,15 @@ def grids_module(revision: str, folder: Path) -> ModuleType:
 def measure(task: str, name: str, cache: str) -> dict:
     """One figure in this process: 'cold', 'cached' or 'place' on room ``name`` with grid cache ``cache``, or
     'cold-REV': the grids computed by revision REV's code."""
-    from paak.scene import build_scene
+    from paak.scene import build_scene, grid_box
 
     mesh = room(name)
     if task.startswith("cold-"):
-        lo = mesh.vertices.min(axis=0).astype(np.float64) - 0.3
-        shape = tuple(int(n) for n in np.ceil((mesh.vertices.max(axis=0) + 0.3 - lo) / 0.02).astype(int) + 1)
+        lo, shape = grid_box(mesh, CELL)  # build_scene's default cell and padding, as "cold" below
         started = time.perf_counter()  # as build_scene's cold path: Open3D and libigl imported on the way
         with tempfile.TemporaryDirectory() as folder:
-            grids_module(task.removeprefix("cold-"), Path(folder)).compute_grids(mesh, lo, 0.02, shape, lambda *_: None)
+            grids_module(task.removeprefix("cold-"), Path(folder)).compute_grids(mesh, lo, CELL, shape,
+                                                                                lambda *_: None)
         return {"seconds": time.perf_counter() - started, "cells": int(np.prod(shape)), "shape": shape,
                 "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     started = time.perf_counter()

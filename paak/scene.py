@@ -86,13 +86,18 @@ def load_scene(path: str | Path, scale: float = 1.0, labels: dict[str, str] | No
     return build_scene(mesh, cell=cell, padding=padding, cache_dir=cache_dir, progress=progress)
 
 
+def grid_box(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3) -> tuple[np.ndarray, tuple[int, int, int]]:
+    """The grid over a mesh: origin [3] (its padded bounding box's low corner) and shape (X, Y, Z) in cells."""
+    lo = mesh.vertices.min(axis=0).astype(np.float64) - padding
+    nx, ny, nz = (int(n) for n in np.ceil((mesh.vertices.max(axis=0) + padding - lo) / cell).astype(int) + 1)
+    return lo, (nx, ny, nz)
+
+
 def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
                 cache_dir: str | Path | None = None, progress: ReportLoading | None = None) -> Scene:
     """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk."""
     report = progress or (lambda fraction, message: None)
-    lo = mesh.vertices.min(axis=0).astype(np.float64) - padding
-    nx, ny, nz = (int(n) for n in np.ceil((mesh.vertices.max(axis=0) + padding - lo) / cell).astype(int) + 1)
-    shape = (nx, ny, nz)
+    lo, shape = grid_box(mesh, cell, padding)
     path = cache_path(mesh, cell, padding, cache_dir)
     cached = _read_cache(path, shape)
     if cached is not None:

@@ -1,8 +1,8 @@
 """Trilinear interpolation on a regular grid, for numpy arrays and torch tensors alike.
 
 The scene's signed-distance lookups (``paak.scene.Scene.sdf_at``, numpy) and the placement objective's
-(``paak.placement.objective.SceneField``, torch, differentiable) read the same grids the same way: one
-corner rule for both, written over the operations numpy and torch share.
+(``paak.placement.objective.SceneField``, torch, with the gradient beside the value) read the same grids the
+same way: one corner rule for both, written over the operations numpy and torch share.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-CORNERS = np.array([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])  # [8, 3]
+CORNERS = np.array([[dx, dy, dz] for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)])  # [8, 3]: 4 dx + 2 dy + dz
 
 
 def _namespace(values: Any) -> Any:
@@ -25,24 +25,39 @@ def _namespace(values: Any) -> Any:
 
 def corners(u: Any, shape: tuple[int, int, int]) -> tuple[Any, Any]:
     """Linear indices [..., 8] of the 8 cells around grid coordinates ``u`` [..., 3] (cell units from cell
-    (0, 0, 0), clamped into the grid first) and their trilinear weights [..., 8]."""
+    (0, 0, 0), clamped into the grid first), in ``CORNERS`` order, and the fractions [..., 3] of ``u`` between
+    the first corner and the last."""
     xp = _namespace(u)
     upper = np.asarray(shape, np.float64) - 1.0
     # Just inside the last cell, so the upper corner index stays on the grid.
     u = xp.minimum(xp.clip(u, 0.0, None), xp.asarray(upper - 1e-4, dtype=u.dtype))
     base = xp.floor(u)
-    frac = u - base
+    fraction = u - base
     base = base.long() if xp is not np else base.astype(np.int64)
     strides = (shape[1] * shape[2], shape[2], 1)
     linear = base[..., 0] * strides[0] + base[..., 1] * strides[1] + base[..., 2]
-    indices, weights = [], []
-    for dx, dy, dz in CORNERS:
-        indices.append(linear + int(dx * strides[0] + dy * strides[1] + dz))
-        wx = frac[..., 0] if dx else 1 - frac[..., 0]
-        wy = frac[..., 1] if dy else 1 - frac[..., 1]
-        wz = frac[..., 2] if dz else 1 - frac[..., 2]
-        weights.append(wx * wy * wz)
-    return xp.stack(indices, -1), xp.stack(weights, -1)
+    offsets = xp.asarray(CORNERS @ np.array(strides))
+    return linear[..., None] + offsets, fraction
+
+
+def blend(values: Any, fraction: Any) -> tuple[Any, Any, Any, Any]:
+    """The trilinear value [...] of corner values [..., 8] (``CORNERS`` order) at fractions [..., 3], and its
+    derivatives [...] along x, y and z (per cell)."""
+    fx, fy, fz = fraction[..., 0:1], fraction[..., 1:2], fraction[..., 2:3]
+    low_x, high_x = values[..., :4], values[..., 4:]  # each [..., 4] at 2 dy + dz
+    value, d_y, d_z = _bilinear(low_x + fx * (high_x - low_x), fy, fz)
+    return value, _bilinear(high_x - low_x, fy, fz)[0], d_y, d_z
+
+
+def _bilinear(values: Any, fy: Any, fz: Any) -> tuple[Any, Any, Any]:
+    """The bilinear value [...] of corner values [..., 4] (at 2 dy + dz) at fractions fy, fz [..., 1], and its
+    derivatives [...] along y and z."""
+    low_y, high_y = values[..., :2], values[..., 2:]
+    along_y = high_y - low_y  # [..., 2] at dz
+    at_y = low_y + fy * along_y
+    along_z = at_y[..., 1] - at_y[..., 0]
+    d_y = along_y[..., 0] + fz[..., 0] * (along_y[..., 1] - along_y[..., 0])
+    return at_y[..., 0] + fz[..., 0] * along_z, d_y, along_z
 
 
 def inside_grid(u: Any, shape: tuple[int, int, int]) -> Any:
@@ -54,5 +69,5 @@ def inside_grid(u: Any, shape: tuple[int, int, int]) -> Any:
 
 def interpolate(flat: Any, u: Any, shape: tuple[int, int, int]) -> Any:
     """Trilinear value [...] of a grid stored flat (``flat`` [X * Y * Z]) at grid coordinates ``u`` [..., 3]."""
-    indices, weights = corners(u, shape)
-    return (flat[indices] * weights).sum(-1)
+    indices, fraction = corners(u, shape)
+    return blend(flat[indices], fraction)[0]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,7 +11,7 @@ import torch
 
 from paak.placement.obstacles import SPHERE_SPACING, TOUCH_GAP, BodySpheres, ObstacleField
 from paak.scene import Scene
-from paak.trilinear import corners, inside_grid
+from paak.trilinear import blend, corners, inside_grid
 
 # Per-point costs in metres: a contact 1 cm off its surface costs 0.1, 3 cm 0.83, saturating towards
 # W_CONTACT * CONTACT_SCALE**2 = 10 far away (Geman-McClure), so an estimated contact the scene cannot
@@ -45,16 +46,20 @@ class ObjectiveTerms:
     """Body data the objective needs, per frame and point, as float32 tensors.
 
     The points are the downsampled body vertices followed by points along the bones (``clearance`` > 0:
-    their capsule radius). Bone points carry no contact; vertices have zero clearance."""
+    their capsule radius). Bone points carry no contact; vertices have zero clearance. Contact data is kept for
+    the carriers only, the points with a contact in some frame (a tenth to a quarter of the vertices): the
+    affordance terms are zero elsewhere, so they are looked up and summed over the carriers alone."""
 
     vertices: torch.Tensor  # [T, M, 3] clip coordinates: sampled vertices, then bone points
-    contact: torch.Tensor  # [T, M] contact probability (0 on bone points)
-    gap: torch.Tensor  # [T, M] metres a contact vertex is expected to lie above its support surface
-    class_cost: torch.Tensor  # [T, M, C] -log p(class) relative to the most expected class, per contact
+    carriers: torch.Tensor  # [K] indices into M of the points with a contact probability above 0 in some frame
+    contact: torch.Tensor  # [T, K] contact probability of the carriers
+    gap: torch.Tensor  # [T, K] metres a carrier is expected to lie above its support surface
+    class_cost: torch.Tensor  # [T, K, C] -log p(class) relative to the most expected class, per carrier
     weights: torch.Tensor  # [T] keyframe weights of the affordance terms, mean 1
     collision_weights: torch.Tensor  # [T] weights of the collision terms: max(weights, COLLISION_FLOOR)
     actor_weights: torch.Tensor  # [T] weights of the body-to-body term: the collision weights, on held poses the floor
     vertex_weights: torch.Tensor  # [M] how many points of the full set each one stands for
+    carrier_weights: torch.Tensor  # [K] the carriers' vertex weights
     clearance: torch.Tensor  # [M] metres a scene surface must stay away (bone capsule radius; 0 for vertices)
     collision_scale: torch.Tensor  # [M] cost per metre of intrusion: W_PEN for vertices, W_BONE for bone points
     spheres: torch.Tensor  # [T, S, 3] clip coordinates: spheres covering the body, for other actors
@@ -88,7 +93,8 @@ class ObjectiveTerms:
         covering the body), weighted to stand for all of them."""
         f = torch.as_tensor(frames)
         bone = self.is_bone
-        in_contact = (self.contact[f].amax(dim=0) > 0.05) & ~bone
+        in_contact = torch.zeros(len(bone), dtype=torch.bool)
+        in_contact[self.carriers] = self.contact[f].amax(dim=0) > 0.05
         vertex_weights = torch.ones(len(self.vertex_weights))
         kept = []
         for group, limit in ((torch.nonzero(in_contact)[:, 0], contacts),
@@ -101,15 +107,23 @@ class ObjectiveTerms:
         vertex_weights[bones] = float(bone_stride)
         kept.append(bones)
         v = torch.sort(torch.cat(kept)).values
+        carrier_column = torch.full((len(bone),), -1, dtype=torch.long)  # where each point is among the carriers
+        carrier_column[self.carriers] = torch.arange(len(self.carriers))
+        contact = self.contact[f]
+        columns = carrier_column[v]
+        carries = (columns >= 0) & (contact[:, columns.clamp(min=0)] > 0).any(dim=0)
+        columns = columns[carries]
         return ObjectiveTerms(
             vertices=self.vertices[f][:, v],
-            contact=self.contact[f][:, v],
-            gap=self.gap[f][:, v],
-            class_cost=self.class_cost[f][:, v],
+            carriers=torch.nonzero(carries)[:, 0],
+            contact=contact[:, columns],
+            gap=self.gap[f][:, columns],
+            class_cost=self.class_cost[f][:, columns],
             weights=torch.as_tensor(frame_weights, dtype=torch.float32),
             collision_weights=torch.as_tensor(collision_weights, dtype=torch.float32),
             actor_weights=torch.as_tensor(actor_weights, dtype=torch.float32),
             vertex_weights=vertex_weights[v],
+            carrier_weights=vertex_weights[v][carries],
             clearance=self.clearance[v],
             collision_scale=self.collision_scale[v],
             spheres=self.spheres[f][:, ::sphere_stride],
@@ -143,29 +157,28 @@ def make_terms(
     relative = np.where(peak > 0, class_probs / np.maximum(peak, 1e-12), 1.0)
     class_cost = -np.log(np.maximum(relative, LOG_FLOOR)).astype(np.float32)
     frames, count = contact.shape
+    carriers = np.flatnonzero((contact > 0).any(axis=0))  # bone points, appended below, carry none
     clearance = np.zeros(count, np.float32)
     scale = np.full(count, W_PEN, np.float32)
     if bone_points is not None:
-        bones = bone_points.shape[1]
         vertices = np.concatenate([vertices, bone_points], axis=1)
-        contact = np.concatenate([contact, np.zeros((frames, bones), contact.dtype)], axis=1)
-        gap = np.concatenate([gap, np.zeros((frames, bones), gap.dtype)], axis=1)
-        class_cost = np.concatenate([class_cost, np.zeros((frames, bones, class_cost.shape[2]), np.float32)], axis=1)
         clearance = np.concatenate([clearance, np.asarray(bone_clearance, np.float32)])
-        scale = np.concatenate([scale, np.full(bones, W_BONE, np.float32)])
+        scale = np.concatenate([scale, np.full(bone_points.shape[1], W_BONE, np.float32)])
     normalised = weights / weights.mean()
     collision_weights = np.maximum(normalised, COLLISION_FLOOR)
     held = np.zeros(held_frames)
     return ObjectiveTerms(
         vertices=torch.as_tensor(vertices, dtype=torch.float32),
-        contact=torch.as_tensor(contact, dtype=torch.float32),
-        gap=torch.as_tensor(gap, dtype=torch.float32),
-        class_cost=torch.as_tensor(class_cost),
+        carriers=torch.as_tensor(carriers),
+        contact=torch.as_tensor(contact[:, carriers], dtype=torch.float32),
+        gap=torch.as_tensor(gap[:, carriers], dtype=torch.float32),
+        class_cost=torch.as_tensor(class_cost[:, carriers]),
         weights=torch.as_tensor(np.concatenate([normalised, held]), dtype=torch.float32),
         collision_weights=torch.as_tensor(np.concatenate([collision_weights, held]), dtype=torch.float32),
         actor_weights=torch.as_tensor(np.concatenate([collision_weights, held + COLLISION_FLOOR]),
                                       dtype=torch.float32),
         vertex_weights=torch.ones(vertices.shape[1]),
+        carrier_weights=torch.ones(len(carriers)),
         clearance=torch.as_tensor(clearance),
         collision_scale=torch.as_tensor(scale),
         spheres=torch.as_tensor(spheres.centres if spheres is not None else np.zeros((frames, 0, 3), np.float32)),
@@ -176,35 +189,71 @@ def make_terms(
 
 
 class SceneField:
-    """The scene's signed-distance and class grids as torch tensors with trilinear lookups."""
+    """The scene's signed-distance and class grids as torch tensors with trilinear and nearest-cell lookups."""
 
     def __init__(self, scene: Scene) -> None:
         self.origin = torch.as_tensor(np.asarray(scene.origin), dtype=torch.float32)
         self.cell = float(scene.cell)
         self.shape = torch.as_tensor(scene.sdf.shape)
-        self.grid_shape = scene.shape
         self.sdf = torch.as_tensor(scene.sdf, dtype=torch.float32).reshape(-1)
         self.classes = torch.as_tensor(scene.classes).reshape(-1)  # uint8, no copy: widened after lookup
         nx, ny, nz = scene.sdf.shape
         self.strides = torch.tensor([ny * nz, nz, 1])
         self.far = float(max(scene.sdf.max(), -scene.sdf.min()))  # the largest |sdf| without a grid-sized copy
+        self.grid_shape = scene.shape
+        self.upper = self.shape.to(torch.float32) - 1.0
 
-    def lookup(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Trilinear sdf [...], corner classes [..., 8] and corner weights [..., 8] at points [..., 3]."""
-        u = (points - self.origin) / self.cell
-        indices, weights = corners(u, self.grid_shape)
-        sdf = (self.sdf[indices] * weights).sum(dim=-1)
-        sdf = torch.where(inside_grid(u, self.grid_shape), sdf, torch.full_like(sdf, self.far))
-        return sdf, self.classes[indices].long(), weights
+    def distance(self, points: torch.Tensor) -> torch.Tensor:
+        """Trilinear sdf [...] at points [..., 3] (the largest |sdf| outside the grid), differentiable."""
+        def sdf(corner: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
+            return torch.where(inside[..., None], torch.take(self.sdf, corner), self.far)
+        return self._trilinear(points, sdf)
 
-    def sdf_nearest(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Nearest-cell sdf and class at points [..., 3]: the cheap lookup of the coarse pass."""
+    def semantic(self, points: torch.Tensor, class_cost: torch.Tensor) -> torch.Tensor:
+        """Trilinear semantic cost [..., T, K] at points [..., T, K, 3] from each point's cost of each class
+        (``class_cost`` [T, K, C]) at the corner classes, differentiable."""
+        def cost(corner: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
+            return torch.gather(class_cost.expand(*corner.shape[:-1], class_cost.shape[-1]), -1,
+                                torch.take(self.classes, corner).long())
+        return self._trilinear(points, cost)
+
+    def _trilinear(self, points: torch.Tensor,
+                   corner_values: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]) -> torch.Tensor:
+        """Trilinear interpolation of ``corner_values(corner indices [..., 8], inside the grid [...])`` at points
+        [..., 3], with its gradient worked out beside the value (autograd through the corner weights took
+        half of a placement's refinement)."""
+        u = (points.detach() - self.origin) / self.cell
+        index, fraction = corners(u, self.grid_shape)
+        inside = ((u >= 0) & (u <= self.upper)).all(dim=-1)
+        values, d_x, d_y, d_z = blend(corner_values(index, inside), fraction)
+        if not points.requires_grad:
+            return values
+        moves = ((u >= 0) & (u <= self.upper - 1e-4)).to(points.dtype)  # a clamped axis does not move the lookup
+        gradient = torch.stack([d_x, d_y, d_z], dim=-1) * moves / self.cell
+        return _Linearised.apply(points, values, gradient)
+
+    def nearest(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Nearest-cell sdf [...] at points [..., 3] and the cells' linear indices [...] (for ``classes``):
+        the cheap lookup of the coarse pass."""
         u = torch.round((points - self.origin) / self.cell).long()
         inside = ((u >= 0) & (u < self.shape)).all(dim=-1)
         u = torch.minimum(torch.clamp(u, min=0), self.shape - 1)
         index = (u * self.strides).sum(dim=-1)
-        sdf = torch.where(inside, self.sdf[index], torch.full(index.shape, self.far))
-        return sdf, self.classes[index].long()
+        return torch.where(inside, torch.take(self.sdf, index), self.far), index
+
+
+class _Linearised(torch.autograd.Function):
+    """Values computed without autograd, joined to the points they depend on through their known gradient."""
+
+    @staticmethod
+    def forward(ctx, points: torch.Tensor, values: torch.Tensor, gradient: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(gradient)
+        return values
+
+    @staticmethod
+    def backward(ctx, grad_values: torch.Tensor) -> tuple[torch.Tensor, None, None]:
+        (gradient,) = ctx.saved_tensors
+        return grad_values[..., None] * gradient, None, None
 
 
 def rotation_z(theta: torch.Tensor) -> torch.Tensor:
@@ -222,12 +271,13 @@ def robust_square(distance: torch.Tensor) -> torch.Tensor:
 
 def frame_losses(sdf: torch.Tensor, class_cost_at_scene: torch.Tensor, terms: ObjectiveTerms) -> torch.Tensor:
     """E's frame sums: sum_t w_t L_afford[t] + wc_t (L_pen[t] + L_bone[t]) from per-point sdf [..., T, M] and
-    semantic cost [..., T, M] -> [...]."""
+    the carriers' semantic cost [..., T, K] -> [...]."""
     contact = terms.contact
-    afford = W_CONTACT * contact * robust_square(sdf - terms.gap) + W_SEM * contact * class_cost_at_scene
+    carrier_sdf = sdf[..., terms.carriers]
+    afford = W_CONTACT * contact * robust_square(carrier_sdf - terms.gap) + W_SEM * contact * class_cost_at_scene
     intrusion = torch.relu(terms.clearance - sdf)
     collision = terms.collision_scale * (intrusion + intrusion.square() / DEEP_INTRUSION)
-    per_frame = ((afford * terms.vertex_weights).sum(dim=-1) * terms.weights
+    per_frame = ((afford * terms.carrier_weights).sum(dim=-1) * terms.weights
                  + (collision * terms.vertex_weights).sum(dim=-1) * terms.collision_weights)
     return per_frame.sum(dim=-1)
 
@@ -261,11 +311,10 @@ class FieldLookup:
         """Distance [T, B, S] at points [T, B, S, 3] by trilinear interpolation (differentiable)."""
         u = (points - self.origin) / self.cell
         grid = (int(self.shape[0]), int(self.shape[1]), int(self.shape[2]))
-        indices, weights = corners(u, grid)  # [T, B, S, 8]
+        indices, fraction = corners(u, grid)  # [T, B, S, 8]
         frames = len(indices)
         values = torch.gather(self.distance, 1, indices.reshape(frames, -1)).reshape(indices.shape)
-        values = (values * weights).sum(dim=-1)
-        return torch.where(inside_grid(u, grid), values, torch.full_like(values, 1.0))
+        return torch.where(inside_grid(u, grid), blend(values, fraction)[0], 1.0)
 
 
 def actor_overlap(terms: ObjectiveTerms, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
@@ -291,13 +340,8 @@ def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, 
     """E for a batch of placements: translation [B, 3], yaw [B] -> [B]; differentiable, trilinear."""
     rotation = rotation_z(yaw)  # [B, 3, 3]
     points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + translation[:, None, None, :]
-    sdf, corner_classes, corner_weights = field.lookup(points)
-    cost = terms.class_cost  # [T, M, C]
-    per_corner = torch.gather(
-        cost.expand(points.shape[0], *cost.shape), -1, corner_classes
-    )  # [B, T, M, 8]
-    class_cost = (per_corner * corner_weights).sum(dim=-1)
-    return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)
+    class_cost = field.semantic(points[..., terms.carriers, :], terms.class_cost)
+    return frame_losses(field.distance(points), class_cost, terms) + actor_overlap(terms, rotation, translation)
 
 
 def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor,
@@ -311,11 +355,44 @@ def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Te
     return result
 
 
+@dataclass(frozen=True)
+class LatticeBody:
+    """The body of some terms turned by each of some yaws, as the grid cells nearest its points: for
+    candidates whose translation is a whole number of cells from the grid's origin, a point's nearest cell is
+    its offset here plus the translation's cell, so the scoring pass's lookup is an addition."""
+
+    offsets: torch.Tensor  # [Y, T, M] linear cell index of each point relative to the translation's cell
+    low: torch.Tensor  # [Y, 3] the smallest cell offset along each axis
+    high: torch.Tensor  # [Y, 3] the largest
+
+
+def lattice_body(field: SceneField, terms: ObjectiveTerms, yaws: torch.Tensor) -> LatticeBody:
+    """The terms' body at each yaw [Y] on the field's lattice."""
+    turned = torch.einsum("yij,tmj->ytmi", rotation_z(yaws), terms.vertices)
+    cells = torch.round(turned / field.cell).long()
+    return LatticeBody((cells * field.strides).sum(dim=-1), cells.amin(dim=(1, 2)), cells.amax(dim=(1, 2)))
+
+
+def energy_on_lattice(field: SceneField, terms: ObjectiveTerms, body: LatticeBody, yaw_index: torch.Tensor,
+                      cells: torch.Tensor, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """``energy_nearest`` for placements whose translation [B, 3] is ``origin + cell * cells`` (cells [B, 3]
+    integer) with yaw ``yaw_index`` [B] into the lattice body's, every point inside the grid (rotation [B, 3, 3]
+    is for the body-to-body term)."""
+    index = body.offsets[yaw_index] + (cells * field.strides).sum(dim=-1)[:, None, None]
+    classes = torch.take(field.classes, index[..., terms.carriers]).long()
+    cost = terms.class_cost.expand(len(cells), *terms.class_cost.shape)
+    class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
+    return (frame_losses(torch.take(field.sdf, index), class_cost, terms)
+            + actor_overlap(terms, rotation, translation))
+
+
 def energy_nearest(field: SceneField, terms: ObjectiveTerms, rotation: torch.Tensor,
                    translation: torch.Tensor) -> torch.Tensor:
-    """E with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3])."""
+    """E with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3]),
+    anywhere."""
     points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + translation[:, None, None, :]
-    sdf, classes = field.sdf_nearest(points)
+    sdf, cells = field.nearest(points)
+    classes = torch.take(field.classes, cells[..., terms.carriers]).long()
     cost = terms.class_cost.expand(points.shape[0], *terms.class_cost.shape)
     class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
     return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)

@@ -25,7 +25,9 @@ from paak.placement.objective import (
     SceneField,
     energy,
     energy_nearest,
+    energy_on_lattice,
     exact_energy,
+    lattice_body,
     rotation_z,
 )
 from paak.placement.obstacles import obstacle_field
@@ -305,8 +307,8 @@ def search(
     offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
                        axis=-1).reshape(-1, 3)
     most_local = (settings.local_leaders + settings.anchored_leaders) * len(offsets)  # the local pass, at most
-    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
-                      len(first_yaws) + most_local)
+    energies, first_translations = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
+                                          len(first_yaws) + most_local)
     order = np.argsort(energies, kind="stable")
     pelvis_xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
     leaders = _distinct(order, pelvis_xy, first_yaws, settings, settings.local_leaders)
@@ -319,8 +321,8 @@ def search(
     local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
-    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws),
-                            len(first_yaws) + len(local_yaws))
+    local_energies, local_translations = _score(field_, coarse, local_translations, local_yaws, report, cancelled,
+                                                len(first_yaws), len(first_yaws) + len(local_yaws))
     if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
         local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
     total = len(first_yaws) + len(local_yaws)
@@ -400,29 +402,40 @@ def _score(
     cancelled: Callable[[], bool],
     scored_before: int,
     expected_total: int,
-) -> np.ndarray:
-    """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups, and the
+    translations they were scored at: each snapped to the nearest whole number of grid cells from the grid's
+    origin (at most half a cell off, as a nearest-cell lookup is), where a lookup is an addition.
 
     Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``."""
+    cells = np.round((translations - field_.origin.numpy()) / field_.cell)
+    translations = field_.origin.numpy().astype(np.float64) + cells * field_.cell
+    distinct_yaws, yaw_index = np.unique(yaws, return_inverse=True)
+    body = lattice_body(field_, terms, torch.as_tensor(distinct_yaws, dtype=torch.float32))
+    cells_t, yaw_index_t = torch.as_tensor(cells, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
+    inside = ((cells_t + body.low[yaw_index_t] >= 0) & (cells_t + body.high[yaw_index_t] < field_.shape)).all(-1)
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
     # The first chunk is small: its best is the first candidate the application can show.
     bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
-    best_index = -1
     with torch.no_grad():
         for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
             if cancelled():
                 raise Cancelled
             rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
             shift = torch.as_tensor(translations[start:stop], dtype=torch.float32)
-            energies[start:stop] = energy_nearest(field_, terms, rotation, shift).numpy()
-            done = stop
-            best_index = int(np.argmin(energies[:done]))
-            best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
-                             float(energies[best_index]))
-            report(Progress("score", scored_before + done, expected_total, -1, 0, best))
-    return energies
+            on_grid = inside[start:stop]
+            piece = torch.empty(stop - start)
+            piece[on_grid] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop][on_grid],
+                                               cells_t[start:stop][on_grid], rotation[on_grid], shift[on_grid])
+            if not on_grid.all():  # a body reaching past the grid: its points there are looked up one by one
+                piece[~on_grid] = energy_nearest(field_, terms, rotation[~on_grid], shift[~on_grid])
+            energies[start:stop] = piece.numpy()
+            best_index = int(np.argmin(energies[:stop]))
+            best = Candidate(translations[best_index], float(yaws[best_index]), float(energies[best_index]))
+            report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
+    return energies, translations
 
 
 def refine(

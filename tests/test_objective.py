@@ -1,0 +1,67 @@
+"""The placement objective's lookups on the demo room's grids: the trilinear gradient, the scoring lattice."""
+
+import numpy as np
+import pytest
+import torch
+
+from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip
+from paak.placement.objective import (
+    SceneField,
+    energy_nearest,
+    energy_on_lattice,
+    lattice_body,
+    make_terms,
+    rotation_z,
+)
+from paak.scene import load_scene
+
+
+@pytest.fixture(scope="module")
+def field():
+    return SceneField(load_scene(DEMO_SCENE))
+
+
+def test_the_lookups_gradient_is_the_derivative_of_its_values(field):
+    rng = np.random.default_rng(3)
+    lo = field.origin.numpy()
+    hi = lo + field.cell * (field.shape.numpy() - 1)
+    # near the furniture and walls, where the sdf and the classes change, and some beyond the grid
+    points = torch.as_tensor(rng.uniform(lo - 0.1, hi + 0.1, (1, 4000, 3)), dtype=torch.float32)
+    cost = torch.as_tensor(rng.uniform(0, 5, (1, 4000, int(field.classes.max()) + 1)), dtype=torch.float32)
+    tracked = points.clone().requires_grad_(True)
+    (field.distance(tracked).sum() + field.semantic(tracked, cost).sum()).backward()
+    step = 2e-4  # metres; the lookup is a polynomial within a cell, so skip points this close to a cell face
+    u = ((points - field.origin) / field.cell)[0]
+    interior = ((u - torch.floor(u) > step / field.cell) & (torch.ceil(u) - u > step / field.cell)).all(-1)
+    inside = ((u > 0) & (u < field.shape - 1)).all(-1)
+    assert interior.sum() > 3000 and (~inside).sum() > 100
+    for axis in range(3):
+        shift = torch.zeros(3)
+        shift[axis] = step
+        ahead, behind = points + shift, points - shift
+        numeric = ((field.distance(ahead) - field.distance(behind)
+                    + field.semantic(ahead, cost) - field.semantic(behind, cost)) / (2 * step))[0]
+        analytic = tracked.grad[0, :, axis]
+        assert torch.allclose(analytic[interior], numeric[interior], rtol=1e-2, atol=0.05)
+    assert (tracked.grad[0, ~inside] != 0).any()  # semantic costs still steer a point beyond the grid
+    assert analytic[interior & inside].abs().max() > 1.0
+
+
+def test_scoring_on_the_lattice_equals_nearest_cell_lookups(field):
+    prepared = prepare_clip(RESOURCES / "clips" / "sit_down.npz")
+    body, interactions = prepared.body, prepared.interactions
+    frames = np.arange(0, body.num_frames, 10)
+    terms = make_terms(body.sampled_vertices[frames], interactions.contact[frames],
+                       interactions.contact_gap[frames], interactions.class_probs[frames], np.ones(len(frames)))
+    assert (terms.contact > 0).any(dim=0).all() and len(terms.carriers) < terms.vertices.shape[1] / 2
+    rng = np.random.default_rng(5)
+    yaws = torch.as_tensor(np.radians([0.0, 30.0, 135.0]), dtype=torch.float32)
+    yaw_index = torch.as_tensor(rng.integers(0, 3, 200))
+    cells = torch.as_tensor(rng.integers(60, 200, (200, 3)) * [1, 1, 0] + [0, 0, 15])
+    translation = field.origin + field.cell * cells.to(torch.float32)
+    rotation = rotation_z(yaws[yaw_index])
+    body_cells = lattice_body(field, terms, yaws)
+    fast = energy_on_lattice(field, terms, body_cells, yaw_index, cells, rotation, translation)
+    slow = energy_nearest(field, terms, rotation, translation)
+    assert torch.allclose(fast, slow, rtol=1e-5)
+    assert fast.std() > 1.0  # the candidates differ: some put the body through furniture

@@ -40,24 +40,29 @@ def corners(u: Any, shape: tuple[int, int, int]) -> tuple[Any, Any]:
     return linear[..., None] + offsets, fraction
 
 
-def blend(values: Any, fraction: Any) -> tuple[Any, Any, Any, Any]:
-    """The trilinear value [...] of corner values [..., 8] (``CORNERS`` order) at fractions [..., 3], and its
-    derivatives [...] along x, y and z (per cell)."""
+def blend(values: Any, fraction: Any, derivatives: bool = False) -> tuple[Any, ...]:
+    """The trilinear value [...] of corner values [..., 8] (``CORNERS`` order) at fractions [..., 3], and if
+    asked its derivatives [...] along x, y and z (per cell)."""
     fx, fy, fz = fraction[..., 0:1], fraction[..., 1:2], fraction[..., 2:3]
     low_x, high_x = values[..., :4], values[..., 4:]  # each [..., 4] at 2 dy + dz
-    value, d_y, d_z = _bilinear(low_x + fx * (high_x - low_x), fy, fz)
-    return value, _bilinear(high_x - low_x, fy, fz)[0], d_y, d_z
+    along_x = high_x - low_x
+    blended = _bilinear(low_x + fx * along_x, fy, fz, derivatives)
+    if not derivatives:
+        return blended
+    return blended[0], _bilinear(along_x, fy, fz, False)[0], *blended[1:]
 
 
-def _bilinear(values: Any, fy: Any, fz: Any) -> tuple[Any, Any, Any]:
-    """The bilinear value [...] of corner values [..., 4] (at 2 dy + dz) at fractions fy, fz [..., 1], and its
-    derivatives [...] along y and z."""
+def _bilinear(values: Any, fy: Any, fz: Any, derivatives: bool) -> tuple[Any, ...]:
+    """The bilinear value [...] of corner values [..., 4] (at 2 dy + dz) at fractions fy, fz [..., 1], and if
+    asked its derivatives [...] along y and z."""
     low_y, high_y = values[..., :2], values[..., 2:]
     along_y = high_y - low_y  # [..., 2] at dz
     at_y = low_y + fy * along_y
     along_z = at_y[..., 1] - at_y[..., 0]
-    d_y = along_y[..., 0] + fz[..., 0] * (along_y[..., 1] - along_y[..., 0])
-    return at_y[..., 0] + fz[..., 0] * along_z, d_y, along_z
+    value = at_y[..., 0] + fz[..., 0] * along_z
+    if not derivatives:
+        return (value,)
+    return value, along_y[..., 0] + fz[..., 0] * (along_y[..., 1] - along_y[..., 0]), along_z
 
 
 def inside_grid(u: Any, shape: tuple[int, int, int]) -> Any:

@@ -7,8 +7,8 @@ import torch
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip
 from paak.placement.objective import (
     SceneField,
-    energy_nearest,
     energy_on_lattice,
+    frame_losses,
     lattice_body,
     make_terms,
     rotation_z,
@@ -17,8 +17,26 @@ from paak.scene import load_scene
 
 
 @pytest.fixture(scope="module")
-def field():
-    return SceneField(load_scene(DEMO_SCENE))
+def scene():
+    return load_scene(DEMO_SCENE)
+
+
+@pytest.fixture(scope="module")
+def field(scene):
+    return SceneField(scene)
+
+
+def nearest_cell_energy(scene, terms, rotation, translation):
+    """E by looking up each placed point's nearest cell one at a time (numpy), the sdf far beyond the grid."""
+    points = np.einsum("bij,tmj->btmi", rotation.numpy(), terms.vertices.numpy()) + translation.numpy()[:, None, None]
+    cell = np.rint((points - scene.origin) / scene.cell).astype(int)
+    inside = ((cell >= 0) & (cell < scene.shape)).all(axis=-1)
+    cell = np.clip(cell, 0, np.array(scene.shape) - 1)
+    sdf = np.where(inside, scene.sdf[cell[..., 0], cell[..., 1], cell[..., 2]], np.abs(scene.sdf).max())
+    classes = scene.classes[cell[..., 0], cell[..., 1], cell[..., 2]][..., terms.carriers.numpy()]
+    cost = np.take_along_axis(np.broadcast_to(terms.class_cost.numpy(), (*classes.shape, terms.class_cost.shape[-1])),
+                              classes[..., None].astype(int), axis=-1)[..., 0]
+    return frame_losses(torch.as_tensor(sdf, dtype=torch.float32), torch.as_tensor(cost), terms)
 
 
 def test_the_lookups_gradient_is_the_derivative_of_its_values(field):
@@ -47,7 +65,7 @@ def test_the_lookups_gradient_is_the_derivative_of_its_values(field):
     assert analytic[interior & inside].abs().max() > 1.0
 
 
-def test_scoring_on_the_lattice_equals_nearest_cell_lookups(field):
+def test_scoring_on_the_lattice_equals_nearest_cell_lookups(scene, field):
     prepared = prepare_clip(RESOURCES / "clips" / "sit_down.npz")
     body, interactions = prepared.body, prepared.interactions
     frames = np.arange(0, body.num_frames, 10)
@@ -57,11 +75,15 @@ def test_scoring_on_the_lattice_equals_nearest_cell_lookups(field):
     rng = np.random.default_rng(5)
     yaws = torch.as_tensor(np.radians([0.0, 30.0, 135.0]), dtype=torch.float32)
     yaw_index = torch.as_tensor(rng.integers(0, 3, 200))
-    cells = torch.as_tensor(rng.integers(60, 200, (200, 3)) * [1, 1, 0] + [0, 0, 15])
+    # over the room and across the grid's edges, where part of the body is beyond the grid
+    cells = torch.as_tensor(rng.integers(-40, field.shape[:2].numpy() + 40, (200, 2)))
+    cells = torch.cat([cells, torch.full((200, 1), 15)], dim=1)
     translation = field.origin + field.cell * cells.to(torch.float32)
     rotation = rotation_z(yaws[yaw_index])
     body_cells = lattice_body(field, terms, yaws)
     fast = energy_on_lattice(field, terms, body_cells, yaw_index, cells, rotation, translation)
-    slow = energy_nearest(field, terms, rotation, translation)
+    slow = nearest_cell_energy(scene, terms, rotation, translation)
     assert torch.allclose(fast, slow, rtol=1e-5)
+    beyond = ~((cells + body_cells.low[yaw_index] >= 0) & (cells + body_cells.high[yaw_index] < field.shape)).all(-1)
+    assert 20 < beyond.sum() < 180
     assert fast.std() > 1.0  # the candidates differ: some put the body through furniture

@@ -205,41 +205,35 @@ class SceneField:
 
     def distance(self, points: torch.Tensor) -> torch.Tensor:
         """Trilinear sdf [...] at points [..., 3] (the largest |sdf| outside the grid), differentiable."""
-        def sdf(corner: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
-            return torch.where(inside[..., None], torch.take(self.sdf, corner), self.far)
-        return self._trilinear(points, sdf)
+        return self._trilinear(points, lambda corner: torch.take(self.sdf, corner), beyond=self.far)
 
     def semantic(self, points: torch.Tensor, class_cost: torch.Tensor) -> torch.Tensor:
         """Trilinear semantic cost [..., T, K] at points [..., T, K, 3] from each point's cost of each class
         (``class_cost`` [T, K, C]) at the corner classes, differentiable."""
-        def cost(corner: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
+        def cost(corner: torch.Tensor) -> torch.Tensor:
             return torch.gather(class_cost.expand(*corner.shape[:-1], class_cost.shape[-1]), -1,
                                 torch.take(self.classes, corner).long())
         return self._trilinear(points, cost)
 
-    def _trilinear(self, points: torch.Tensor,
-                   corner_values: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]) -> torch.Tensor:
-        """Trilinear interpolation of ``corner_values(corner indices [..., 8], inside the grid [...])`` at points
-        [..., 3], with its gradient worked out beside the value (autograd through the corner weights took
-        half of a placement's refinement)."""
+    def _trilinear(self, points: torch.Tensor, corner_values: Callable[[torch.Tensor], torch.Tensor],
+                   beyond: float | None = None) -> torch.Tensor:
+        """Trilinear interpolation of ``corner_values(corner indices [..., 8])`` at points [..., 3] (``beyond``,
+        if given, outside the grid), with its gradient worked out beside the value (autograd through the corner
+        weights took half of a placement's refinement)."""
         u = (points.detach() - self.origin) / self.cell
         index, fraction = corners(u, self.grid_shape)
-        inside = ((u >= 0) & (u <= self.upper)).all(dim=-1)
-        values, d_x, d_y, d_z = blend(corner_values(index, inside), fraction)
+        values, *derivatives = blend(corner_values(index), fraction, points.requires_grad)
+        inside = None
+        if beyond is not None:
+            inside = ((u >= 0) & (u <= self.upper)).all(dim=-1)
+            values = torch.where(inside, values, beyond)
         if not points.requires_grad:
             return values
-        moves = ((u >= 0) & (u <= self.upper - 1e-4)).to(points.dtype)  # a clamped axis does not move the lookup
-        gradient = torch.stack([d_x, d_y, d_z], dim=-1) * moves / self.cell
+        moves = (u >= 0) & (u <= self.upper - 1e-4)  # a clamped axis does not move the lookup
+        if inside is not None:
+            moves &= inside[..., None]
+        gradient = torch.stack(derivatives, dim=-1) * moves / self.cell
         return _Linearised.apply(points, values, gradient)
-
-    def nearest(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Nearest-cell sdf [...] at points [..., 3] and the cells' linear indices [...] (for ``classes``):
-        the cheap lookup of the coarse pass."""
-        u = torch.round((points - self.origin) / self.cell).long()
-        inside = ((u >= 0) & (u < self.shape)).all(dim=-1)
-        u = torch.minimum(torch.clamp(u, min=0), self.shape - 1)
-        index = (u * self.strides).sum(dim=-1)
-        return torch.where(inside, torch.take(self.sdf, index), self.far), index
 
 
 class _Linearised(torch.autograd.Function):
@@ -359,10 +353,11 @@ def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Te
 class LatticeBody:
     """The body of some terms turned by each of some yaws, as the grid cells nearest its points: for
     candidates whose translation is a whole number of cells from the grid's origin, a point's nearest cell is
-    its offset here plus the translation's cell, so the scoring pass's lookup is an addition."""
+    its cell here plus the translation's, so the scoring pass's lookup is an addition."""
 
-    offsets: torch.Tensor  # [Y, T, M] linear cell index of each point relative to the translation's cell
-    low: torch.Tensor  # [Y, 3] the smallest cell offset along each axis
+    cells: torch.Tensor  # [Y, T, M, 3] each point's cell relative to the translation's cell
+    offsets: torch.Tensor  # [Y, T, M] the same as linear indices
+    low: torch.Tensor  # [Y, 3] the smallest cell along each axis
     high: torch.Tensor  # [Y, 3] the largest
 
 
@@ -370,29 +365,26 @@ def lattice_body(field: SceneField, terms: ObjectiveTerms, yaws: torch.Tensor) -
     """The terms' body at each yaw [Y] on the field's lattice."""
     turned = torch.einsum("yij,tmj->ytmi", rotation_z(yaws), terms.vertices)
     cells = torch.round(turned / field.cell).long()
-    return LatticeBody((cells * field.strides).sum(dim=-1), cells.amin(dim=(1, 2)), cells.amax(dim=(1, 2)))
+    return LatticeBody(cells, (cells * field.strides).sum(dim=-1), cells.amin(dim=(1, 2)), cells.amax(dim=(1, 2)))
 
 
 def energy_on_lattice(field: SceneField, terms: ObjectiveTerms, body: LatticeBody, yaw_index: torch.Tensor,
                       cells: torch.Tensor, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
-    """``energy_nearest`` for placements whose translation [B, 3] is ``origin + cell * cells`` (cells [B, 3]
-    integer) with yaw ``yaw_index`` [B] into the lattice body's, every point inside the grid (rotation [B, 3, 3]
-    is for the body-to-body term)."""
-    index = body.offsets[yaw_index] + (cells * field.strides).sum(dim=-1)[:, None, None]
+    """E [B] with nearest-cell lookups (no gradient) for placements whose translation [B, 3] is
+    ``origin + cell * cells`` (cells [B, 3] integer) with yaw ``yaw_index`` [B] into the lattice body's
+    (rotation [B, 3, 3] is for the body-to-body term)."""
+    within = ((cells + body.low[yaw_index] >= 0) & (cells + body.high[yaw_index] < field.shape)).all(dim=-1)
+    sdf = torch.empty(body.offsets[yaw_index].shape)
+    index = torch.empty(sdf.shape, dtype=torch.long)
+    index[within] = body.offsets[yaw_index[within]] + (cells[within] * field.strides).sum(dim=-1)[:, None, None]
+    sdf[within] = torch.take(field.sdf, index[within])
+    if not within.all():  # bodies reaching past the grid: each point's cell clamped, the sdf far beyond it
+        point_cells = body.cells[yaw_index[~within]] + cells[~within][:, None, None, :]
+        inside = ((point_cells >= 0) & (point_cells < field.shape)).all(dim=-1)
+        clamped = torch.minimum(torch.clamp(point_cells, min=0), field.shape - 1)
+        index[~within] = (clamped * field.strides).sum(dim=-1)
+        sdf[~within] = torch.where(inside, torch.take(field.sdf, index[~within]), field.far)
     classes = torch.take(field.classes, index[..., terms.carriers]).long()
     cost = terms.class_cost.expand(len(cells), *terms.class_cost.shape)
-    class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
-    return (frame_losses(torch.take(field.sdf, index), class_cost, terms)
-            + actor_overlap(terms, rotation, translation))
-
-
-def energy_nearest(field: SceneField, terms: ObjectiveTerms, rotation: torch.Tensor,
-                   translation: torch.Tensor) -> torch.Tensor:
-    """E with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3]),
-    anywhere."""
-    points = torch.einsum("bij,tmj->btmi", rotation, terms.vertices) + translation[:, None, None, :]
-    sdf, cells = field.nearest(points)
-    classes = torch.take(field.classes, cells[..., terms.carriers]).long()
-    cost = terms.class_cost.expand(points.shape[0], *terms.class_cost.shape)
     class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
     return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)

@@ -24,7 +24,6 @@ from paak.placement.objective import (
     ObjectiveTerms,
     SceneField,
     energy,
-    energy_nearest,
     energy_on_lattice,
     exact_energy,
     lattice_body,
@@ -413,7 +412,6 @@ def _score(
     distinct_yaws, yaw_index = np.unique(yaws, return_inverse=True)
     body = lattice_body(field_, terms, torch.as_tensor(distinct_yaws, dtype=torch.float32))
     cells_t, yaw_index_t = torch.as_tensor(cells, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
-    inside = ((cells_t + body.low[yaw_index_t] >= 0) & (cells_t + body.high[yaw_index_t] < field_.shape)).all(-1)
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
@@ -425,13 +423,8 @@ def _score(
                 raise Cancelled
             rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
             shift = torch.as_tensor(translations[start:stop], dtype=torch.float32)
-            on_grid = inside[start:stop]
-            piece = torch.empty(stop - start)
-            piece[on_grid] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop][on_grid],
-                                               cells_t[start:stop][on_grid], rotation[on_grid], shift[on_grid])
-            if not on_grid.all():  # a body reaching past the grid: its points there are looked up one by one
-                piece[~on_grid] = energy_nearest(field_, terms, rotation[~on_grid], shift[~on_grid])
-            energies[start:stop] = piece.numpy()
+            energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop],
+                                                     cells_t[start:stop], rotation, shift).numpy()
             best_index = int(np.argmin(energies[:stop]))
             best = Candidate(translations[best_index], float(yaws[best_index]), float(energies[best_index]))
             report(Progress("score", scored_before + stop, expected_total, -1, 0, best))

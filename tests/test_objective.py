@@ -76,14 +76,15 @@ def test_scoring_on_the_lattice_equals_nearest_cell_lookups(scene, field):
     yaws = torch.as_tensor(np.radians([0.0, 30.0, 135.0]), dtype=torch.float32)
     yaw_index = torch.as_tensor(rng.integers(0, 3, 200))
     # over the room and across the grid's edges, where part of the body is beyond the grid
-    cells = torch.as_tensor(rng.integers(-40, field.shape[:2].numpy() + 40, (200, 2)))
-    cells = torch.cat([cells, torch.full((200, 1), 15)], dim=1)
-    translation = field.origin + field.cell * cells.to(torch.float32)
+    columns = torch.as_tensor(rng.integers(-40, field.shape[:2].numpy() + 40, (200, 2)))
+    heights = torch.as_tensor(rng.uniform(-0.1, 0.4, (200, 1)), dtype=torch.float32)  # some below the grid
+    translation = torch.cat([field.origin[:2] + field.cell * columns.to(torch.float32), heights], dim=1)
     rotation = rotation_z(yaws[yaw_index])
     body_cells = lattice_body(field, terms, yaws)
-    fast = energy_on_lattice(field, terms, body_cells, yaw_index, cells, rotation, translation)
+    fast = energy_on_lattice(field, terms, body_cells, yaw_index, columns, rotation, translation)
     slow = nearest_cell_energy(scene, terms, rotation, translation)
     assert torch.allclose(fast, slow, rtol=1e-5)
-    beyond = ~((cells + body_cells.low[yaw_index] >= 0) & (cells + body_cells.high[yaw_index] < field.shape)).all(-1)
+    beyond = ~((columns + body_cells.low[yaw_index] >= 0)
+               & (columns + body_cells.high[yaw_index] < field.shape[:2])).all(-1)
     assert 20 < beyond.sum() < 180
     assert fast.std() > 1.0  # the candidates differ: some put the body through furniture

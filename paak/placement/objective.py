@@ -351,40 +351,45 @@ def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Te
 
 @dataclass(frozen=True)
 class LatticeBody:
-    """The body of some terms turned by each of some yaws, as the grid cells nearest its points: for
-    candidates whose translation is a whole number of cells from the grid's origin, a point's nearest cell is
-    its cell here plus the translation's, so the scoring pass's lookup is an addition."""
+    """The body of some terms turned by each of some yaws, on the grid's lattice: for a candidate whose x and y
+    are a whole number of cells from the grid's origin, a point's nearest column is its column here plus the
+    candidate's, so the scoring pass's lookup is an addition (and a rounding in z, which the yaw leaves alone)."""
 
-    cells: torch.Tensor  # [Y, T, M, 3] each point's cell relative to the translation's cell
+    columns: torch.Tensor  # [Y, T, M, 2] each point's x and y cell relative to the candidate's
     offsets: torch.Tensor  # [Y, T, M] the same as linear indices
-    low: torch.Tensor  # [Y, 3] the smallest cell along each axis
-    high: torch.Tensor  # [Y, 3] the largest
+    heights: torch.Tensor  # [T, M] each point's z in cells
+    low: torch.Tensor  # [Y, 2] the smallest column offset along x and y
+    high: torch.Tensor  # [Y, 2] the largest
 
 
 def lattice_body(field: SceneField, terms: ObjectiveTerms, yaws: torch.Tensor) -> LatticeBody:
     """The terms' body at each yaw [Y] on the field's lattice."""
-    turned = torch.einsum("yij,tmj->ytmi", rotation_z(yaws), terms.vertices)
-    cells = torch.round(turned / field.cell).long()
-    return LatticeBody(cells, (cells * field.strides).sum(dim=-1), cells.amin(dim=(1, 2)), cells.amax(dim=(1, 2)))
+    turned = torch.einsum("yij,tmj->ytmi", rotation_z(yaws)[:, :2, :2], terms.vertices[..., :2])
+    columns = torch.round(turned / field.cell).long()
+    return LatticeBody(columns, (columns * field.strides[:2]).sum(dim=-1), terms.vertices[..., 2] / field.cell,
+                       columns.amin(dim=(1, 2)), columns.amax(dim=(1, 2)))
 
 
 def energy_on_lattice(field: SceneField, terms: ObjectiveTerms, body: LatticeBody, yaw_index: torch.Tensor,
-                      cells: torch.Tensor, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
-    """E [B] with nearest-cell lookups (no gradient) for placements whose translation [B, 3] is
-    ``origin + cell * cells`` (cells [B, 3] integer) with yaw ``yaw_index`` [B] into the lattice body's
-    (rotation [B, 3, 3] is for the body-to-body term)."""
-    within = ((cells + body.low[yaw_index] >= 0) & (cells + body.high[yaw_index] < field.shape)).all(dim=-1)
-    sdf = torch.empty(body.offsets[yaw_index].shape)
-    index = torch.empty(sdf.shape, dtype=torch.long)
-    index[within] = body.offsets[yaw_index[within]] + (cells[within] * field.strides).sum(dim=-1)[:, None, None]
+                      columns: torch.Tensor, rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """E [B] with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3])
+    whose x and y are ``origin + cell * columns`` (columns [B, 2] integer), the rotation ``yaw_index`` [B]
+    into the lattice body's yaws."""
+    levels = torch.round(body.heights + (translation[:, 2, None, None] - field.origin[2]) / field.cell).long()
+    within = ((columns + body.low[yaw_index] >= 0) & (columns + body.high[yaw_index] < field.shape[:2])).all(dim=-1)
+    within &= (levels.amin(dim=(1, 2)) >= 0) & (levels.amax(dim=(1, 2)) < field.shape[2])
+    sdf = torch.empty(levels.shape)
+    index = torch.empty(levels.shape, dtype=torch.long)
+    index[within] = (body.offsets[yaw_index[within]] + levels[within]
+                     + (columns[within] * field.strides[:2]).sum(dim=-1)[:, None, None])
     sdf[within] = torch.take(field.sdf, index[within])
     if not within.all():  # bodies reaching past the grid: each point's cell clamped, the sdf far beyond it
-        point_cells = body.cells[yaw_index[~within]] + cells[~within][:, None, None, :]
-        inside = ((point_cells >= 0) & (point_cells < field.shape)).all(dim=-1)
-        clamped = torch.minimum(torch.clamp(point_cells, min=0), field.shape - 1)
-        index[~within] = (clamped * field.strides).sum(dim=-1)
+        cells = torch.cat([body.columns[yaw_index[~within]] + columns[~within][:, None, None, :],
+                           levels[~within][..., None]], dim=-1)
+        inside = ((cells >= 0) & (cells < field.shape)).all(dim=-1)
+        index[~within] = (torch.minimum(torch.clamp(cells, min=0), field.shape - 1) * field.strides).sum(dim=-1)
         sdf[~within] = torch.where(inside, torch.take(field.sdf, index[~within]), field.far)
     classes = torch.take(field.classes, index[..., terms.carriers]).long()
-    cost = terms.class_cost.expand(len(cells), *terms.class_cost.shape)
+    cost = terms.class_cost.expand(len(columns), *terms.class_cost.shape)
     class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]
     return frame_losses(sdf, class_cost, terms) + actor_overlap(terms, rotation, translation)

@@ -306,8 +306,8 @@ def search(
     offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
                        axis=-1).reshape(-1, 3)
     most_local = (settings.local_leaders + settings.anchored_leaders) * len(offsets)  # the local pass, at most
-    energies, first_translations = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
-                                          len(first_yaws) + most_local)
+    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
+                      len(first_yaws) + most_local)
     order = np.argsort(energies, kind="stable")
     pelvis_xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
     leaders = _distinct(order, pelvis_xy, first_yaws, settings, settings.local_leaders)
@@ -320,8 +320,8 @@ def search(
     local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
-    local_energies, local_translations = _score(field_, coarse, local_translations, local_yaws, report, cancelled,
-                                                len(first_yaws), len(first_yaws) + len(local_yaws))
+    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws),
+                            len(first_yaws) + len(local_yaws))
     if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
         local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
     total = len(first_yaws) + len(local_yaws)
@@ -401,17 +401,18 @@ def _score(
     cancelled: Callable[[], bool],
     scored_before: int,
     expected_total: int,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups, and the
-    translations they were scored at: each snapped to the nearest whole number of grid cells from the grid's
-    origin (at most half a cell off, as a nearest-cell lookup is), where a lookup is an addition.
+) -> np.ndarray:
+    """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups, each scored
+    with its x and y on the nearest whole number of grid cells from the grid's origin (at most half a cell
+    off, as a nearest-cell lookup is), where a lookup is an addition.
 
     Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``."""
-    cells = np.round((translations - field_.origin.numpy()) / field_.cell)
-    translations = field_.origin.numpy().astype(np.float64) + cells * field_.cell
+    origin = field_.origin.numpy()[:2].astype(np.float64)
+    columns = np.round((translations[:, :2] - origin) / field_.cell)
+    on_lattice = np.concatenate([origin + columns * field_.cell, translations[:, 2:]], axis=1)
     distinct_yaws, yaw_index = np.unique(yaws, return_inverse=True)
     body = lattice_body(field_, terms, torch.as_tensor(distinct_yaws, dtype=torch.float32))
-    cells_t, yaw_index_t = torch.as_tensor(cells, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
+    columns_t, yaw_index_t = torch.as_tensor(columns, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
@@ -422,13 +423,14 @@ def _score(
             if cancelled():
                 raise Cancelled
             rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
-            shift = torch.as_tensor(translations[start:stop], dtype=torch.float32)
+            shift = torch.as_tensor(on_lattice[start:stop], dtype=torch.float32)
             energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop],
-                                                     cells_t[start:stop], rotation, shift).numpy()
+                                                     columns_t[start:stop], rotation, shift).numpy()
             best_index = int(np.argmin(energies[:stop]))
-            best = Candidate(translations[best_index], float(yaws[best_index]), float(energies[best_index]))
+            best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
+                             float(energies[best_index]))
             report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
-    return energies, translations
+    return energies
 
 
 def refine(

@@ -88,3 +88,24 @@ def test_scoring_on_the_lattice_equals_nearest_cell_lookups(scene, field):
                & (columns + body_cells.high[yaw_index] < field.shape[:2])).all(-1)
     assert 20 < beyond.sum() < 180
     assert fast.std() > 1.0  # the candidates differ: some put the body through furniture
+
+
+def test_adam_on_selected_rows_goes_on_as_if_it_had_never_had_the_others():
+    from paak.placement.adam import Adam
+
+    target = torch.tensor([[1.0, -2.0, 0.5], [0.0, 3.0, -1.0], [2.0, 2.0, 2.0], [-1.0, 0.0, 4.0]])
+
+    def run(steps: int, select_at: int | None = None) -> torch.Tensor:
+        optimiser = Adam([torch.zeros(4, 3, requires_grad=True)], lr=0.05)
+        rows = torch.arange(4)
+        for step in range(steps):
+            if step == select_at:
+                rows = torch.tensor([2, 0])
+                optimiser.select(rows)
+            optimiser.zero_grad()
+            ((optimiser.parameters[0] - target[rows]) ** 4).sum().backward()
+            optimiser.step()
+        return optimiser.parameters[0].detach()
+
+    assert torch.allclose(run(30, select_at=12), run(30)[[2, 0]])
+    assert not torch.allclose(run(30, select_at=12), run(12)[[2, 0]])

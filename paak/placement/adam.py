@@ -20,6 +20,12 @@ class Adam:
         self.second = [torch.zeros_like(p) for p in parameters]
         self.steps = 0
 
+    def select(self, rows: torch.Tensor) -> None:
+        """Go on with these rows (first dimension) of every parameter only, with their moments."""
+        self.parameters = [p.detach()[rows].requires_grad_(True) for p in self.parameters]
+        self.first = [m[rows] for m in self.first]
+        self.second = [m[rows] for m in self.second]
+
     def zero_grad(self) -> None:
         for parameter in self.parameters:
             parameter.grad = None

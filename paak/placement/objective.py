@@ -375,20 +375,17 @@ def energy_on_lattice(field: SceneField, terms: ObjectiveTerms, body: LatticeBod
     """E [B] with nearest-cell lookups (no gradient) for placements (rotation [B, 3, 3], translation [B, 3])
     whose x and y are ``origin + cell * columns`` (columns [B, 2] integer), the rotation ``yaw_index`` [B]
     into the lattice body's yaws."""
-    levels = torch.round(body.heights + (translation[:, 2, None, None] - field.origin[2]) / field.cell).long()
+    lift = (translation[:, 2] - field.origin[2]) / field.cell  # [B] cells
+    levels = torch.round(body.heights + lift[:, None, None]).long()
     within = ((columns + body.low[yaw_index] >= 0) & (columns + body.high[yaw_index] < field.shape[:2])).all(dim=-1)
-    within &= (levels.amin(dim=(1, 2)) >= 0) & (levels.amax(dim=(1, 2)) < field.shape[2])
-    sdf = torch.empty(levels.shape)
-    index = torch.empty(levels.shape, dtype=torch.long)
-    index[within] = (body.offsets[yaw_index[within]] + levels[within]
-                     + (columns[within] * field.strides[:2]).sum(dim=-1)[:, None, None])
-    sdf[within] = torch.take(field.sdf, index[within])
-    if not within.all():  # bodies reaching past the grid: each point's cell clamped, the sdf far beyond it
-        cells = torch.cat([body.columns[yaw_index[~within]] + columns[~within][:, None, None, :],
-                           levels[~within][..., None]], dim=-1)
-        inside = ((cells >= 0) & (cells < field.shape)).all(dim=-1)
-        index[~within] = (torch.minimum(torch.clamp(cells, min=0), field.shape - 1) * field.strides).sum(dim=-1)
-        sdf[~within] = torch.where(inside, torch.take(field.sdf, index[~within]), field.far)
+    within &= (torch.round(body.heights.min() + lift) >= 0) & (torch.round(body.heights.max() + lift) < field.shape[2])
+    index = body.offsets[yaw_index] + levels + (columns * field.strides[:2]).sum(dim=-1)[:, None, None]
+    beyond = torch.nonzero(~within)[:, 0]  # bodies reaching past the grid: cells clamped, the sdf far there
+    cells = torch.cat([body.columns[yaw_index[beyond]] + columns[beyond][:, None, None, :], levels[beyond][..., None]],
+                      dim=-1)
+    index[beyond] = (torch.minimum(torch.clamp(cells, min=0), field.shape - 1) * field.strides).sum(dim=-1)
+    sdf = torch.take(field.sdf, index)
+    sdf[beyond] = torch.where(((cells >= 0) & (cells < field.shape)).all(dim=-1), sdf[beyond], field.far)
     classes = torch.take(field.classes, index[..., terms.carriers]).long()
     cost = terms.class_cost.expand(len(columns), *terms.class_cost.shape)
     class_cost = torch.gather(cost, -1, classes[..., None])[..., 0]

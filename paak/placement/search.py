@@ -51,6 +51,10 @@ class SearchSettings:
     yaws: int = 12  # every 30 degrees
     seeds: int = 10  # candidates refined
     iterations: int = 60  # Adam steps of the refinement
+    # (iteration, seeds): from that iteration on only the best so many seeds keep refining, the others stay where
+    # they are (still candidates). The winner ranked at most 5th at iteration 20 and 3rd at 40 on the validation
+    # cases, and the refinement costs in proportion to the seeds it moves.
+    narrowing: tuple[tuple[int, int], ...] = ((20, 5), (40, 3))
     coarse_frames: int = 8
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
     coarse_contacts: int = 96  # contact vertices kept in the coarse pass
@@ -446,23 +450,31 @@ def refine(
     frames, afford, collide, actor = frame_subset(terms, settings.refine_frames)
     subset = with_obstacle_field(terms.select(frames, afford, collide, actor, settings.refine_vertices,
                                               settings.refine_contacts))
-    translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32, requires_grad=True)
-    yaw = torch.tensor([y for _, y in initial], dtype=torch.float32, requires_grad=True)
-    optimiser = Adam([translation, yaw], lr=settings.learning_rate)
+    translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32)
+    yaw = torch.tensor([y for _, y in initial], dtype=torch.float32)
+    moving = torch.arange(len(initial))  # the seeds still refined
+    optimiser = Adam([translation.clone().requires_grad_(), yaw.clone().requires_grad_()], lr=settings.learning_rate)
+    narrowing = dict(settings.narrowing)
+    values = torch.zeros(len(initial))
     for iteration in range(settings.iterations):
         if cancelled():
             raise Cancelled
+        if iteration in narrowing and narrowing[iteration] < len(moving):
+            kept = torch.argsort(values[moving], stable=True)[:narrowing[iteration]]
+            moving = moving[kept]
+            optimiser.select(kept)
         optimiser.zero_grad()
-        values = energy(field_, subset, translation, yaw)
-        values.sum().backward()
+        shift, turn = optimiser.parameters
+        moved = energy(field_, subset, shift, turn)
+        moved.sum().backward()
         optimiser.step()
+        translation[moving], yaw[moving] = shift.detach(), turn.detach()
+        values[moving] = moved.detach()
         if iteration % 5 == 0 or iteration == settings.iterations - 1:
-            values = values.detach()
-            leader = int(torch.argmin(values))
-            best = Candidate(translation[leader].detach().numpy().astype(np.float64),
-                             float(yaw[leader].detach()), float(values[leader]))
+            leader = int(moving[torch.argmin(values[moving])])
+            best = Candidate(translation[leader].numpy().astype(np.float64), float(yaw[leader]),
+                             float(values[leader]))
             report(Progress("refine", total, total, leader, iteration, best, settings.iterations))
-    translation, yaw = translation.detach(), yaw.detach()
     final = exact_energy(field_, terms, translation, yaw).numpy()
     candidates = [
         Candidate(translation[i].numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))

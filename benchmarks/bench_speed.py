@@ -1,14 +1,14 @@
 """Speed on an idle and on a busy machine, in one run: grids cold and cached, each demo clip's placement, the app.
 
-Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--no-app]
+Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--before REV] [--no-app]
 
 "Busy" is a helper process this script starts and stops itself, spinning on one core, as another program
-beside PAAK Studio would. Each placement is timed with the thread count ``paak.threads`` chooses (the cores
-free when the search starts) and, for comparison, with torch on every core whatever the load (the rule before
-``paak.threads``). Prints seconds per clip (median of the repeats) and the busy / idle ratios, then the app's
-figures from ``benchmarks/bench_app.py`` (run offscreen in its own process, idle and busy): the room drawn after
-the process started, Run to result against the command line's placement of the same clip, orbit and playback
-frame rates.
+beside PAAK Studio would. Each placement is timed in a process of its own (grids cached, one untimed placement
+first) with the thread count ``paak.threads`` chooses, with this tree's ``paak`` and, given ``--before``, with
+that revision's (checked out in a temporary git worktree). Prints seconds per clip (median of the repeats) and
+the busy / idle ratios, then the app's figures from ``benchmarks/bench_app.py`` (run offscreen in its own
+process, idle and busy): the room drawn after the process started, Run to result against the command line's
+placement of the same clip, orbit and playback frame rates.
 """
 
 from __future__ import annotations
@@ -16,22 +16,43 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
-from contextlib import nullcontext
+from contextlib import ExitStack, nullcontext
 from pathlib import Path
 
 import torch
 
-from paak import threads
-from paak.pipeline import DEMO_CLIP, DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
+from paak.pipeline import DEMO_CLIP, DEMO_SCENE, prepare_clip, run_placement, weigh
 from paak.scene import load_scene
 
 CLIPS = ("sit_down", "walk", "reach_table", "lie_back")
+ROOT = Path(__file__).resolve().parents[1]
+# Run with PYTHONPATH at a paak tree: each clip's median placement seconds as JSON.
+PLACEMENTS = """
+import json, statistics, sys, time
+from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
+from paak.scene import load_scene
+clips, repeats = sys.argv[1].split(","), int(sys.argv[2])
+scene = load_scene(DEMO_SCENE)
+prepared = {name: prepare_clip(RESOURCES / "clips" / f"{name}.npz") for name in clips}
+weights = {name: weigh(clip, "active") for name, clip in prepared.items()}
+run_placement(scene, prepared[clips[0]], weights[clips[0]])  # one-time loading, untimed
+seconds = {}
+for name in clips:
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        run_placement(scene, prepared[name], weights[name])
+        times.append(time.perf_counter() - started)
+    seconds[name] = statistics.median(times)
+print(json.dumps(seconds))
+"""
 
 
 def spin(stop: multiprocessing.synchronize.Event) -> None:
@@ -66,6 +87,30 @@ def median_seconds(run: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
+def placement_seconds(tree: Path, repeats: int) -> dict[str, float]:
+    """Median seconds of each demo clip's placement with the ``paak`` of ``tree``, in a fresh process."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run([sys.executable, "-c", PLACEMENTS, ",".join(CLIPS), str(repeats)], env=env, check=True,
+                         capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+class Worktree:
+    """A temporary git worktree of ``revision`` while the block runs."""
+
+    def __init__(self, revision: str) -> None:
+        self.revision = revision
+
+    def __enter__(self) -> Path:
+        self.path = Path(tempfile.mkdtemp()) / "before"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(self.path), self.revision],
+                       check=True)
+        return self.path
+
+    def __exit__(self, *exc: object) -> None:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(self.path)], check=True)
+
+
 def app_figures() -> dict[str, float]:
     """The main figures of ``bench_app.py``, run in a process of its own."""
     script = Path(__file__).with_name("bench_app.py")
@@ -76,48 +121,43 @@ def app_figures() -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--before", help="also time the placements with this git revision's paak")
     parser.add_argument("--no-app", action="store_true", help="skip the application's figures")
     args = parser.parse_args()
-    cores = torch.get_num_threads()
-    print(f"{multiprocessing.cpu_count()} cores, torch {torch.__version__} with {cores} threads at most")
+    print(f"{multiprocessing.cpu_count()} cores, torch {torch.__version__} with {torch.get_num_threads()} threads")
 
-    rows = []
+    grids = []
     for busy in (False, True):
         with Busy() if busy else nullcontext():
             with tempfile.TemporaryDirectory() as cache:
                 cold = median_seconds(lambda cache=cache: load_scene(DEMO_SCENE, cache_dir=cache), 1)
                 cached = median_seconds(lambda cache=cache: load_scene(DEMO_SCENE, cache_dir=cache), args.repeats)
-            rows.append((busy, "grids, cold", cold, cold))
-            rows.append((busy, "grids, cached", cached, cached))
-    scene = load_scene(DEMO_SCENE)
-    prepared = {name: prepare_clip(RESOURCES / "clips" / f"{name}.npz") for name in CLIPS}
-    weights = {name: weigh(clip, "active") for name, clip in prepared.items()}
-    run_placement(scene, prepared["walk"], weights["walk"])  # one-time loading, untimed
-    every_core = threads.free_cores
-    for busy in (False, True):
-        with Busy() if busy else nullcontext():
-            for name in CLIPS:
-                def place(name: str = name) -> object:
-                    return run_placement(scene, prepared[name], weights[name])
+            grids.append((cold, cached))
+    print(f"{'':<22} {'idle':>8} {'busy':>8} {'busy/idle':>10}")
+    for label, (idle, loaded) in zip(("grids, cold", "grids, cached"), zip(*grids, strict=True), strict=True):
+        print(f"{label:<22} {idle:>7.2f}s {loaded:>7.2f}s {loaded / idle:>10.2f}")
 
-                threads.free_cores = lambda sample_s=threads.SAMPLE_S: cores
-                before = median_seconds(place, args.repeats)
-                threads.free_cores = every_core
-                after = median_seconds(place, args.repeats)
-                rows.append((busy, f"place {name}", before, after))
-    threads.free_cores = every_core
-
-    print(f"{'':<22} {'idle: all cores':>15} {'free cores':>10}   {'busy: all cores':>15} {'free cores':>10}"
-          f"   {'busy/idle before':>16} {'after':>6}")
-    for label in dict.fromkeys(row[1] for row in rows):
-        idle = next(r for r in rows if r[1] == label and not r[0])
-        loaded = next(r for r in rows if r[1] == label and r[0])
-        print(f"{label:<22} {idle[2]:>14.2f}s {idle[3]:>9.2f}s   {loaded[2]:>14.2f}s {loaded[3]:>9.2f}s"
-              f"   {loaded[2] / idle[2]:>16.2f} {loaded[3] / idle[3]:>6.2f}")
+    with ExitStack() as stack:
+        trees = {"now": ROOT}
+        if args.before:
+            trees["before"] = stack.enter_context(Worktree(args.before))
+        seconds = {}
+        for busy in (False, True):
+            with Busy() if busy else nullcontext():
+                for name, tree in reversed(trees.items()):
+                    seconds[name, busy] = placement_seconds(tree, args.repeats)
+    print(f"\n{'placement':<22} " + " ".join(f"{'idle ' + name:>11} {'busy ' + name:>11} {'busy/idle':>9}"
+                                            for name in reversed(trees)))
+    for clip in CLIPS:
+        print(f"{clip:<22} " + " ".join(
+            f"{seconds[name, False][clip]:>10.2f}s {seconds[name, True][clip]:>10.2f}s "
+            f"{seconds[name, True][clip] / seconds[name, False][clip]:>9.2f}" for name in reversed(trees)))
     if args.no_app:
         return
+    scene = load_scene(DEMO_SCENE)
     demo = prepare_clip(DEMO_CLIP)
     demo_weights = weigh(demo, "active")
+    run_placement(scene, demo, demo_weights)  # one-time loading, untimed
     print(f"\n{'app (bench_app.py)':<34} {'idle':>8} {'busy':>8}")
     figures, command_line = [], []
     for busy in (False, True):

@@ -15,11 +15,17 @@ PICKED_COLOUR = (1.0, 0.8, 0.0)
 EXCLUDED_COLOUR = (0.85, 0.1, 0.1)
 
 
+def _mesh(vertices: np.ndarray, faces: np.ndarray) -> o3d.geometry.TriangleMesh:
+    """An Open3D mesh of vertices [V, 3] and faces [F, 3], given to it as the float64 and int32 arrays it keeps:
+    any other dtype takes Open3D's element-by-element path, 40 ms instead of 2 for a body's vertices."""
+    return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(np.ascontiguousarray(vertices, np.float64)),
+                                     o3d.utility.Vector3iVector(np.ascontiguousarray(faces, np.int32)))
+
+
 def _flat_mesh(vertices: np.ndarray, faces: np.ndarray, face_colours: np.ndarray) -> o3d.geometry.TriangleMesh:
     """Unshared vertices so each triangle is flat and one colour."""
-    corners = vertices[faces].reshape(-1, 3).astype(np.float64)
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(corners),
-                                     o3d.utility.Vector3iVector(np.arange(len(corners)).reshape(-1, 3)))
+    corners = vertices[faces].reshape(-1, 3)
+    mesh = _mesh(corners, np.arange(len(corners)).reshape(-1, 3))
     mesh.vertex_colors = o3d.utility.Vector3dVector(np.repeat(face_colours, 3, axis=0).astype(np.float64))
     mesh.compute_vertex_normals()
     return mesh
@@ -50,8 +56,7 @@ def box_outline(boxes: list[np.ndarray], colour: tuple[float, float, float]) -> 
 def body_mesh(body: BodyArrays, frame: int, transform: np.ndarray,
               colour: tuple[float, float, float]) -> o3d.geometry.TriangleMesh:
     """The body at one frame, placed in the world, smooth shaded in its actor's colour."""
-    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(transform_points(body.vertices[frame], transform)),
-                                     o3d.utility.Vector3iVector(body.faces))
+    mesh = _mesh(transform_points(body.vertices[frame], transform), body.faces)
     mesh.compute_vertex_normals()
     mesh.paint_uniform_color(colour)
     return mesh

@@ -124,6 +124,7 @@ class Frame:
     chosen: int = -1
     picked: np.ndarray | None = None  # [2, 3] box of the furniture picked in the view, outlined
     excluded: tuple[np.ndarray, ...] = ()  # [2, 3] boxes of the excluded areas, outlined in red
+    preview: bool = False  # drawn cheaply (smaller, no shadows or post-processing): the view is moving
 
 
 def sight_blocked(box: np.ndarray, eye: np.ndarray, targets: np.ndarray, margin: float = WALL_MARGIN) -> bool:

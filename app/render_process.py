@@ -5,11 +5,21 @@ in the GUI process would freeze the interface however it is threaded; in its own
 Messages in: ``("scene", SceneArrays | None)``, ``("body", key, BodyArrays | None)`` (a body the actors use,
 or None to forget it), ``("render", Frame)``, ``("stop",)``; each render is answered with the RGB image
 [H, W, 3] uint8, or a message if it failed. A ``Frame`` names each actor's body by its key.
+
+A preview request (``Frame.preview``: the camera moving, the timeline playing, live seeds) is drawn by a second
+renderer at a whole fraction of the size (``preview_size``), without shadows or post-processing: about a tenth
+of a full frame's cost on the CPU rasteriser (``benchmarks/bench_render.py``).
+Without post-processing Filament skips tone mapping, so the raw preview is darker and more saturated than the
+full frame; a per-channel tone curve, fitted once per process from the first full frame with a scene and the
+same request drawn as a preview, brings its colours near the full frame's.
 """
 
 from __future__ import annotations
 
+import contextlib
+import math
 import os
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -20,12 +30,66 @@ from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
+# A preview has about this many pixels at most: a third of the side of bench_app's 1106 x 636 view. Filament's
+# fixed cost per frame is most of a preview's (half the side costs 15-25 % more, a quarter little less).
+PREVIEW_PIXELS = 80_000
+
+
+def preview_size(size: tuple[int, int]) -> tuple[int, int]:
+    """The preview renderer's image size for a full frame of ``size``: a whole fraction of it, at least half."""
+    divisor = max(2, math.ceil(math.sqrt(size[0] * size[1] / PREVIEW_PIXELS)))
+    return max(size[0] // divisor, 32), max(size[1] // divisor, 24)
+
+
+def _matches(image: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """[H, W] whether each pixel of an image [H, W, 3] is ``colour`` (within a step of rounding)."""
+    return (np.abs(image.astype(np.int16) - colour) <= 1).all(axis=2)
+
+
+@dataclass(frozen=True)
+class ToneCurve:
+    """What post-processing does to a preview's colours, as measured: a [3, 256] uint8 table per channel for the
+    surfaces, and the background's colour (drawn as set, without the table: it is not tone mapped)."""
+
+    table: np.ndarray
+    raw_background: np.ndarray  # [3] uint8, the background in a preview
+    background: np.ndarray  # [3] uint8, the background in a full frame
+
+    @classmethod
+    def fit(cls, full: np.ndarray, preview: np.ndarray) -> ToneCurve:
+        """From a full frame [H, W, 3] and the same request drawn as a preview: for each preview value, the median
+        full value over its surface pixels (the full frame box-averaged to the preview's size), interpolated
+        between the values seen and kept non-decreasing."""
+        height, width = preview.shape[:2]
+        step_y, step_x = full.shape[0] // height, full.shape[1] // width
+        small = full[:height * step_y, :width * step_x].reshape(height, step_y, width, step_x, 3).mean(axis=(1, 3))
+        # Without post-processing the background is written as the linear value of its sRGB colour.
+        linear = np.where(np.array(BACKGROUND[:3]) <= 0.04045, np.array(BACKGROUND[:3]) / 12.92,
+                          ((np.array(BACKGROUND[:3]) + 0.055) / 1.055) ** 2.4)
+        raw_background = np.round(255 * linear).astype(np.uint8)
+        background = _matches(preview, raw_background)
+        table = np.empty((3, 256), np.uint8)
+        for channel in range(3):
+            source, target = preview[~background, channel], small[~background, channel]
+            order = np.argsort(source, kind="stable")
+            values, starts = np.unique(source[order], return_index=True)
+            medians = [np.median(part) for part in np.split(target[order], starts[1:])]
+            table[channel] = np.round(np.maximum.accumulate(np.interp(np.arange(256), values, medians)))
+        full_background = np.median(small[background], axis=0) if background.any() else raw_background
+        return cls(table, raw_background, np.round(full_background).astype(np.uint8))
+
+    def apply(self, preview: np.ndarray) -> np.ndarray:
+        """A preview image [H, W, 3] in the full frame's colours."""
+        toned = self.table[np.arange(3), preview]
+        toned[_matches(preview, self.raw_background)] = self.background
+        return toned
+
 
 
 class _Content:
     """The geometry in one Open3D scene, rebuilt only where a request changed it."""
 
-    def __init__(self, size: tuple[int, int]) -> None:
+    def __init__(self, size: tuple[int, int], preview: bool = False) -> None:
         from open3d.visualization import rendering
 
         self.size = size
@@ -43,6 +107,9 @@ class _Content:
         self.lines.line_width = 3.0
         self.renderer.scene.set_background(list(BACKGROUND))
         self.renderer.scene.set_lighting(rendering.Open3DScene.LightingProfile.SOFT_SHADOWS, np.array(SUN))
+        if preview:  # the same lights (the NO_SHADOWS profile has dimmer ones), without their shadows
+            self.renderer.scene.view.set_shadowing(False, rendering.View.ShadowType.PCF)
+            self.renderer.scene.view.set_post_processing(False)
 
     def _changed(self, name: str, key: tuple) -> bool:
         if self.keys.get(name) == key:
@@ -106,11 +173,22 @@ class _Content:
         return np.ascontiguousarray(np.asarray(self.renderer.render_to_image()))
 
 
+def _content(contents: dict[bool, _Content], request: Frame, preview: bool) -> _Content:
+    """The full or preview renderer for a request's size, made at its first frame."""
+    if preview not in contents:
+        contents[preview] = _Content(preview_size(request.size) if preview else request.size, preview)
+    return contents[preview]
+
+
 def serve(connection: Connection) -> None:
     """The render process's loop (its entry point)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
-    content, scene, bodies, versions = None, None, {}, {"scene": 0}
+    # One renderer per kind of frame (full, preview), each made at its first request; one full size per process:
+    # the render thread starts another process for a new size.
+    contents: dict[bool, _Content] = {}
+    scene, bodies, versions = None, {}, {"scene": 0}
+    tone: ToneCurve | None = None
     for message in messages(connection):
         kind = message[0]
         if kind == "scene":
@@ -123,9 +201,18 @@ def serve(connection: Connection) -> None:
                 bodies[key], versions[key] = arrays, versions.get(key, 0) + 1
         elif kind == "render":
             request: Frame = message[1]
-            if content is None:  # one size per process: the render thread starts another for a new size
-                content = _Content(request.size)
             try:
-                connection.send(content.render(scene, bodies, versions, request))
+                pixels = _content(contents, request, request.preview).render(scene, bodies, versions, request)
+                if request.preview and tone is not None:
+                    pixels = tone.apply(pixels)
             except Exception as error:
                 connection.send(f"cannot draw the view ({type(error).__name__}: {error})")
+                continue
+            connection.send(pixels)
+            if tone is None and scene is not None and not request.preview:  # after the frame: it is not delayed
+                with contextlib.suppress(Exception):  # a preview that cannot be drawn says so at its own request
+                    preview = _content(contents, request, True).render(scene, bodies, versions, request)
+                    tone = ToneCurve.fit(pixels, preview)
+    # Open3D aborts the process destroying the second of two renderers (a VertexBuffer it no longer finds), at
+    # exit as at any other time: the process ends here without destroying them.
+    os._exit(0)

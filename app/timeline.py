@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import Qt, QTimer, Signal
 from PySide6.QtWidgets import QHBoxLayout, QLabel, QSlider, QStyle, QToolButton, QWidget
 
 from app.model import StudioModel
@@ -10,6 +10,8 @@ from app.model import StudioModel
 
 class Timeline(QWidget):
     """A play button, a scene-frame slider and ``frame / frames  time s @ fps``."""
+
+    playingChanged = Signal(bool)
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -38,10 +40,13 @@ class Timeline(QWidget):
 
     def set_playing(self, playing: bool) -> None:
         """Start or stop playback at the clips' frame rate."""
+        was_playing = self.playing
         if playing and self.model.timeline_frames > 1:
             self.timer.start(round(1000 / self.model.fps))
         else:
             self.timer.stop()
+        if self.playing != was_playing:
+            self.playingChanged.emit(self.playing)
         icon = QStyle.StandardPixmap.SP_MediaPause if self.playing else QStyle.StandardPixmap.SP_MediaPlay
         self.play_button.setIcon(self.style().standardIcon(icon))
         self.play_button.blockSignals(True)

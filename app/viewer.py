@@ -3,6 +3,9 @@
 The widget turns the model and its camera into an immutable ``RenderState`` and hands it to the render
 thread, which sends only the latest state to the one process owning Open3D's renderer (older requests
 are dropped, so dragging never queues up work) and turns the image it gets back into a QImage.
+While the view moves (a camera drag, the wheel, the camera keys, a body dragged, the timeline playing, the live
+seeds of a search) frames are previews (``Frame.preview``: smaller, no shadows or post-processing, scaled up
+to the widget); a full frame follows once the hand rests for ``REST_MS``, playback stops or the search ends.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
 LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to the search
+REST_MS = 200  # the view is at rest this long after the last camera move: then a full frame
 CLICK_PX = 4  # a press and release closer than this is a click (pick), not a drag
 TURN_DEG_PER_NOTCH = 5.0  # Ctrl+wheel turns the placed body this much per wheel notch
 EXCLUDED_HEIGHT = 0.5  # metres: how high the outline of an excluded area is drawn
@@ -71,7 +75,7 @@ class RenderState:
 class RenderThread(QThread):
     """Feeds the render process the latest state, sending the scene and bodies only when they change."""
 
-    rendered = Signal(QImage, int, float)  # image, state serial, seconds spent
+    rendered = Signal(QImage, object, float)  # image, the RenderState drawn, seconds spent
     failed = Signal(str)
 
     def __init__(self) -> None:
@@ -127,7 +131,7 @@ class RenderThread(QThread):
                     continue
                 height, width = pixels.shape[:2]
                 image = QImage(pixels.data, width, height, 3 * width, QImage.Format.Format_RGB888).copy()
-                self.rendered.emit(image, state.serial, time.perf_counter() - started)
+                self.rendered.emit(image, state, time.perf_counter() - started)
         except (EOFError, OSError) as error:
             print(f"paak-studio: the render process stopped ({error!r})", file=sys.stderr)
             self.failed.emit(f"the 3D view's render process stopped ({type(error).__name__})")
@@ -147,6 +151,7 @@ class ViewWidget(QWidget):
         self.camera = OrbitCamera()
         self.options = ViewOptions()
         self.image: QImage | None = None
+        self.shown: RenderState | None = None  # the state of the image shown
         self.shown_serial = 0
         self.last_render_s = 0.0
         self._serial = 0
@@ -157,6 +162,8 @@ class ViewWidget(QWidget):
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.setMinimumSize(160, 120)
         self._resize = QTimer(self, singleShot=True, interval=150, timeout=self.request)
+        self._moving = QTimer(self, singleShot=True, interval=REST_MS, timeout=self.request)  # running: previews
+        self.playing = False  # the timeline plays: previews
         self.render_thread = RenderThread()
         self.render_thread.rendered.connect(self._on_rendered)
         self.render_thread.failed.connect(self._on_failed)
@@ -174,7 +181,7 @@ class ViewWidget(QWidget):
             signal.connect(self.update)
         # A body moved by hand keeps the camera where it is (the hand would chase a moving view).
         model.candidateChosen.connect(lambda actor: actor is model.actor and self.frame_body())
-        model.placementEnded.connect(lambda succeeded: succeeded and self.frame_actors(model.last_placed))
+        model.placementEnded.connect(self._placement_ended)
 
     def sizeHint(self) -> QSize:
         return QSize(960, 600)
@@ -188,9 +195,9 @@ class ViewWidget(QWidget):
         ratio = self.devicePixelRatioF()
         return max(int(self.width() * ratio) // 2 * 2, 64), max(int(self.height() * ratio) // 2 * 2, 48)
 
-    def state(self, frame: int | None = None) -> RenderState:
+    def state(self, frame: int | None = None, preview: bool = False) -> RenderState:
         """The state the view would render now (or at another scene frame): every prepared actor at its clip
-        frame for the scene frame."""
+        frame for the scene frame (a full frame, or a preview)."""
         model = self.model
         frame = model.frame if frame is None else frame
         drawn = [actor for actor in model.session.actors if actor.prepared is not None]
@@ -200,7 +207,7 @@ class ViewWidget(QWidget):
         request = Frame(size=self.render_size(), camera=self.camera, options=self.options, actors=actors,
                         selected=drawn.index(selected) if selected in drawn else -1,
                         candidates=tuple(c.transform for c in selected.candidates) if selected is not None else (),
-                        chosen=selected.chosen if selected is not None else -1)
+                        chosen=selected.chosen if selected is not None else -1, preview=preview)
         bodies = {id(actor.prepared.body): (actor.prepared.body, actor.prepared.interactions) for actor in drawn}
         scene = model.session.scene
         request = replace(request, picked=self._picked_box(), excluded=tuple(
@@ -242,7 +249,7 @@ class ViewWidget(QWidget):
 
     def image_rect(self) -> QRect:
         """Where the image is painted in the widget (its aspect kept, centred)."""
-        width, height = self.image.size().toTuple() if self.image is not None else self.render_size()
+        width, height = self.shown.request.size if self.shown is not None else self.render_size()
         size = QSize(width, height).scaled(self.size(), Qt.AspectRatioMode.KeepAspectRatio)
         target = QRect(QPoint(0, 0), size)
         target.moveCenter(self.rect().center())
@@ -274,12 +281,27 @@ class ViewWidget(QWidget):
         seen_through = frozenset(obj for (obj, _), cut in zip(self._walls, hidden, strict=True) if cut)
         return self.model.pick(*self.ray_at(position), seen_through)
 
+    @property
+    def previewing(self) -> bool:
+        """Whether the next frames are previews: the view moving, the timeline playing or a search running."""
+        return self._moving.isActive() or self.playing or self.model.placing
+
     def request(self) -> int:
         """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
         self._serial += 1
         if self.isVisible():
-            self.render_thread.request(self.state())
+            self.render_thread.request(self.state(preview=self.previewing))
         return self._serial
+
+    def set_playing(self, playing: bool) -> None:
+        """The timeline started (frames are previews) or stopped (a full frame)."""
+        self.playing = playing
+        if not playing:
+            self.request()
+
+    def _moved(self) -> None:
+        """The hand moved the view: previews until it rests."""
+        self._moving.start()
 
     def showEvent(self, event) -> None:
         super().showEvent(event)
@@ -308,11 +330,12 @@ class ViewWidget(QWidget):
         if self.model.actor is not None:
             self.frame_actors([self.model.actor])
 
-    def frame_actors(self, actors: list[Actor]) -> None:
-        """Look at these actors' bodies over their clips from in front of the first, slightly above."""
+    def frame_actors(self, actors: list[Actor]) -> bool:
+        """Look at these actors' bodies over their clips from in front of the first, slightly above; whether
+        there was a body to look at."""
         actors = [actor for actor in actors if actor.prepared is not None]
         if not actors:
-            return
+            return False
         points = np.concatenate([transform_points(actor.prepared.body.joints.reshape(-1, 3),
                                                   self.model.display_transform(actor)) for actor in actors])
         transform = self.model.display_transform(actors[0])
@@ -320,24 +343,32 @@ class ViewWidget(QWidget):
         camera = replace(self.camera, azimuth=heading + 35.0, elevation=38.0)
         lower, upper = points.min(axis=0) - 0.2, points.max(axis=0) + 0.2
         self.set_camera(camera.fitted(lower, upper, self.width() / max(self.height(), 1)).zoomed(0.9))
+        return True
+
+    def _placement_ended(self, succeeded: bool) -> None:
+        """A full frame once a search ends (its live seeds were previews), of what it placed if it succeeded."""
+        if not (succeeded and self.frame_actors(self.model.last_placed)):
+            self.request()
 
     def _on_failed(self, message: str) -> None:
         if message != self._failure:  # once per kind of failure, not once per frame
             self._failure = message
             self.model.error.emit("3D view", message)
 
-    def _on_rendered(self, image: QImage, serial: int, seconds: float) -> None:
-        self.image, self.shown_serial, self.last_render_s = image, serial, seconds
+    def _on_rendered(self, image: QImage, state: RenderState, seconds: float) -> None:
+        self.image, self.shown, self.shown_serial, self.last_render_s = image, state, state.serial, seconds
         self.update()
-        self.frameShown.emit(serial)
+        self.frameShown.emit(state.serial)
 
     def paintEvent(self, event) -> None:
         painter = QPainter(self)
         painter.fillRect(self.rect(), Qt.GlobalColor.lightGray)
         if self.image is not None:
             target = self.image_rect()
+            smooth = self.image.size() != target.size()  # a preview scaled up: smoothly, not in blocks
             painter.drawImage(target, self.image.scaled(target.size(), Qt.AspectRatioMode.IgnoreAspectRatio,
-                                                        Qt.TransformationMode.FastTransformation))
+                                                        Qt.TransformationMode.SmoothTransformation if smooth
+                                                        else Qt.TransformationMode.FastTransformation))
         box = self._picked_box()
         if box is not None:  # its name over it, and what to do with it
             rect = self.image_rect()
@@ -388,6 +419,7 @@ class ViewWidget(QWidget):
         drag.moved = drag.moved or (event.position() - drag.start).manhattanLength() >= CLICK_PX
         if not drag.moved:
             return
+        self._moved()
         last, drag.last = drag.last, event.position()
         if drag.kind is Drag.PAN:
             height = max(self.height(), 1)
@@ -422,6 +454,7 @@ class ViewWidget(QWidget):
 
     def wheelEvent(self, event: QWheelEvent) -> None:
         notches = event.angleDelta().y() / 120
+        self._moved()
         if event.modifiers() & Qt.KeyboardModifier.ControlModifier:
             last, gesture = self._wheel_turned
             if time.monotonic() - last > WHEEL_GESTURE_S:
@@ -435,6 +468,8 @@ class ViewWidget(QWidget):
     def keyPressEvent(self, event: QKeyEvent) -> None:
         key, shift = event.key(), bool(event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
         steps = {Qt.Key.Key_Left: (-1, 0), Qt.Key.Key_Right: (1, 0), Qt.Key.Key_Up: (0, 1), Qt.Key.Key_Down: (0, -1)}
+        if key in (*steps, Qt.Key.Key_Plus, Qt.Key.Key_Equal, Qt.Key.Key_Minus):
+            self._moved()
         if key in steps:
             dx, dy = steps[key]
             self.set_camera(self.camera.panned(dx * 0.05, dy * 0.05) if shift else self.camera.orbited(dx * 10, dy * 5))

@@ -59,6 +59,7 @@ class MainWindow(QMainWindow):
         self._shown = False
         self.view = ViewWidget(self.model)
         self.timeline = Timeline(self.model)
+        self.timeline.playingChanged.connect(self.view.set_playing)
         self.curves = WeightCurves(self.model)
         self.panel = PlacementPanel(self.model)
         self.actors = ActorsPanel(self.model, lambda: self.choose_and_open("Add clip", dialogs.CLIP_FILTER))

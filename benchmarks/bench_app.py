@@ -1,6 +1,7 @@
 """Responsiveness of the desktop application on the demo: the room drawn after the process started, view frame
-rate while orbiting (one actor, then three) and playing, a weight edit, Run to first live seed and to result,
-Place all of three actors.
+rate while orbiting (a mouse drag, one actor then three) and playing (frames delivered to the widget per
+second), a weight edit, Run to first live seed and to result against the command line's placement of the same
+clip, Place all of three actors.
 
 Run: .venv/bin/python benchmarks/bench_app.py [--size 1400x900] [--seconds 6]
 Offscreen (QT_QPA_PLATFORM=offscreen, EGL_PLATFORM=surfaceless). Also reports the longest stall of the
@@ -23,8 +24,9 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from PySide6.QtCore import QSettings, QTimer
-from PySide6.QtWidgets import QApplication
+from PySide6.QtCore import QEvent, QPointF, QSettings, Qt, QTimer
+from PySide6.QtGui import QMouseEvent
+from PySide6.QtWidgets import QApplication, QWidget
 
 from app.main import wait_until
 
@@ -59,6 +61,45 @@ class StallMeter:
         return self.worst * 1000
 
 
+class OrbitDrag:
+    """A left-button drag across the view, a mouse move every 16 ms, as a hand orbiting the camera sends."""
+
+    def __init__(self, view: QWidget) -> None:
+        self.view, self.x = view, 0.0
+        self.timer = QTimer(interval=16, timeout=self._move)
+
+    def _send(self, kind: QEvent.Type, buttons: Qt.MouseButton) -> None:
+        position = QPointF(self.view.width() / 2 + self.x, self.view.height() / 2)
+        event = QMouseEvent(kind, position, self.view.mapToGlobal(position), Qt.MouseButton.LeftButton, buttons,
+                            Qt.KeyboardModifier.NoModifier)
+        QApplication.sendEvent(self.view, event)
+
+    def _move(self) -> None:
+        self.x = (self.x + 4) % 200  # 1.6 degrees a move
+        self._send(QEvent.Type.MouseMove, Qt.MouseButton.LeftButton)
+
+    def start(self) -> None:
+        self._send(QEvent.Type.MouseButtonPress, Qt.MouseButton.LeftButton)
+        self.timer.start()
+
+    def stop(self) -> None:
+        self.timer.stop()
+        self._send(QEvent.Type.MouseButtonRelease, Qt.MouseButton.NoButton)
+
+
+def command_line_seconds(scene: object, prepared: object, weights: object, repeats: int = 2) -> float:
+    """The median seconds of the command line's placement (``paak place``'s ``run_placement``) of the clip, after
+    one untimed run (its one-time loading)."""
+    from paak.pipeline import run_placement
+
+    times = []
+    for _ in range(repeats + 1):
+        started = time.perf_counter()
+        run_placement(scene, prepared, weights)
+        times.append(time.perf_counter() - started)
+    return sorted(times[1:])[len(times[1:]) // 2]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--size", default="1400x900")
@@ -75,6 +116,9 @@ def main() -> None:
     window.show()
     model, view, meter = window.model, window.view, StallMeter()
     print(f"{os.cpu_count()} cores; window {width}x{height}")
+    room: list[float] = []  # seconds after the process started when the first frame of the room was shown
+    view.frameShown.connect(lambda serial: room or view.shown.scene is None or room.append(
+        seconds_since_process_start()))
 
     started = time.perf_counter()
     meter.start()
@@ -85,10 +129,10 @@ def main() -> None:
     shown = view.request()
     wait_until(lambda: view.shown_serial >= shown, 60)
     first = time.perf_counter() - started
-    room_drawn = seconds_since_process_start()
-    print(f"scene + clip loaded in workers: {loaded:.2f} s; first frame shown after {first:.2f} s "
-          f"({room_drawn:.2f} s after the process started); longest GUI stall {meter.stop():.0f} ms")
-    figures: dict[str, float] = {"room_drawn_after_start_s": room_drawn}
+    print(f"scene + clip loaded in workers: {loaded:.2f} s; a frame of both shown after {first:.2f} s "
+          f"({seconds_since_process_start():.2f} s after the process started); the room first drawn "
+          f"{room[0]:.2f} s after the process started; longest GUI stall {meter.stop():.0f} ms")
+    figures: dict[str, float] = {"room_drawn_after_start_s": room[0]}
 
     size = view.render_size()
     frames: list[float] = []
@@ -103,14 +147,15 @@ def main() -> None:
         stall = meter.stop()
         count = len(frames)
         fps = (count - 1) / (frames[-1] - frames[0]) if count > 1 else 0.0
-        print(f"{label} at {size[0]}x{size[1]} render size: {fps:.1f} frames/s ({count} frames in "
-              f"{args.seconds:.0f} s, last render {1000 * view.last_render_s:.0f} ms); "
-              f"longest GUI stall {stall:.0f} ms")
+        shown = view.image.size().toTuple()
+        print(f"{label} at {size[0]}x{size[1]} render size: {fps:.1f} frames/s ({count} frames of "
+              f"{shown[0]}x{shown[1]} delivered in {args.seconds:.0f} s, last render "
+              f"{1000 * view.last_render_s:.0f} ms); longest GUI stall {stall:.0f} ms")
         return fps
 
     def orbit(label: str) -> float:
-        timer = QTimer(interval=16, timeout=lambda: view.set_camera(view.camera.orbited(1.5, 0.0)))
-        return frame_rate(f"orbiting {label} (a camera move every 16 ms)", timer.start, timer.stop)
+        drag = OrbitDrag(view)
+        return frame_rate(f"orbiting {label} (a mouse drag, a move every 16 ms)", drag.start, drag.stop)
 
     figures["orbit_fps"] = orbit("one actor")
     figures["playback_fps"] = frame_rate(f"playing the clip ({model.fps:.0f} frames/s)",
@@ -145,6 +190,10 @@ def main() -> None:
     print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({drawn} live frames "
           f"drawn); longest GUI stall {stall:.0f} ms; metrics {model.metrics}")
     figures["run_to_result_s"] = total
+    figures["command_line_s"] = command_line_seconds(model.scene, model.prepared, model.weights)
+    figures["run_to_command_line"] = total / figures["command_line_s"]
+    print(f"the command line's placement of the same clip: {figures['command_line_s']:.2f} s; Run to result / "
+          f"command line {figures['run_to_command_line']:.2f}")
 
     model.duplicate_actor(model.session.actors[0])
     model.duplicate_actor(model.session.actors[0])

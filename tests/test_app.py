@@ -31,6 +31,7 @@ from PySide6.QtWidgets import QApplication
 from app import dialogs
 from app.camera import OrbitCamera
 from app.geometry import sight_blocked, sight_targets
+from app.render_process import ToneCurve, preview_size
 from app.window import MainWindow
 from app.workers import TaskKind
 from paak.errors import InputError
@@ -160,10 +161,16 @@ def _wait(qapp, condition, timeout_ms: int) -> None:
 
 
 def _frame(qtbot, window) -> np.ndarray:
-    """Ask for a new frame and return it as an array once shown."""
+    """Ask for a new full frame (once the view rests) and return it as an array once shown."""
+    qtbot.waitUntil(lambda: not window.view.previewing, timeout=60_000)
     serial = window.view.request()
     qtbot.waitUntil(lambda: window.view.shown_serial >= serial, timeout=60_000)
-    image = window.view.image.convertToFormat(window.view.image.Format.Format_RGB888)
+    return _array(window.view.image)
+
+
+def _array(image) -> np.ndarray:
+    """A QImage's rows of bytes as an array [H, bytes per line]."""
+    image = image.convertToFormat(image.Format.Format_RGB888)
     # Copied: the array would otherwise point into the converted QImage, freed when this returns (and its
     # memory reused by the next conversion, so two frames read alike).
     return np.frombuffer(image.constBits(), np.uint8).reshape(image.height(), image.bytesPerLine()).copy()
@@ -228,6 +235,62 @@ def test_view_renders_and_changes_when_orbiting(qtbot, window):
     assert np.abs(after.astype(int) - before.astype(int)).mean() > 2
 
 
+def test_a_drag_draws_previews_then_the_full_frame_once_the_hand_rests(qtbot, window):
+    view = window.view
+    _frame(qtbot, window)
+    shown = []
+    view.frameShown.connect(lambda serial: shown.append((view.shown.request, view.image.copy())))
+    centre = QPoint(view.width() // 2, view.height() // 2)
+    _drag(view, centre, centre + QPoint(120, 30), Qt.KeyboardModifier.NoModifier)
+    camera = view.camera
+    qtbot.waitUntil(lambda: bool(shown) and not shown[-1][0].preview, timeout=60_000)
+    previews = [image.size().toTuple() for request, image in shown if request.preview]
+    assert previews and set(previews) == {preview_size(view.render_size())}, "no preview while the camera moved"
+    rested, image = shown[-1]
+    assert rested.camera == camera and image.size().toTuple() == view.render_size()  # the final camera, full size
+    at_rest = _pixels(window, _frame(qtbot, window)).astype(int)  # a full frame asked for with the view at rest
+    assert np.abs(_pixels(window, _array(image)) - at_rest).mean() < 0.5
+
+
+def test_a_preview_is_smaller_in_the_full_frames_colours(qtbot, window):
+    from app import geometry
+    from app.pipes import send_large, start_child, stop_child
+    from app.render_process import serve
+
+    state = window.view.state()
+    process, connection = start_child(serve, "paak-test-render")
+    try:
+        send_large(connection, ("scene", geometry.SceneArrays.of(state.scene)))
+        for key, (body, interactions) in state.bodies.items():
+            send_large(connection, ("body", key, geometry.BodyArrays.of(body, interactions)))
+        images = []
+        for preview in (False, True):
+            connection.send(("render", dataclasses.replace(state.request, preview=preview)))
+            images.append(connection.recv())
+    finally:
+        stop_child(process, connection)
+    full, preview = images
+    width, height = preview_size(state.request.size)
+    assert preview.shape == (height, width, 3) and full.shape == (*state.request.size[::-1], 3)
+    step = full.shape[1] // width
+    shrunk = full[:height * step, :width * step].reshape(height, step, width, step, 3).mean(axis=(1, 3))
+    # Without the tone curve the preview is 15 or more levels off on average (darker, more saturated).
+    assert np.abs(preview - shrunk).mean() < 6
+
+
+def test_the_tone_curve_takes_preview_colours_to_the_full_frames():
+    rng = np.random.default_rng(0)
+    preview = rng.integers(0, 200, (60, 80, 3), dtype=np.uint8)
+    preview[:10] = ToneCurve.fit(np.zeros((120, 160, 3), np.uint8), preview).raw_background  # the background
+    full_background = np.array([228, 229, 230], np.uint8)
+    toned = np.sqrt(preview / 255.0) * 255  # some monotone curve, per channel
+    toned[:10] = full_background
+    full = np.repeat(np.repeat(np.round(toned).astype(np.uint8), 2, axis=0), 2, axis=1)
+    curve = ToneCurve.fit(full, preview)
+    assert (curve.background == full_background).all()
+    assert np.abs(curve.apply(preview).astype(int) - np.round(toned)).max() <= 1
+
+
 def test_camera_pan_zoom_fit():
     camera = OrbitCamera(target=(0, 0, 0), distance=5)
     assert np.isclose(np.linalg.norm(camera.eye), 5)
@@ -264,6 +327,10 @@ def test_placement_runs_in_worker_with_live_seeds(qtbot, window):
     timer = QTimer(interval=20, timeout=lambda: ticks.append(1))
     model.placementProgress.connect(progress.append)
     model.liveChanged.connect(lambda: model.live is not None and live.append(model.live))
+    _frame(qtbot, window)  # none asked for before the search
+    live_frames = []  # whether each frame drawn during the search was a preview
+    window.view.frameShown.connect(lambda serial: model.placing
+                                   and live_frames.append(window.view.shown.request.preview))
     timer.start()
     with qtbot.waitSignal(model.placementEnded, timeout=PLACE_MS) as ended:
         assert model.run_placement() is not None
@@ -279,6 +346,7 @@ def test_placement_runs_in_worker_with_live_seeds(qtbot, window):
     assert window.actors.table.item(0, 3).text().startswith("E ")
     frame = _frame(qtbot, window)
     assert frame.std() > 10
+    assert live_frames and all(live_frames), "a live seed was drawn at full cost"
 
 
 def test_cancel_stops_the_search(qtbot, window):
@@ -764,6 +832,20 @@ def test_timeline_spans_every_actor_and_plays_them_together(qtbot, placed_window
     placed_window.timeline.set_playing(False)
     assert frames[1:3] == [model.timeline_frames - 1, 0]  # the whole timeline, looping
     assert _frame(qtbot, placed_window).std() > 10
+
+
+def test_playback_draws_previews_and_a_full_frame_when_it_stops(qtbot, placed_window):
+    model, view = placed_window.model, placed_window.view
+    _frame(qtbot, placed_window)
+    shown = []
+    view.frameShown.connect(lambda serial: shown.append(view.shown.request))
+    placed_window.timeline.set_playing(True)
+    qtbot.waitUntil(lambda: len({request.actors[0].frame for request in shown}) >= 3, timeout=60_000)
+    placed_window.timeline.set_playing(False)
+    assert all(request.preview for request in shown)
+    stopped = model.frame
+    qtbot.waitUntil(lambda: not shown[-1].preview, timeout=60_000)
+    assert shown[-1].actors[0].frame == model.actor.clip_frame(stopped)
 
 
 def test_second_actor_is_placed_clear_of_the_first(qtbot, placed_window):

@@ -105,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     """Open the main window on the scene and clip, one actor (the demo by default), or on a project."""
     args = parse_args(argv)
     configure_environment(offscreen=args.screenshot is not None, verbose=args.verbose)
+    from app.render_process import start_early
+
+    start_early()  # its start overlaps the imports below
     from PySide6.QtCore import QSettings, QtMsgType, qInstallMessageHandler
     from PySide6.QtWidgets import QApplication
 

@@ -197,8 +197,9 @@ class StudioModel(QObject):
     def __init__(self, runner: TaskRunner | None = None) -> None:
         super().__init__()
         self.runner = runner if runner is not None else TaskRunner()
+        # Started by ``start_placer`` once the room is drawn (its imports would take a core from the first frame),
+        # or by the first Run or measurement before that.
         self.placer = PlacementProcess()
-        self.placer.start()
         self.undo_stack = QUndoStack(self)
         self.session = Session()
         self.actor: Actor | None = None  # the selected one
@@ -355,10 +356,17 @@ class StudioModel(QObject):
     def _progress(self, kind: TaskKind) -> Callable[[tuple[float, str]], None]:
         return lambda payload: self.taskProgress.emit(kind, *payload)
 
+    def start_placer(self) -> None:
+        """Start the placement process (it imports torch, Open3D and the core: a few seconds best spent before the
+        first Run) and hand it the scene and clips."""
+        self.placer.start()
+        self._send_to_placer()
+
     def _send_to_placer(self) -> None:
-        """Hand the scene and the actors' clips to the placement process now rather than when Run is pressed."""
-        if self.placing:
-            return  # the search holds the process; its end sends them
+        """Hand the scene and the actors' clips to the placement process (once started) now rather than when Run
+        is pressed."""
+        if self.placing or not self.placer.started:
+            return  # the search holds the process, and its end sends them; or the process is not wanted yet
         scene = self.session.scene
         clips = list({id(a.prepared): a.prepared for a in self.session.actors if a.prepared is not None}.values())
         # A failure here is not the user's concern: the next run starts the process afresh and reports.

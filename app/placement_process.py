@@ -99,6 +99,11 @@ class PlacementProcess:
         with self._lock:
             self._ensure_started()
 
+    @property
+    def started(self) -> bool:
+        """Whether the child was started (and has not stopped)."""
+        return self._process is not None and self._process.is_alive()
+
     def _ensure_started(self) -> None:
         if self._process is not None and self._process.is_alive():
             return

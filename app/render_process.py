@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import multiprocessing.process
 import os
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
@@ -25,7 +26,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from app.geometry import Frame, cut_away
-from app.pipes import messages
+from app.pipes import messages, start_child
 from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
@@ -180,10 +181,25 @@ def _content(contents: dict[bool, _Content], request: Frame, preview: bool) -> _
     return contents[preview]
 
 
+_started_early: list[tuple[multiprocessing.process.BaseProcess, Connection]] = []
+
+
+def start_early() -> None:
+    """Start the view's render process now, before the GUI process's own imports (torch and the core: seconds), so
+    that its interpreter and Open3D start beside them; the view's render thread takes it (``take_or_start``)."""
+    _started_early.append(start_child(serve, "paak-render"))
+
+
+def take_or_start() -> tuple[multiprocessing.process.BaseProcess, Connection]:
+    """The render process started early if there is one (each is taken once), else a new one."""
+    return _started_early.pop() if _started_early else start_child(serve, "paak-render")
+
+
 def serve(connection: Connection) -> None:
     """The render process's loop (its entry point)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
+    from open3d.visualization import rendering  # noqa: F401 (about 1.5 s: now, while the GUI starts, not at a frame)
     # One renderer per kind of frame (full, preview), each made at its first request; one full size per process:
     # the render thread starts another process for a new size.
     contents: dict[bool, _Content] = {}

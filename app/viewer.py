@@ -26,7 +26,7 @@ from app.camera import OrbitCamera
 from app.geometry import ActorFrame, Frame, SceneArrays, ViewOptions, cut_away, wall_boxes
 from app.model import StudioModel
 from app.pipes import send_large, start_child, stop_child
-from app.render_process import serve
+from app.render_process import serve, take_or_start
 from paak.body import BodySequence
 from paak.interaction import Interactions
 from paak.io.scenes import SceneMesh
@@ -98,7 +98,8 @@ class RenderThread(QThread):
         self.wait()
 
     def run(self) -> None:
-        process, ours, size = None, None, None
+        process, ours = take_or_start()
+        size, sent_scene, sent_bodies = None, None, {}
         try:
             while True:
                 with self._wake:
@@ -108,12 +109,13 @@ class RenderThread(QThread):
                         break
                     state, self._pending = self._pending, None
                 started = time.perf_counter()
-                if state.request.size != size:
+                if size is not None and state.request.size != size:
                     # An Open3D renderer's size is fixed, and one it has let go of keeps its memory (about
                     # 75 MB at this size): a new size gets a new process rather than a new renderer.
                     stop_child(process, ours)
                     process, ours = start_child(serve, "paak-render")
-                    size, sent_scene, sent_bodies = state.request.size, None, {}
+                    sent_scene, sent_bodies = None, {}
+                size = state.request.size
                 if state.scene is not sent_scene:
                     send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
                     sent_scene = state.scene

@@ -112,6 +112,7 @@ class MainWindow(QMainWindow):
         model.taskEnded.connect(self._task_ended)
         model.pickedChanged.connect(self._picked)
         model.exclusionsChanged.connect(lambda: self.clear_exclusions_action.setEnabled(bool(model.session.exclude)))
+        self.view.frameShown.connect(self._room_drawn)
         self._picked()
         self._update_title()
 
@@ -219,6 +220,13 @@ class MainWindow(QMainWindow):
         self._action(help_menu, "&Keyboard Shortcuts",
                      lambda: dialogs.show_help(self, "Keyboard shortcuts", self.shortcuts_html()))
         self._action(help_menu, "&Class Colours", lambda: dialogs.show_help(self, "Class colours", self.legend_html()))
+
+    def _room_drawn(self) -> None:
+        """Once the view has drawn a room, start the placement process (not before: its imports would take a core
+        from the first frames)."""
+        if self.view.shown is not None and self.view.shown.scene is not None:
+            self.view.frameShown.disconnect(self._room_drawn)
+            self.model.start_placer()
 
     def _view_menu(self, position: QPoint) -> None:
         """The view's right-click menu: what to do with the furniture just picked (not blocking: popup)."""

@@ -105,6 +105,9 @@ def main() -> None:
     parser.add_argument("--size", default="1400x900")
     parser.add_argument("--seconds", type=float, default=6.0)
     args = parser.parse_args()
+    from app.render_process import start_early
+
+    start_early()  # as app.main does, before the heavy imports
     from app.window import MainWindow  # here, not above: the render process re-imports this script
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE
 

@@ -202,7 +202,10 @@ def test_window_opens_the_demo_with_one_actor(qtbot, tmp_path):
         model = main.model
         model.open_scene(DEMO_SCENE)
         model.add_clip(DEMO_CLIP)  # what `paak-studio SCENE CLIP` does
+        assert not model.placer.started  # its imports would take a core from the first frames
         qtbot.waitUntil(lambda: model.scene is not None and model.prepared is not None, timeout=LOAD_MS)
+        qtbot.waitUntil(lambda: main.view.shown is not None and main.view.shown.scene is not None, timeout=LOAD_MS)
+        qtbot.waitUntil(lambda: model.placer.started, timeout=5_000)  # once the room is drawn
         assert Path(model.session.scene_path) == DEMO_SCENE and len(model.session.actors) == 1
         actor = model.actor
         assert actor is model.session.actors[0] and Path(actor.clip_path) == DEMO_CLIP and actor.name == "sit_down"

@@ -24,6 +24,8 @@ SETTINGS = (  # (width, height, lighting profile, post-processing)
     (1106, 636, "NO_SHADOWS", False),
     (552, 318, "SOFT_SHADOWS", True),
     (552, 318, "NO_SHADOWS", False),
+    (368, 212, "NO_SHADOWS", False),  # the size of the app's preview frames in that view (app.render_process)
+    (276, 159, "NO_SHADOWS", False),
 )
 
 

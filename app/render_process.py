@@ -9,9 +9,9 @@ or None to forget it), ``("render", Frame)``, ``("stop",)``; each render is answ
 A preview request (``Frame.preview``: the camera moving, the timeline playing, live seeds) is drawn by a second
 renderer at a whole fraction of the size (``preview_size``), without shadows or post-processing: about a tenth
 of a full frame's cost on the CPU rasteriser (``benchmarks/bench_render.py``).
-Without post-processing Filament skips tone mapping, so the raw preview is darker and more saturated than the
-full frame; a per-channel tone curve, fitted once per process from the first full frame with a scene and the
-same request drawn as a preview, brings its colours near the full frame's.
+Without post-processing Filament writes linear light, so a raw preview is darker and more saturated than the
+full frame: it is encoded to sRGB here, and its background given the full frame's (measured once per process,
+from the first full frame drawn again as a preview).
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import contextlib
 import math
 import multiprocessing.process
 import os
-from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -47,44 +46,38 @@ def _matches(image: np.ndarray, colour: np.ndarray) -> np.ndarray:
     return (np.abs(image.astype(np.int16) - colour) <= 1).all(axis=2)
 
 
-@dataclass(frozen=True)
-class ToneCurve:
-    """What post-processing does to a preview's colours, as measured: a [3, 256] uint8 table per channel for the
-    surfaces, and the background's colour (drawn as set, without the table: it is not tone mapped)."""
+def _linear(srgb: np.ndarray) -> np.ndarray:
+    """sRGB values in [0, 1] as linear light."""
+    return np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
 
-    table: np.ndarray
-    raw_background: np.ndarray  # [3] uint8, the background in a preview
-    background: np.ndarray  # [3] uint8, the background in a full frame
 
-    @classmethod
-    def fit(cls, full: np.ndarray, preview: np.ndarray) -> ToneCurve:
-        """From a full frame [H, W, 3] and the same request drawn as a preview: for each preview value, the median
-        full value over its surface pixels (the full frame box-averaged to the preview's size), interpolated
-        between the values seen and kept non-decreasing."""
-        height, width = preview.shape[:2]
-        step_y, step_x = full.shape[0] // height, full.shape[1] // width
-        small = full[:height * step_y, :width * step_x].reshape(height, step_y, width, step_x, 3).mean(axis=(1, 3))
-        # Without post-processing the background is written as the linear value of its sRGB colour.
-        linear = np.where(np.array(BACKGROUND[:3]) <= 0.04045, np.array(BACKGROUND[:3]) / 12.92,
-                          ((np.array(BACKGROUND[:3]) + 0.055) / 1.055) ** 2.4)
-        raw_background = np.round(255 * linear).astype(np.uint8)
-        background = _matches(preview, raw_background)
-        table = np.empty((3, 256), np.uint8)
-        for channel in range(3):
-            source, target = preview[~background, channel], small[~background, channel]
-            order = np.argsort(source, kind="stable")
-            values, starts = np.unique(source[order], return_index=True)
-            medians = [np.median(part) for part in np.split(target[order], starts[1:])]
-            table[channel] = np.round(np.maximum.accumulate(np.interp(np.arange(256), values, medians)))
-        full_background = np.median(small[background], axis=0) if background.any() else raw_background
-        return cls(table, raw_background, np.round(full_background).astype(np.uint8))
+def _srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear light in [0, 1] as sRGB values."""
+    return np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
 
-    def apply(self, preview: np.ndarray) -> np.ndarray:
-        """A preview image [H, W, 3] in the full frame's colours."""
-        toned = self.table[np.arange(3), preview]
-        toned[_matches(preview, self.raw_background)] = self.background
-        return toned
 
+# Without post-processing Filament writes linear light into the image's bytes: a preview is encoded to sRGB here
+# (a pair of frames with and without post-processing, the same camera and lights, then differ by 1.8 levels of
+# 255 on average, 59 before).
+SRGB_BYTES = np.round(255 * _srgb(np.arange(256) / 255)).astype(np.uint8)
+RAW_BACKGROUND = np.round(255 * _linear(np.array(BACKGROUND[:3]))).astype(np.uint8)  # in a preview's bytes
+
+
+def full_background(full: np.ndarray, preview: np.ndarray) -> np.ndarray | None:
+    """The background's colour [3] in a full frame [H, W, 3] (post-processing shades it too), from the same
+    request drawn as a preview (the full frame box-averaged to its size); None if none of it shows."""
+    height, width = preview.shape[:2]
+    step_y, step_x = full.shape[0] // height, full.shape[1] // width
+    small = full[:height * step_y, :width * step_x].reshape(height, step_y, width, step_x, 3).mean(axis=(1, 3))
+    background = _matches(preview, RAW_BACKGROUND)
+    return np.round(np.median(small[background], axis=0)).astype(np.uint8) if background.any() else None
+
+
+def in_full_colours(preview: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """A preview image [H, W, 3] in a full frame's colours: sRGB-encoded, its background ``background`` [3]."""
+    toned = SRGB_BYTES[preview]
+    toned[_matches(preview, RAW_BACKGROUND)] = background
+    return toned
 
 
 class _Content:
@@ -204,7 +197,7 @@ def serve(connection: Connection) -> None:
     # the render thread starts another process for a new size.
     contents: dict[bool, _Content] = {}
     scene, bodies, versions = None, {}, {"scene": 0}
-    tone: ToneCurve | None = None
+    background = None  # a full frame's background colour, measured at the first full frame that shows it
     for message in messages(connection):
         kind = message[0]
         if kind == "scene":
@@ -219,16 +212,16 @@ def serve(connection: Connection) -> None:
             request: Frame = message[1]
             try:
                 pixels = _content(contents, request, request.preview).render(scene, bodies, versions, request)
-                if request.preview and tone is not None:
-                    pixels = tone.apply(pixels)
+                if request.preview:
+                    pixels = in_full_colours(pixels, SRGB_BYTES[RAW_BACKGROUND] if background is None else background)
             except Exception as error:
                 connection.send(f"cannot draw the view ({type(error).__name__}: {error})")
                 continue
             connection.send(pixels)
-            if tone is None and scene is not None and not request.preview:  # after the frame: it is not delayed
+            if background is None and not request.preview:  # after the frame: it is not delayed
                 with contextlib.suppress(Exception):  # a preview that cannot be drawn says so at its own request
-                    preview = _content(contents, request, True).render(scene, bodies, versions, request)
-                    tone = ToneCurve.fit(pixels, preview)
+                    background = full_background(pixels, _content(contents, request, True).render(
+                        scene, bodies, versions, request))
     # Open3D aborts the process destroying the second of two renderers (a VertexBuffer it no longer finds), at
     # exit as at any other time: the process ends here without destroying them.
     os._exit(0)

@@ -31,7 +31,7 @@ from PySide6.QtWidgets import QApplication
 from app import dialogs
 from app.camera import OrbitCamera
 from app.geometry import sight_blocked, sight_targets
-from app.render_process import ToneCurve, preview_size
+from app.render_process import RAW_BACKGROUND, full_background, in_full_colours, preview_size
 from app.window import MainWindow
 from app.workers import TaskKind
 from paak.errors import InputError
@@ -277,21 +277,23 @@ def test_a_preview_is_smaller_in_the_full_frames_colours(qtbot, window):
     assert preview.shape == (height, width, 3) and full.shape == (*state.request.size[::-1], 3)
     step = full.shape[1] // width
     shrunk = full[:height * step, :width * step].reshape(height, step, width, step, 3).mean(axis=(1, 3))
-    # Without the tone curve the preview is 15 or more levels off on average (darker, more saturated).
+    # Not encoded to sRGB the preview is 15 or more levels off on average (darker, more saturated).
     assert np.abs(preview - shrunk).mean() < 6
 
 
-def test_the_tone_curve_takes_preview_colours_to_the_full_frames():
-    rng = np.random.default_rng(0)
-    preview = rng.integers(0, 200, (60, 80, 3), dtype=np.uint8)
-    preview[:10] = ToneCurve.fit(np.zeros((120, 160, 3), np.uint8), preview).raw_background  # the background
-    full_background = np.array([228, 229, 230], np.uint8)
-    toned = np.sqrt(preview / 255.0) * 255  # some monotone curve, per channel
-    toned[:10] = full_background
-    full = np.repeat(np.repeat(np.round(toned).astype(np.uint8), 2, axis=0), 2, axis=1)
-    curve = ToneCurve.fit(full, preview)
-    assert (curve.background == full_background).all()
-    assert np.abs(curve.apply(preview).astype(int) - np.round(toned)).max() <= 1
+def test_a_preview_is_encoded_to_srgb_and_given_the_full_frames_background():
+    linear = np.linspace(0, 1, 64)
+    preview = np.round(255 * np.stack([linear, linear[::-1], np.full(64, 0.2)], axis=-1)).astype(np.uint8)[None]
+    preview = np.concatenate([preview, np.broadcast_to(RAW_BACKGROUND, (1, 64, 3))])  # a row of background
+    full_bg = np.array([228, 229, 230], np.uint8)
+    full = np.repeat(np.repeat(np.concatenate([np.zeros((1, 64, 3), np.uint8), np.broadcast_to(full_bg, (1, 64, 3))]),
+                               2, axis=0), 2, axis=1)
+    assert (full_background(full, preview) == full_bg).all()
+    toned = in_full_colours(preview, full_bg)
+    assert (toned[1] == full_bg).all()
+    encoded = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
+    assert np.abs(toned[0, :, 0] - 255 * encoded).max() <= 2.5  # the sRGB curve (rounded twice)
+    assert toned[0, 32, 0] > preview[0, 32, 0] + 40  # mid-tones brighter, as post-processing draws them
 
 
 def test_camera_pan_zoom_fit():

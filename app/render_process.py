@@ -30,8 +30,9 @@ from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
-# A preview has about this many pixels at most: a third of the side of bench_app's 1106 x 636 view. Filament's
-# fixed cost per frame is most of a preview's (half the side costs 15-25 % more, a quarter little less).
+# A preview has about this many pixels at most: a third of the side of bench_app's 1106 x 636 view, 43 ms a frame
+# in bench_render.py against 96 at half the side and 39 at a quarter (Filament's fixed cost per frame is most of
+# what is left).
 PREVIEW_PIXELS = 80_000
 
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -173,6 +175,13 @@ def test_grids_agree_with_exact_queries(demo_scene: paak.scene.Scene) -> None:
     # node can differ: the bed's open mattress holds the few such nodes (as it did before the pyramid).
     wrong = (demo_scene.sdf.reshape(-1)[flat] < 0) != inside
     assert wrong[clear].mean() < 3e-4
+
+
+def test_grids_import_open3d_without_its_machine_learning_package() -> None:
+    """paak.grids skips open3d.ml's import (scikit-learn and more, 1.5-2 s), and a later import still gets it."""
+    check = ("import sys, paak.grids; assert 'sklearn' not in sys.modules; "
+             "import open3d.ml; assert hasattr(open3d.ml, 'datasets') and 'sklearn' in sys.modules")
+    subprocess.run([sys.executable, "-c", check], check=True, cwd=ROOT, timeout=120)
 
 
 def test_class_grid_and_floor_height(demo_scene: paak.scene.Scene) -> None:

@@ -68,12 +68,16 @@ def _chunks(count: int) -> list[slice]:
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
-def _band(values: np.ndarray, below: float) -> Iterator[np.ndarray]:
-    """Flat indices of the cells with ``values < below``, slab by slab along the first axis."""
+def _band(values: np.ndarray, below: np.ndarray) -> Iterator[np.ndarray]:
+    """Flat indices of the cells (i, j, k) with ``values < below[i % 2, j % 2, k % 2]``, slab by slab along the
+    first axis (``below`` [2, 2, 2]: a limit for each parity of the index)."""
     per_row = values[0].size
-    rows = max(1, SLAB_CELLS // per_row)
+    rows = max(2, SLAB_CELLS // per_row // 2 * 2)  # even: a slab's first row has an even index
+    parity = [np.arange(n) % 2 for n in values.shape]
+    limits = below[parity[0][:rows, None, None], parity[1][None, :, None], parity[2][None, None, :]]
     for start in range(0, len(values), rows):
-        yield np.flatnonzero(values[start:start + rows] < below) + start * per_row
+        slab = values[start:start + rows]
+        yield np.flatnonzero(slab < limits[:len(slab)]) + start * per_row
 
 
 @dataclass(frozen=True)
@@ -165,12 +169,17 @@ def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: n
     for grid in pyramid[:-1]:
         band += np.sqrt(3.0) * grid.cell
         bands.append(band)
+    odd_axes = np.add.reduce(np.indices((2, 2, 2)), axis=0)
     for level in reversed(range(len(pyramid) - 1)):
         grid = pyramid[level]
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = _upsample2(distances[-1], grid.shape)
         classes = _repeat2(classes, grid.shape)
-        for near in _band(udf, bands[level + 1]):
+        # A node odd in k axes is estimated from coarse nodes sqrt(k) cells away, so it is over by at most that
+        # much; a node even in all three is a coarse node, already exact within the band.
+        below = bands[level] + np.sqrt(odd_axes) * grid.cell
+        below[0, 0, 0] = -np.inf
+        for near in _band(udf, below):
             udf.reshape(-1)[near], classes.reshape(-1)[near] = _closest(raycaster, grid, near, face_class)
         distances.append(udf)
     return distances[::-1], classes
@@ -223,7 +232,7 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        for near in _band(udf, SIGN_BAND_CELLS * grid.cell):
+        for near in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell)):
             _copy_clear_signs(raycaster, grid, near, above, inside, objects)
     return inside
 

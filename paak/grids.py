@@ -42,6 +42,7 @@ SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: in
 EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
+CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
@@ -233,13 +234,14 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         above = inside
         inside = _repeat2(above, grid.shape)
         for near in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell)):
-            _copy_clear_signs(raycaster, grid, near, above, inside, objects)
+            _copy_clear_signs(raycaster, grid, near, udf, above, inside, objects)
     return inside
 
 
-def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray,
+def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,
                       above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
-    """The signs of nodes ``near`` [N] (flat) a surface: each from its first clear node ``above``, else its own."""
+    """The signs of nodes ``near`` [N] (flat) a surface (``udf``: this level's distances, exact there): each from
+    its first clear node ``above``, else its own."""
     index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
     odd = index & 1
     between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
@@ -248,7 +250,7 @@ def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ne
         step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
         tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
         offset = step * odd[:, tried]
-        clear = _clear_segments(raycaster, grid, index[:, tried], offset)
+        clear = _clear_segments(raycaster, grid, index[:, tried], offset, udf)
         resolved = tried[clear]
         corner = index[:, resolved] + offset[:, clear]
         inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
@@ -259,16 +261,26 @@ def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ne
 
 
 def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
-                    offset: np.ndarray) -> np.ndarray:
-    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away."""
+                    offset: np.ndarray, udf: np.ndarray) -> np.ndarray:
+    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away.
 
-    def clear(part: slice) -> np.ndarray:
-        step = offset[:, part].T.astype(np.float32)
-        length = np.linalg.norm(step, axis=1)
-        rays = np.concatenate([grid.centres(index[:, part]), step / length[:, None]], axis=1)
-        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > grid.cell * length
+    A segment shorter than the distance to the surface (``udf``) at either end lies in a ball free of triangles:
+    clear without a ray (the margin keeps float rounding on the ray's side)."""
+    length = grid.cell * np.sqrt(np.add.reduce(offset * offset, axis=0))
+    end = index + offset
+    in_grid = np.all(end < np.asarray(grid.shape)[:, None], axis=0)  # +1 from the last (odd) node leaves the grid
+    end_distance = np.where(in_grid, udf[tuple(np.minimum(end, np.asarray(grid.shape)[:, None] - 1))], 0.0)
+    clear = np.maximum(udf[tuple(index)], end_distance) > length + CLEAR_MARGIN
+    unsure = np.flatnonzero(~clear)
 
-    return np.concatenate([np.zeros(0, bool), *_map(clear, _chunks(index.shape[1]))])
+    def cast(part: slice) -> np.ndarray:
+        chosen = unsure[part]
+        step = offset[:, chosen].T.astype(np.float32)
+        rays = np.concatenate([grid.centres(index[:, chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length[chosen]
+
+    clear[unsure] = np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(unsure)))])
+    return clear
 
 
 class _WindingObjects:

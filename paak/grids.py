@@ -37,13 +37,14 @@ if "open3d" not in sys.modules:
         del sys.modules["open3d.ml"]
 import open3d as o3d
 
-CHUNK = 250_000  # query points per Open3D or libigl call: bounded temporaries, work for every core
+CHUNK = 65_536  # query points per Open3D or libigl call: bounded temporaries, work for every core
 SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: index arrays stay small
 EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
 CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
+ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
 
@@ -69,16 +70,19 @@ def _chunks(count: int) -> list[slice]:
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
-def _band(values: np.ndarray, below: np.ndarray) -> Iterator[np.ndarray]:
-    """Flat indices of the cells (i, j, k) with ``values < below[i % 2, j % 2, k % 2]``, slab by slab along the
-    first axis (``below`` [2, 2, 2]: a limit for each parity of the index)."""
+def _band(values: np.ndarray, below: np.ndarray) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
+    """Slab by slab along the first axis: its rows, the flat indices in it of the cells (i, j, k) with
+    ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
+    their limits."""
     per_row = values[0].size
     rows = max(2, SLAB_CELLS // per_row // 2 * 2)  # even: a slab's first row has an even index
     parity = [np.arange(n) % 2 for n in values.shape]
     limits = below[parity[0][:rows, None, None], parity[1][None, :, None], parity[2][None, None, :]]
     for start in range(0, len(values), rows):
         slab = values[start:start + rows]
-        yield np.flatnonzero(slab < limits[:len(slab)]) + start * per_row
+        slab_limits = limits[:len(slab)].reshape(-1)
+        near = np.flatnonzero(slab.reshape(-1) < slab_limits)
+        yield slice(start, start + len(slab)), near, slab_limits[near]
 
 
 @dataclass(frozen=True)
@@ -108,12 +112,12 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
                   report: ReportLoading) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(sdf, classes, floor_height) of a mesh on a grid; see docs/architecture.md, section Scene."""
     start = time.perf_counter()
-    raycaster = _raycaster(mesh.vertices, mesh.faces)
+    raycaster = _raycaster(mesh.vertices, mesh.faces)  # for the signs' rays
     pyramid = [_Grid(np.asarray(origin, np.float64), cell, shape)]
     for _ in range(COARSE_LEVELS):
         pyramid.append(pyramid[-1].coarser())
     report(0.05, "distances")
-    distances, classes = _unsigned_distances(raycaster, mesh.face_class.astype(np.uint8), pyramid, report)
+    distances, classes = _unsigned_distances(_triangle_groups(mesh), pyramid, report)
     report(0.6, "inside/outside by winding number")
     inside = _inside_objects(mesh, raycaster, pyramid, distances)
     sdf = distances[0]
@@ -135,36 +139,61 @@ def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.Raycas
     return raycaster
 
 
-def _closest(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, flat: np.ndarray,
-             face_class: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class _Triangles:
+    """A group of the scene's triangles for closest-point queries, and the class of each."""
+
+    raycaster: o3d.t.geometry.RaycastingScene
+    face_class: np.ndarray  # [F of the group] uint8
+
+
+def _triangle_groups(mesh: SceneMesh) -> list[_Triangles]:
+    """The architecture's triangles and the others' (each group that has any).
+
+    Walls and floors bound the room, furniture stands apart from them: most cells near a surface are near
+    only one of the groups, and a query over one group's triangles costs about half of one over all of them
+    (measured, demo room)."""
+    architecture = np.isin(mesh.face_class, [CLASS_INDEX[name] for name in ARCHITECTURE_CLASSES])
+    return [_Triangles(_raycaster(mesh.vertices, mesh.faces[chosen]), mesh.face_class[chosen].astype(np.uint8))
+            for chosen in (architecture, ~architecture) if chosen.any()]
+
+
+def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact distance [N] float32 to the nearest triangle and its class [N] at grid nodes of flat indices [N]."""
 
     def query(part: slice) -> tuple[np.ndarray, np.ndarray]:
         points = grid.centres(flat[part])
-        result = raycaster.compute_closest_points(o3d.core.Tensor(points))
+        result = triangles.raycaster.compute_closest_points(o3d.core.Tensor(points))
         distance = np.linalg.norm(result["points"].numpy() - points, axis=1)
-        return distance, face_class[result["primitive_ids"].numpy()]
+        return distance, triangles.face_class[result["primitive_ids"].numpy()]
 
     results = _map(query, _chunks(len(flat)))
     return (np.concatenate([np.zeros(0, np.float32), *(r[0] for r in results)]),
-            np.concatenate([np.zeros(0, face_class.dtype), *(r[1] for r in results)]))
+            np.concatenate([np.zeros(0, np.uint8), *(r[1] for r in results)]))
 
 
-def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: np.ndarray, pyramid: list[_Grid],
+def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid],
                         report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
-    Exact (Open3D) on the coarsest level; each finer level is the coarser one upsampled trilinearly, then
-    exact again on the cells whose estimate is below that level's band. The distance is 1-Lipschitz, so
-    an estimate is off by at most sqrt(3) of the finer level's cells where the eight coarse nodes around
-    it are exact: each band widens the finer one's by that much, and every fine cell within
-    EXACT_BAND_CELLS of a surface is exact. Farther cells are interpolations (only their sign and rough
-    size matter) and the exact queries grow with the surface area, not with the volume.
+    Each group of triangles has its own distance field, exact (Open3D) on the coarsest level; each finer
+    level is the coarser one upsampled trilinearly, then exact again on the cells whose estimate is below
+    that level's band. The distance is 1-Lipschitz, so an estimate is off by at most sqrt(3) of the finer
+    level's cells where the eight coarse nodes around it are exact: each band widens the finer one's by
+    that much, and every fine cell within EXACT_BAND_CELLS of a group's triangles has its exact distance to
+    them. The distance to the scene is the least of the groups'; it is exact where it is within the band
+    (the nearest group's is, and the others' are exact or estimates beyond the band), elsewhere an
+    interpolation (only its sign and rough size matter). The exact queries grow with the surface area, not
+    with the volume, and each is over one group's triangles where only that group is near.
     """
     coarsest = pyramid[-1]
-    dist, classes = _closest(raycaster, coarsest, np.arange(np.prod(coarsest.shape)), face_class)
-    distances = [dist.reshape(coarsest.shape)]
-    classes = classes.reshape(coarsest.shape)
+    everywhere = np.arange(np.prod(coarsest.shape))
+    fields, classes_of = zip(*(_closest(group, coarsest, everywhere) for group in groups), strict=True)
+    fields = [field.reshape(coarsest.shape) for field in fields]
+    nearest = np.argmin(np.stack(fields), axis=0)
+    distances = [np.choose(nearest, fields)]
+    classes = np.choose(nearest, [c.reshape(coarsest.shape) for c in classes_of])
+    del nearest, classes_of
     band = EXACT_BAND_CELLS * pyramid[0].cell
     bands = [band]
     for grid in pyramid[:-1]:
@@ -176,13 +205,35 @@ def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: n
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = _upsample2(distances[-1], grid.shape)
         classes = _repeat2(classes, grid.shape)
+        # The groups' fields at this level, kept only to estimate the next one.
+        refined = [np.empty(grid.shape, np.float32) for _ in fields] if level else []
         # A node odd in k axes is estimated from coarse nodes sqrt(k) cells away, so it is over by at most that
         # much; a node even in all three is a coarse node, already exact within the band.
         below = bands[level] + np.sqrt(odd_axes) * grid.cell
         below[0, 0, 0] = -np.inf
-        for near in _band(udf, below):
-            udf.reshape(-1)[near], classes.reshape(-1)[near] = _closest(raycaster, grid, near, face_class)
+        for rows, near, limit in _band(udf, below):
+            slab_shape = (rows.stop - rows.start, *grid.shape[1:])
+            per_row = grid.shape[1] * grid.shape[2]
+            coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
+            slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
+            least = np.full(len(near), np.inf, np.float32)
+            coarse_class = slab_classes[near]
+            least_class = coarse_class.copy()
+            for g, group in enumerate(groups):
+                field = _upsample2(fields[g][coarse_rows], slab_shape).reshape(-1)
+                estimate = field[near]
+                asked = np.flatnonzero(estimate < limit)
+                estimate[asked], exact_class = _closest(group, grid, near[asked] + rows.start * per_row)
+                if refined:
+                    field[near[asked]] = estimate[asked]
+                    refined[g][rows] = field.reshape(slab_shape)
+                group_class = coarse_class.copy()
+                group_class[asked] = exact_class
+                nearer = estimate < least
+                least[nearer], least_class[nearer] = estimate[nearer], group_class[nearer]
+            slab_udf[near], slab_classes[near] = least, least_class
         distances.append(udf)
+        fields = refined
     return distances[::-1], classes
 
 
@@ -233,8 +284,8 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        for near in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell)):
-            _copy_clear_signs(raycaster, grid, near, udf, above, inside, objects)
+        for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell)):
+            _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
     return inside
 
 

@@ -70,10 +70,11 @@ def _chunks(count: int) -> list[slice]:
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
-def _band(values: np.ndarray, below: np.ndarray) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
+def _band(values: np.ndarray, below: np.ndarray,
+          left_out: Callable[[slice], np.ndarray] | None = None) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
     """Slab by slab along the first axis: its rows, the flat indices in it of the cells (i, j, k) with
     ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
-    their limits."""
+    their limits; without the cells that ``left_out(rows)`` ([rows, Y, Z] bool) marks."""
     per_row = values[0].size
     rows = max(2, SLAB_CELLS // per_row // 2 * 2)  # even: a slab's first row has an even index
     parity = [np.arange(n) % 2 for n in values.shape]
@@ -81,7 +82,10 @@ def _band(values: np.ndarray, below: np.ndarray) -> Iterator[tuple[slice, np.nda
     for start in range(0, len(values), rows):
         slab = values[start:start + rows]
         slab_limits = limits[:len(slab)].reshape(-1)
-        near = np.flatnonzero(slab.reshape(-1) < slab_limits)
+        chosen = slab.reshape(-1) < slab_limits
+        if left_out is not None:
+            chosen &= ~left_out(slice(start, start + len(slab))).reshape(-1)
+        near = np.flatnonzero(chosen)
         yield slice(start, start + len(slab)), near, slab_limits[near]
 
 
@@ -116,17 +120,18 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     pyramid = [_Grid(np.asarray(origin, np.float64), cell, shape)]
     for _ in range(COARSE_LEVELS):
         pyramid.append(pyramid[-1].coarser())
+    floor_top = _floor_top(mesh, origin, cell, shape)
+    below_floor = _BelowFloor(floor_top.astype(np.float64), origin[2] + cell * np.arange(shape[2], dtype=np.float32))
     report(0.05, "distances")
-    distances, classes = _unsigned_distances(_triangle_groups(mesh), pyramid, report)
+    distances, classes = _unsigned_distances(_triangle_groups(mesh), pyramid, below_floor, report)
     report(0.6, "inside/outside by winding number")
-    inside = _inside_objects(mesh, raycaster, pyramid, distances)
+    inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor)
     sdf = distances[0]
     del distances
     np.negative(sdf, out=sdf, where=inside)
     del inside
     report(0.9, "floor")
-    floor_top = _floor_top(mesh, origin, cell, shape)
-    _below_floor(sdf, floor_top, origin, cell)
+    below_floor.apply(sdf)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf, classes, floor
@@ -172,7 +177,7 @@ def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.n
             np.concatenate([np.zeros(0, np.uint8), *(r[1] for r in results)]))
 
 
-def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid],
+def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_floor: _BelowFloor,
                         report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
@@ -184,7 +189,8 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid],
     them. The distance to the scene is the least of the groups'; it is exact where it is within the band
     (the nearest group's is, and the others' are exact or estimates beyond the band), elsewhere an
     interpolation (only its sign and rough size matter). The exact queries grow with the surface area, not
-    with the volume, and each is over one group's triangles where only that group is near.
+    with the volume, and each is over one group's triangles where only that group is near. Fine cells below
+    a floor top are left out (0 there: the depth rule sets their sdf).
     """
     coarsest = pyramid[-1]
     everywhere = np.arange(np.prod(coarsest.shape))
@@ -211,7 +217,9 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid],
         # much; a node even in all three is a coarse node, already exact within the band.
         below = bands[level] + np.sqrt(odd_axes) * grid.cell
         below[0, 0, 0] = -np.inf
-        for rows, near, limit in _band(udf, below):
+        for rows, near, limit in _band(udf, below, None if level else below_floor.mask):
+            if not level:
+                udf[rows][below_floor.mask(rows)] = 0.0
             slab_shape = (rows.stop - rows.start, *grid.shape[1:])
             per_row = grid.shape[1] * grid.shape[2]
             coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
@@ -268,14 +276,14 @@ def _upsample2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
 
 
 def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, pyramid: list[_Grid],
-                    distances: list[np.ndarray]) -> np.ndarray:
+                    distances: list[np.ndarray], below_floor: _BelowFloor) -> np.ndarray:
     """Fine cells inside any object: |generalized winding number| > 0.5 of that object's own triangles.
 
     The winding number is evaluated on every node of the coarsest level. A node of a finer level lies
     among up to eight nodes of the level above (one per odd index: the node before or after it); it takes
     the sign of the first of them with no triangle in between (tested by a ray, and only needed within
     sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
-    gets its own winding number.
+    gets its own winding number. Fine cells below a floor top are left out (the depth rule sets their sdf).
     """
     objects = _WindingObjects(mesh)
     coarsest = pyramid[-1]
@@ -284,7 +292,8 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell)):
+        for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
+                                   None if level else below_floor.mask):
             _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
     return inside
 
@@ -387,17 +396,27 @@ def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[in
     return top
 
 
-def _below_floor(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> None:
-    """Cells below a floor top become inside with sdf = -max(distance, depth), in place, a layer at a time."""
-    if not np.isfinite(floor_top).any():
-        return
-    layers = int(np.clip(np.ceil((np.nanmax(floor_top) - origin[2]) / cell) + 1, 0, sdf.shape[2]))
-    top = floor_top.astype(np.float64)
-    for k in range(layers):
-        depth = top - (origin[2] + cell * np.float32(k))  # NaN where there is no floor: comparisons are False
-        below = depth > 0
-        layer = sdf[:, :, k]
-        layer[below] = -np.maximum(np.abs(layer[below]), depth[below])
+@dataclass(frozen=True)
+class _BelowFloor:
+    """The fine cells below a floor top: inside, their sdf minus the depth (the distance there is never more,
+    since the floor top right above the cell is a point of the mesh)."""
+
+    top: np.ndarray  # [X, Y] float64, NaN where there is no floor: comparisons with it are False
+    heights: np.ndarray  # [Z] float64, the fine cells' z
+
+    def mask(self, rows: slice) -> np.ndarray:
+        """[rows, Y, Z] bool: the cells of these rows below a floor top."""
+        return self.top[rows, :, None] > self.heights
+
+    def apply(self, sdf: np.ndarray) -> None:
+        """sdf = -depth below the floor tops, in place, a layer at a time."""
+        if not np.isfinite(self.top).any():
+            return
+        layers = int(np.searchsorted(self.heights, np.nanmax(self.top)))  # the layers with a cell below a top
+        for k in range(layers):
+            depth = self.top - self.heights[k]
+            below = depth > 0
+            sdf[:, :, k][below] = -depth[below]
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

@@ -46,6 +46,7 @@ CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distanc
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
+FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
 
 
@@ -189,8 +190,8 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
     them. The distance to the scene is the least of the groups'; it is exact where it is within the band
     (the nearest group's is, and the others' are exact or estimates beyond the band), elsewhere an
     interpolation (only its sign and rough size matter). The exact queries grow with the surface area, not
-    with the volume, and each is over one group's triangles where only that group is near. Fine cells below
-    a floor top are left out (0 there: the depth rule sets their sdf).
+    with the volume, and each is over one group's triangles where only that group is near. Fine cells more
+    than FLOOR_SKIN below a floor top are left out (0 there: the depth rule sets their sdf).
     """
     coarsest = pyramid[-1]
     everywhere = np.arange(np.prod(coarsest.shape))
@@ -205,7 +206,6 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
     for grid in pyramid[:-1]:
         band += np.sqrt(3.0) * grid.cell
         bands.append(band)
-    odd_axes = np.add.reduce(np.indices((2, 2, 2)), axis=0)
     for level in reversed(range(len(pyramid) - 1)):
         grid = pyramid[level]
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
@@ -213,13 +213,14 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
         classes = _repeat2(classes, grid.shape)
         # The groups' fields at this level, kept only to estimate the next one.
         refined = [np.empty(grid.shape, np.float32) for _ in fields] if level else []
-        # A node odd in k axes is estimated from coarse nodes sqrt(k) cells away, so it is over by at most that
-        # much; a node even in all three is a coarse node, already exact within the band.
-        below = bands[level] + np.sqrt(odd_axes) * grid.cell
+        # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
+        # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
+        # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
+        below = np.full((2, 2, 2), bands[level + 1])
         below[0, 0, 0] = -np.inf
-        for rows, near, limit in _band(udf, below, None if level else below_floor.mask):
+        for rows, near, limit in _band(udf, below, None if level else below_floor.deep):
             if not level:
-                udf[rows][below_floor.mask(rows)] = 0.0
+                udf[rows][below_floor.deep(rows)] = 0.0
             slab_shape = (rows.stop - rows.start, *grid.shape[1:])
             per_row = grid.shape[1] * grid.shape[2]
             coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
@@ -283,7 +284,8 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
     among up to eight nodes of the level above (one per odd index: the node before or after it); it takes
     the sign of the first of them with no triangle in between (tested by a ray, and only needed within
     sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
-    gets its own winding number. Fine cells below a floor top are left out (the depth rule sets their sdf).
+    gets its own winding number. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule
+    sets their sdf).
     """
     objects = _WindingObjects(mesh)
     coarsest = pyramid[-1]
@@ -293,7 +295,7 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         above = inside
         inside = _repeat2(above, grid.shape)
         for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
-                                   None if level else below_floor.mask):
+                                   None if level else below_floor.deep):
             _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
     return inside
 
@@ -404,9 +406,9 @@ class _BelowFloor:
     top: np.ndarray  # [X, Y] float64, NaN where there is no floor: comparisons with it are False
     heights: np.ndarray  # [Z] float64, the fine cells' z
 
-    def mask(self, rows: slice) -> np.ndarray:
-        """[rows, Y, Z] bool: the cells of these rows below a floor top."""
-        return self.top[rows, :, None] > self.heights
+    def deep(self, rows: slice) -> np.ndarray:
+        """[rows, Y, Z] bool: the cells of these rows more than FLOOR_SKIN below a floor top."""
+        return self.top[rows, :, None] > self.heights + FLOOR_SKIN
 
     def apply(self, sdf: np.ndarray) -> None:
         """sdf = -depth below the floor tops, in place, a layer at a time."""

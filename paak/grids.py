@@ -9,28 +9,44 @@ queries follow the surfaces, not the volume, so empty space costs little (docs/a
 
 from __future__ import annotations
 
+import importlib
 import os
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TypeVar
 
 import igl
 import numpy as np
-import open3d as o3d
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.scenes import SceneMesh
 from paak.scene import ReportLoading
 
-CHUNK = 250_000  # query points per Open3D or libigl call: bounded temporaries, work for every core
+if "open3d" not in sys.modules:
+    # open3d/__init__.py imports its machine-learning package eagerly (scikit-learn, SciPy's statistics, pandas):
+    # 1.5-2 s of its 2.5-3 s import, none of it used here. A placeholder stands in while Open3D is imported and
+    # is removed afterwards, so that a later ``import open3d.ml`` imports the real one.
+    sys.modules["open3d.ml"] = ModuleType("open3d.ml")
+    try:
+        importlib.import_module("open3d")
+    finally:
+        del sys.modules["open3d.ml"]
+import open3d as o3d
+
+CHUNK = 65_536  # query points per Open3D or libigl call: bounded temporaries, work for every core
 SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: index arrays stay small
 EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
+CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
+ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
+FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
 
 
@@ -55,12 +71,23 @@ def _chunks(count: int) -> list[slice]:
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
-def _band(values: np.ndarray, below: float) -> Iterator[np.ndarray]:
-    """Flat indices of the cells with ``values < below``, slab by slab along the first axis."""
+def _band(values: np.ndarray, below: np.ndarray,
+          left_out: Callable[[slice], np.ndarray] | None = None) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
+    """Slab by slab along the first axis: its rows, the flat indices in it of the cells (i, j, k) with
+    ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
+    their limits; without the cells that ``left_out(rows)`` ([rows, Y, Z] bool) marks."""
     per_row = values[0].size
-    rows = max(1, SLAB_CELLS // per_row)
+    rows = max(2, SLAB_CELLS // per_row // 2 * 2)  # even: a slab's first row has an even index
+    parity = [np.arange(n) % 2 for n in values.shape]
+    limits = below[parity[0][:rows, None, None], parity[1][None, :, None], parity[2][None, None, :]]
     for start in range(0, len(values), rows):
-        yield np.flatnonzero(values[start:start + rows] < below) + start * per_row
+        slab = values[start:start + rows]
+        slab_limits = limits[:len(slab)].reshape(-1)
+        chosen = slab.reshape(-1) < slab_limits
+        if left_out is not None:
+            chosen &= ~left_out(slice(start, start + len(slab))).reshape(-1)
+        near = np.flatnonzero(chosen)
+        yield slice(start, start + len(slab)), near, slab_limits[near]
 
 
 @dataclass(frozen=True)
@@ -90,21 +117,22 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
                   report: ReportLoading) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(sdf, classes, floor_height) of a mesh on a grid; see docs/architecture.md, section Scene."""
     start = time.perf_counter()
-    raycaster = _raycaster(mesh.vertices, mesh.faces)
+    raycaster = _raycaster(mesh.vertices, mesh.faces)  # for the signs' rays
     pyramid = [_Grid(np.asarray(origin, np.float64), cell, shape)]
     for _ in range(COARSE_LEVELS):
         pyramid.append(pyramid[-1].coarser())
+    floor_top = _floor_top(mesh, origin, cell, shape)
+    below_floor = _BelowFloor(floor_top.astype(np.float64), origin[2] + cell * np.arange(shape[2], dtype=np.float32))
     report(0.05, "distances")
-    distances, classes = _unsigned_distances(raycaster, mesh.face_class.astype(np.uint8), pyramid, report)
+    distances, classes = _unsigned_distances(_triangle_groups(mesh), pyramid, below_floor, report)
     report(0.6, "inside/outside by winding number")
-    inside = _inside_objects(mesh, raycaster, pyramid, distances)
+    inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor)
     sdf = distances[0]
     del distances
     np.negative(sdf, out=sdf, where=inside)
     del inside
     report(0.9, "floor")
-    floor_top = _floor_top(mesh, origin, cell, shape)
-    _below_floor(sdf, floor_top, origin, cell)
+    below_floor.apply(sdf)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf, classes, floor
@@ -117,36 +145,62 @@ def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.Raycas
     return raycaster
 
 
-def _closest(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, flat: np.ndarray,
-             face_class: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class _Triangles:
+    """A group of the scene's triangles for closest-point queries, and the class of each."""
+
+    raycaster: o3d.t.geometry.RaycastingScene
+    face_class: np.ndarray  # [F of the group] uint8
+
+
+def _triangle_groups(mesh: SceneMesh) -> list[_Triangles]:
+    """The architecture's triangles and the others' (each group that has any).
+
+    Walls and floors bound the room, furniture stands apart from them: most cells near a surface are near
+    only one of the groups, and a query over one group's triangles costs about half of one over all of them
+    (measured, demo room)."""
+    architecture = np.isin(mesh.face_class, [CLASS_INDEX[name] for name in ARCHITECTURE_CLASSES])
+    return [_Triangles(_raycaster(mesh.vertices, mesh.faces[chosen]), mesh.face_class[chosen].astype(np.uint8))
+            for chosen in (architecture, ~architecture) if chosen.any()]
+
+
+def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact distance [N] float32 to the nearest triangle and its class [N] at grid nodes of flat indices [N]."""
 
     def query(part: slice) -> tuple[np.ndarray, np.ndarray]:
         points = grid.centres(flat[part])
-        result = raycaster.compute_closest_points(o3d.core.Tensor(points))
+        result = triangles.raycaster.compute_closest_points(o3d.core.Tensor(points))
         distance = np.linalg.norm(result["points"].numpy() - points, axis=1)
-        return distance, face_class[result["primitive_ids"].numpy()]
+        return distance, triangles.face_class[result["primitive_ids"].numpy()]
 
     results = _map(query, _chunks(len(flat)))
     return (np.concatenate([np.zeros(0, np.float32), *(r[0] for r in results)]),
-            np.concatenate([np.zeros(0, face_class.dtype), *(r[1] for r in results)]))
+            np.concatenate([np.zeros(0, np.uint8), *(r[1] for r in results)]))
 
 
-def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: np.ndarray, pyramid: list[_Grid],
+def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_floor: _BelowFloor,
                         report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
-    Exact (Open3D) on the coarsest level; each finer level is the coarser one upsampled trilinearly, then
-    exact again on the cells whose estimate is below that level's band. The distance is 1-Lipschitz, so
-    an estimate is off by at most sqrt(3) of the finer level's cells where the eight coarse nodes around
-    it are exact: each band widens the finer one's by that much, and every fine cell within
-    EXACT_BAND_CELLS of a surface is exact. Farther cells are interpolations (only their sign and rough
-    size matter) and the exact queries grow with the surface area, not with the volume.
+    Each group of triangles has its own distance field, exact (Open3D) on the coarsest level; each finer
+    level is the coarser one upsampled trilinearly, then exact again on the cells whose estimate is below
+    that level's band. The distance is 1-Lipschitz, so an estimate is off by at most sqrt(3) of the finer
+    level's cells where the eight coarse nodes around it are exact: each band widens the finer one's by
+    that much, and every fine cell within EXACT_BAND_CELLS of a group's triangles has its exact distance to
+    them. The distance to the scene is the least of the groups'; it is exact where it is within the band
+    (the nearest group's is, and the others' are exact or estimates beyond the band), elsewhere an
+    interpolation (only its sign and rough size matter). The exact queries grow with the surface area, not
+    with the volume, and each is over one group's triangles where only that group is near. Fine cells more
+    than FLOOR_SKIN below a floor top are left out (0 there: the depth rule sets their sdf).
     """
     coarsest = pyramid[-1]
-    dist, classes = _closest(raycaster, coarsest, np.arange(np.prod(coarsest.shape)), face_class)
-    distances = [dist.reshape(coarsest.shape)]
-    classes = classes.reshape(coarsest.shape)
+    everywhere = np.arange(np.prod(coarsest.shape))
+    fields, classes_of = zip(*(_closest(group, coarsest, everywhere) for group in groups), strict=True)
+    fields = [field.reshape(coarsest.shape) for field in fields]
+    nearest = np.argmin(np.stack(fields), axis=0)
+    distances = [np.choose(nearest, fields)]
+    classes = np.choose(nearest, [c.reshape(coarsest.shape) for c in classes_of])
+    del nearest, classes_of
     band = EXACT_BAND_CELLS * pyramid[0].cell
     bands = [band]
     for grid in pyramid[:-1]:
@@ -157,9 +211,38 @@ def _unsigned_distances(raycaster: o3d.t.geometry.RaycastingScene, face_class: n
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = _upsample2(distances[-1], grid.shape)
         classes = _repeat2(classes, grid.shape)
-        for near in _band(udf, bands[level + 1]):
-            udf.reshape(-1)[near], classes.reshape(-1)[near] = _closest(raycaster, grid, near, face_class)
+        # The groups' fields at this level, kept only to estimate the next one.
+        refined = [np.empty(grid.shape, np.float32) for _ in fields] if level else []
+        # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
+        # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
+        # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
+        below = np.full((2, 2, 2), bands[level + 1])
+        below[0, 0, 0] = -np.inf
+        for rows, near, limit in _band(udf, below, None if level else below_floor.deep):
+            if not level:
+                udf[rows][below_floor.deep(rows)] = 0.0
+            slab_shape = (rows.stop - rows.start, *grid.shape[1:])
+            per_row = grid.shape[1] * grid.shape[2]
+            coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
+            slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
+            least = np.full(len(near), np.inf, np.float32)
+            coarse_class = slab_classes[near]
+            least_class = coarse_class.copy()
+            for g, group in enumerate(groups):
+                field = _upsample2(fields[g][coarse_rows], slab_shape).reshape(-1)
+                estimate = field[near]
+                asked = np.flatnonzero(estimate < limit)
+                estimate[asked], exact_class = _closest(group, grid, near[asked] + rows.start * per_row)
+                if refined:
+                    field[near[asked]] = estimate[asked]
+                    refined[g][rows] = field.reshape(slab_shape)
+                group_class = coarse_class.copy()
+                group_class[asked] = exact_class
+                nearer = estimate < least
+                least[nearer], least_class[nearer] = estimate[nearer], group_class[nearer]
+            slab_udf[near], slab_classes[near] = least, least_class
         distances.append(udf)
+        fields = refined
     return distances[::-1], classes
 
 
@@ -194,14 +277,15 @@ def _upsample2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
 
 
 def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, pyramid: list[_Grid],
-                    distances: list[np.ndarray]) -> np.ndarray:
+                    distances: list[np.ndarray], below_floor: _BelowFloor) -> np.ndarray:
     """Fine cells inside any object: |generalized winding number| > 0.5 of that object's own triangles.
 
     The winding number is evaluated on every node of the coarsest level. A node of a finer level lies
     among up to eight nodes of the level above (one per odd index: the node before or after it); it takes
     the sign of the first of them with no triangle in between (tested by a ray, and only needed within
     sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
-    gets its own winding number.
+    gets its own winding number. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule
+    sets their sdf).
     """
     objects = _WindingObjects(mesh)
     coarsest = pyramid[-1]
@@ -210,14 +294,16 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        for near in _band(udf, SIGN_BAND_CELLS * grid.cell):
-            _copy_clear_signs(raycaster, grid, near, above, inside, objects)
+        for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
+                                   None if level else below_floor.deep):
+            _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
     return inside
 
 
-def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray,
+def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,
                       above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
-    """The signs of nodes ``near`` [N] (flat) a surface: each from its first clear node ``above``, else its own."""
+    """The signs of nodes ``near`` [N] (flat) a surface (``udf``: this level's distances, exact there): each from
+    its first clear node ``above``, else its own."""
     index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
     odd = index & 1
     between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
@@ -226,7 +312,7 @@ def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ne
         step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
         tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
         offset = step * odd[:, tried]
-        clear = _clear_segments(raycaster, grid, index[:, tried], offset)
+        clear = _clear_segments(raycaster, grid, index[:, tried], offset, udf)
         resolved = tried[clear]
         corner = index[:, resolved] + offset[:, clear]
         inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
@@ -237,16 +323,26 @@ def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ne
 
 
 def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
-                    offset: np.ndarray) -> np.ndarray:
-    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away."""
+                    offset: np.ndarray, udf: np.ndarray) -> np.ndarray:
+    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away.
 
-    def clear(part: slice) -> np.ndarray:
-        step = offset[:, part].T.astype(np.float32)
-        length = np.linalg.norm(step, axis=1)
-        rays = np.concatenate([grid.centres(index[:, part]), step / length[:, None]], axis=1)
-        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > grid.cell * length
+    A segment shorter than the distance to the surface (``udf``) at either end lies in a ball free of triangles:
+    clear without a ray (the margin keeps float rounding on the ray's side)."""
+    length = grid.cell * np.sqrt(np.add.reduce(offset * offset, axis=0))
+    end = index + offset
+    in_grid = np.all(end < np.asarray(grid.shape)[:, None], axis=0)  # +1 from the last (odd) node leaves the grid
+    end_distance = np.where(in_grid, udf[tuple(np.minimum(end, np.asarray(grid.shape)[:, None] - 1))], 0.0)
+    clear = np.maximum(udf[tuple(index)], end_distance) > length + CLEAR_MARGIN
+    unsure = np.flatnonzero(~clear)
 
-    return np.concatenate([np.zeros(0, bool), *_map(clear, _chunks(index.shape[1]))])
+    def cast(part: slice) -> np.ndarray:
+        chosen = unsure[part]
+        step = offset[:, chosen].T.astype(np.float32)
+        rays = np.concatenate([grid.centres(index[:, chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length[chosen]
+
+    clear[unsure] = np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(unsure)))])
+    return clear
 
 
 class _WindingObjects:
@@ -302,17 +398,27 @@ def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[in
     return top
 
 
-def _below_floor(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> None:
-    """Cells below a floor top become inside with sdf = -max(distance, depth), in place, a layer at a time."""
-    if not np.isfinite(floor_top).any():
-        return
-    layers = int(np.clip(np.ceil((np.nanmax(floor_top) - origin[2]) / cell) + 1, 0, sdf.shape[2]))
-    top = floor_top.astype(np.float64)
-    for k in range(layers):
-        depth = top - (origin[2] + cell * np.float32(k))  # NaN where there is no floor: comparisons are False
-        below = depth > 0
-        layer = sdf[:, :, k]
-        layer[below] = -np.maximum(np.abs(layer[below]), depth[below])
+@dataclass(frozen=True)
+class _BelowFloor:
+    """The fine cells below a floor top: inside, their sdf minus the depth (the distance there is never more,
+    since the floor top right above the cell is a point of the mesh)."""
+
+    top: np.ndarray  # [X, Y] float64, NaN where there is no floor: comparisons with it are False
+    heights: np.ndarray  # [Z] float64, the fine cells' z
+
+    def deep(self, rows: slice) -> np.ndarray:
+        """[rows, Y, Z] bool: the cells of these rows more than FLOOR_SKIN below a floor top."""
+        return self.top[rows, :, None] > self.heights + FLOOR_SKIN
+
+    def apply(self, sdf: np.ndarray) -> None:
+        """sdf = -depth below the floor tops, in place, a layer at a time."""
+        if not np.isfinite(self.top).any():
+            return
+        layers = int(np.searchsorted(self.heights, np.nanmax(self.top)))  # the layers with a cell below a top
+        for k in range(layers):
+            depth = self.top - self.heights[k]
+            below = depth > 0
+            sdf[:, :, k][below] = -depth[below]
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

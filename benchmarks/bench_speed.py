@@ -90,8 +90,9 @@ def median_seconds(run: Callable[[], object], repeats: int) -> float:
 def placement_seconds(tree: Path, repeats: int) -> dict[str, float]:
     """Median seconds of each demo clip's placement with the ``paak`` of ``tree``, in a fresh process."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    out = subprocess.run([sys.executable, "-c", PLACEMENTS, ",".join(CLIPS), str(repeats)], env=env, check=True,
-                         capture_output=True, text=True)
+    # in the tree: ``python -c`` puts the working folder first on sys.path, before PYTHONPATH
+    out = subprocess.run([sys.executable, "-c", PLACEMENTS, ",".join(CLIPS), str(repeats)], env=env, cwd=tree,
+                         check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

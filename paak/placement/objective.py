@@ -59,7 +59,6 @@ class ObjectiveTerms:
     collision_weights: torch.Tensor  # [T] weights of the collision terms: max(weights, COLLISION_FLOOR)
     actor_weights: torch.Tensor  # [T] weights of the body-to-body term: the collision weights, on held poses the floor
     vertex_weights: torch.Tensor  # [M] how many points of the full set each one stands for
-    carrier_weights: torch.Tensor  # [K] the carriers' vertex weights
     clearance: torch.Tensor  # [M] metres a scene surface must stay away (bone capsule radius; 0 for vertices)
     collision_scale: torch.Tensor  # [M] cost per metre of intrusion: W_PEN for vertices, W_BONE for bone points
     spheres: torch.Tensor  # [T, S, 3] clip coordinates: spheres covering the body, for other actors
@@ -123,7 +122,6 @@ class ObjectiveTerms:
             collision_weights=torch.as_tensor(collision_weights, dtype=torch.float32),
             actor_weights=torch.as_tensor(actor_weights, dtype=torch.float32),
             vertex_weights=vertex_weights[v],
-            carrier_weights=vertex_weights[v][carries],
             clearance=self.clearance[v],
             collision_scale=self.collision_scale[v],
             spheres=self.spheres[f][:, ::sphere_stride],
@@ -178,7 +176,6 @@ def make_terms(
         actor_weights=torch.as_tensor(np.concatenate([collision_weights, held + COLLISION_FLOOR]),
                                       dtype=torch.float32),
         vertex_weights=torch.ones(vertices.shape[1]),
-        carrier_weights=torch.ones(len(carriers)),
         clearance=torch.as_tensor(clearance),
         collision_scale=torch.as_tensor(scale),
         spheres=torch.as_tensor(spheres.centres if spheres is not None else np.zeros((frames, 0, 3), np.float32)),
@@ -189,7 +186,8 @@ def make_terms(
 
 
 class SceneField:
-    """The scene's signed-distance and class grids as torch tensors with trilinear and nearest-cell lookups."""
+    """The scene's signed-distance and class grids as torch tensors with trilinear lookups (the scoring pass's
+    nearest-cell lookups are ``energy_on_lattice``'s)."""
 
     def __init__(self, scene: Scene) -> None:
         self.origin = torch.as_tensor(np.asarray(scene.origin), dtype=torch.float32)
@@ -225,7 +223,7 @@ class SceneField:
         values, *derivatives = blend(corner_values(index), fraction, points.requires_grad)
         inside = None
         if beyond is not None:
-            inside = ((u >= 0) & (u <= self.upper)).all(dim=-1)
+            inside = inside_grid(u, self.grid_shape)
             values = torch.where(inside, values, beyond)
         if not points.requires_grad:
             return values
@@ -271,7 +269,7 @@ def frame_losses(sdf: torch.Tensor, class_cost_at_scene: torch.Tensor, terms: Ob
     afford = W_CONTACT * contact * robust_square(carrier_sdf - terms.gap) + W_SEM * contact * class_cost_at_scene
     intrusion = torch.relu(terms.clearance - sdf)
     collision = terms.collision_scale * (intrusion + intrusion.square() / DEEP_INTRUSION)
-    per_frame = ((afford * terms.carrier_weights).sum(dim=-1) * terms.weights
+    per_frame = ((afford * terms.vertex_weights[terms.carriers]).sum(dim=-1) * terms.weights
                  + (collision * terms.vertex_weights).sum(dim=-1) * terms.collision_weights)
     return per_frame.sum(dim=-1)
 

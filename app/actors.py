@@ -7,6 +7,7 @@ Selecting a row selects the actor; every edit goes through the model, which make
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QColor, QIcon, QPixmap
@@ -29,8 +30,10 @@ from PySide6.QtWidgets import (
 from app import words
 from app.model import StudioModel
 from app.panel import describe_energy, describe_progress
-from paak.placement import Progress
 from paak.session import Actor
+
+if TYPE_CHECKING:
+    from paak.placement import Progress
 
 NAME, LOCK, START, PLACED = range(4)
 HEADERS = ("Actor", "Lock", "Start", "Placement")

@@ -12,13 +12,9 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Hashable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-
-# Imported here, in the GUI thread before any window shows, rather than lazily by torch's autograd on the first
-# gradient with given grad outputs (the active method's W_d): that import pulls sympy, about 0.4 s of which
-# 0.15-0.3 s holds the GIL in one piece, which froze the event loop while a worker weighed a clip.
-import torch.fx.experimental.symbolic_shapes  # noqa: F401
 from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QUndoCommand, QUndoStack
 
@@ -35,10 +31,14 @@ from paak.io.scenes import SceneMesh
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, prepare_clip, weigh
-from paak.placement import Candidate, Progress, obstacle
 from paak.scene import Scene, load_scene
 from paak.session import Actor, Config, Session, read_project, write_project
 from paak.transforms import transform_points
+
+# paak.placement imports torch (1-2 s): the window shows and draws the room without it; the first weighing or
+# placement imports it in a worker.
+if TYPE_CHECKING:
+    from paak.placement import Candidate, Progress
 
 DRAG_COMMAND = 1  # QUndoCommand id: consecutive updates of one drag merge into one undo step
 NUDGE_COMMAND = DRAG_COMMAND + 1  # nudges given one gesture number merge into one undo step
@@ -49,7 +49,12 @@ EXCLUDE_MARGIN = 0.1  # metres kept clear around an excluded object
 
 
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
-    """The configured method's weights with the configured lambdas."""
+    """The configured method's weights with the configured lambdas (in a worker)."""
+    if config.method == "active":
+        # Imported here rather than by torch's autograd on the first gradient with given grad outputs (the active
+        # method's W_d): imported from there, it pulls sympy while holding the GIL, 0.1-0.3 s in one piece, which
+        # froze the event loop. Imported from Python, the GUI thread gets its turns.
+        import torch.fx.experimental.symbolic_shapes  # noqa: F401
     return weigh(prepared, config.method, lambda_s=config.lambda_s, lambda_m=config.lambda_m)
 
 
@@ -729,6 +734,8 @@ class StudioModel(QObject):
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
 
         def job(report, cancelled):
+            from paak.placement import obstacle
+
             obstacles = [obstacle(*other) for other in others]
             return self.placer.place(scene, prepared, weights, settings, report, cancelled, obstacles, start_frame)
 
@@ -811,6 +818,8 @@ class StudioModel(QObject):
         floors = self.scene.floor_height_at(np.array([pelvis[:2], pelvis[:2] + [dx, dy]]))
         if np.isfinite(floors).all():
             translation[2] += floors[1] - floors[0]  # onto a step or a raised floor, as the floor goes
+        from paak.placement import Candidate  # imported already: ``before`` is one
+
         after = Candidate(translation, (before.yaw + turn) % (2 * np.pi), float("nan"))
         self._dragging = gesture is not None
         self.undo_stack.push(SetCandidate(self, actor, before, after, gesture))

@@ -3,6 +3,8 @@ candidates, metrics."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from PySide6.QtGui import QColor
 from PySide6.QtWidgets import (
@@ -25,8 +27,10 @@ from app import words
 from app.model import StudioModel
 from paak.keyframes.weights import METHODS
 from paak.metrics import doubts
-from paak.placement import Candidate, Progress
 from paak.session import Actor
+
+if TYPE_CHECKING:
+    from paak.placement import Candidate, Progress
 
 METRIC_LABELS = {"non_collision": "Non-collision", "contact": "Contact", "semantic_match": "Semantic match",
                  "foot_floor": "Foot-floor", "pass_through": "Pass-through"}

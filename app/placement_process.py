@@ -22,15 +22,20 @@ import pickle
 import threading
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.pipes import SPAWN, messages, send_large, start_child, stop_child
-from paak.keyframes.weights import KeyframeWeights
-from paak.metrics import Metrics, evaluate
-from paak.pipeline import PlacementOutcome, PreparedClip, run_placement
-from paak.placement import Cancelled, Obstacle, Progress, SearchSettings
-from paak.scene import Scene
+
+# The search's modules (torch among them) are imported where they are used: the child imports them when it
+# starts, the GUI process not with its window (it draws the room first).
+if TYPE_CHECKING:
+    from paak.keyframes.weights import KeyframeWeights
+    from paak.metrics import Metrics
+    from paak.pipeline import PlacementOutcome, PreparedClip
+    from paak.placement import Obstacle, Progress, SearchSettings
+    from paak.scene import Scene
 
 POLL_S = 0.05  # how often the driving thread looks for messages and for a cancel request
 
@@ -38,6 +43,10 @@ POLL_S = 0.05  # how often the driving thread looks for messages and for a cance
 def serve(connection: Connection, cancel: threading.Event) -> None:
     """The placement process's loop (its entry point)."""
     import torch
+
+    from paak.metrics import evaluate
+    from paak.pipeline import run_placement
+    from paak.placement import Cancelled
 
     # One core stays with the GUI and the render process: torch's threads wait for each other at every
     # parallel step, so one of them losing its core to the view's redraws stalls all of them.
@@ -156,6 +165,8 @@ class PlacementProcess:
     ) -> PlacementOutcome:
         """``paak.pipeline.run_placement`` in the child, clear of ``obstacles`` (other actors): progress through
         ``report``, ``cancelled`` polled."""
+        from paak.placement import Cancelled
+
         with self._lock:
             connection = self._send_inputs(scene, prepared)
             try:

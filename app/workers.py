@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import enum
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any
 
 from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
-
-from paak.placement import Cancelled
 
 # A job receives report(payload) and cancelled() -> bool, and returns its result.
 Job = Callable[[Callable[[Any], None], Callable[[], bool]], Any]
@@ -62,16 +61,24 @@ class _Runnable(QRunnable):
         task = self.task
         try:
             result = self.job(task.progressed.emit, task.is_cancelled)
-        except Cancelled:
-            task.cancelled.emit()
         except Exception as error:
-            task.failed.emit(error)
+            if _is_cancelled(error):
+                task.cancelled.emit()
+            else:
+                task.failed.emit(error)
         else:
             if task.is_cancelled():
                 task.cancelled.emit()
             else:
                 task.succeeded.emit(result)
         task.ended.emit()
+
+
+def _is_cancelled(error: Exception) -> bool:
+    """Whether ``error`` is a search's ``paak.placement.Cancelled``. Only a job that imported paak.placement can
+    have raised it, so this does not import it (and torch with it) for the others."""
+    search = sys.modules.get("paak.placement.search")
+    return search is not None and isinstance(error, search.Cancelled)
 
 
 class TaskRunner(QObject):

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,10 +17,14 @@ from paak.io.clips import Clip, load_clip
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
 from paak.metrics import Metrics, evaluate
-from paak.placement import DEFAULT_SETTINGS, Obstacle, Progress, SearchResult, SearchSettings, place
 from paak.resources import resource
 from paak.scene import Scene
 from paak.transforms import transform_points
+
+# paak.placement imports torch (1-2 s): ``run_placement`` imports it, so that preparing and weighing a clip
+# geometrically, and the application's first frame, do without it.
+if TYPE_CHECKING:
+    from paak.placement import Obstacle, Progress, SearchResult, SearchSettings
 
 RESOURCES = resource()
 DEMO_SCENE = RESOURCES / "demo" / "living_room.glb"
@@ -80,16 +85,18 @@ def run_placement(
     scene: Scene,
     prepared: PreparedClip,
     weights: KeyframeWeights,
-    settings: SearchSettings = DEFAULT_SETTINGS,
+    settings: SearchSettings | None = None,
     progress: Callable[[Progress], None] | None = None,
     cancel: Callable[[], bool] | None = None,
     obstacles: Sequence[Obstacle] = (),
     start_frame: int = 0,
 ) -> PlacementOutcome:
-    """Search the placement (clear of ``obstacles``, the actors placed before, with the clip starting at scene
-    frame ``start_frame``) and measure it."""
-    result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel,
-                   obstacles, start_frame)
+    """Search the placement (``settings`` default: ``paak.placement.DEFAULT_SETTINGS``; clear of ``obstacles``,
+    the actors placed before, with the clip starting at scene frame ``start_frame``) and measure it."""
+    from paak.placement import DEFAULT_SETTINGS, place
+
+    result = place(scene, prepared.body, prepared.interactions, weights.used,
+                   DEFAULT_SETTINGS if settings is None else settings, progress, cancel, obstacles, start_frame)
     metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
 

@@ -16,6 +16,7 @@ import colorsys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,11 +27,14 @@ from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS, KeyframeWeights
 from paak.metrics import Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement, weigh
-from paak.placement import Candidate, Obstacle, Progress, SearchSettings, obstacle
-from paak.placement.obstacles import body_spheres, inter_actor_metrics
 from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
 from paak.transforms import transform_points
+
+# paak.placement imports torch (1-2 s): the functions that need it import it, so that the application can import
+# this module and draw a room before anything needs torch.
+if TYPE_CHECKING:
+    from paak.placement import Candidate, Obstacle, Progress, SearchSettings
 
 FORMAT = "paak-studio-project"
 VERSION = 2
@@ -51,6 +55,8 @@ class Config:
 
     def search_settings(self) -> SearchSettings:
         """The placement search settings."""
+        from paak.placement import SearchSettings
+
         return SearchSettings(grid_step=self.grid_step, seeds=self.seeds, iterations=self.iterations,
                               seed=self.seed)
 
@@ -123,6 +129,8 @@ class Actor:
         """The placed actor as a moving obstacle for others."""
         if not self.placed:
             raise ValueError(f"actor {self.name!r} is not placed")
+        from paak.placement import obstacle
+
         return obstacle(self.ready.body, self.transform, self.start_frame)
 
     def clear_placement(self) -> None:
@@ -246,6 +254,8 @@ class Session:
     def inter_actor(self) -> dict[str, float]:
         """``closest_m``, ``penetration_m`` and ``touching_frames`` between the placed actors over the timeline
         (``paak.placement.obstacles.inter_actor_metrics``)."""
+        from paak.placement.obstacles import body_spheres, inter_actor_metrics
+
         placed = [a for a in self.actors if a.placed and a.prepared is not None]
         spheres = []
         for actor in placed:
@@ -363,6 +373,8 @@ def _version1_actor(data: dict) -> dict:
 
 
 def _actor_from(record: dict, folder: Path, index: int) -> Actor:
+    from paak.placement import Candidate
+
     defaults = Config()
     names = {f.name for f in fields(Config)}
     config = Config(**{k: type(getattr(defaults, k))(v) for k, v in (record.get("settings") or {}).items()

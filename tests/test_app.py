@@ -1191,6 +1191,20 @@ def test_version_option():
     assert done.returncode == 0 and done.stdout.strip() == f"paak-studio {__version__}"
 
 
+def _modules_after(code: str) -> set[str]:
+    """The modules a fresh interpreter has imported after running ``code`` (in this tree)."""
+    done = subprocess.run([sys.executable, "-c", f"{code}\nimport sys\nprint(' '.join(sys.modules))"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120, check=True)
+    return set(done.stdout.split())
+
+
+def test_the_window_imports_without_torch():
+    """What the GUI process imports before it draws the room (the command line, the window, the scene) leaves
+    torch out (1-2 s, imported by the first weighing or placement, in a worker)."""
+    modules = _modules_after("import app.main, app.window, paak.scene")
+    assert "app.window" in modules and not any(name == "torch" or name.startswith("torch.") for name in modules)
+
+
 def test_remembered_settings_are_not_unsaved_changes(qapp, tmp_path):
     settings = QSettings(str(tmp_path / "studio.ini"), QSettings.Format.IniFormat)
     settings.setValue("config/method", "geometric")

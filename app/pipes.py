@@ -8,8 +8,10 @@ import multiprocessing
 import multiprocessing.process
 import os
 import pickle
+import sys
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
+from types import ModuleType
 
 VERBOSE_ENV = "PAAK_VERBOSE"  # set: the child processes' own output reaches the terminal
 SPAWN = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the GUI's threads and Qt state
@@ -34,6 +36,20 @@ def _run_quietly(target: Callable[..., None], *args: object) -> None:
             for fd in (1, 2):
                 os.dup2(devnull.fileno(), fd)
     target(*args)
+
+
+def import_open3d() -> None:
+    """Import Open3D (its renderer included) without its machine-learning package, which no child uses and which
+    Open3D's ``__init__`` imports eagerly (scikit-learn, SciPy's statistics, pandas: 1.5-2 s of a 3 s import, on
+    the cores the GUI's first frame needs). A placeholder stands in while Open3D is imported and is removed
+    afterwards, so that an ``import open3d.ml`` later imports the real one (as ``paak.grids`` does)."""
+    if "open3d" in sys.modules:
+        return
+    sys.modules["open3d.ml"] = ModuleType("open3d.ml")
+    try:
+        import open3d  # noqa: F401
+    finally:
+        del sys.modules["open3d.ml"]
 
 
 def stop_child(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.pipes import SPAWN, messages, send_large, start_child, stop_child
+from app.pipes import SPAWN, import_open3d, messages, send_large, start_child, stop_child
 
 # The search's modules (torch among them) are imported where they are used: the child imports them when it
 # starts, the GUI process not with its window (it draws the room first).
@@ -51,7 +51,7 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     # One core stays with the GUI and the render process: torch's threads wait for each other at every
     # parallel step, so one of them losing its core to the view's redraws stalls all of them.
     torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
-    import open3d  # noqa: F401 (the metrics' pass-through test needs it: imported now, not after the first Run)
+    import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
 
     scene, clips = None, {}
     for message in messages(connection):

@@ -25,7 +25,7 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from app.geometry import Frame, cut_away
-from app.pipes import messages, start_child
+from app.pipes import import_open3d, messages, start_child
 from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
@@ -193,7 +193,7 @@ def serve(connection: Connection) -> None:
     """The render process's loop (its entry point)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         os.environ.setdefault("EGL_PLATFORM", "surfaceless")  # before Open3D is imported
-    from open3d.visualization import rendering  # noqa: F401 (about 1.5 s: now, while the GUI starts, not at a frame)
+    import_open3d()  # about 1 s: now, while the GUI starts, not at the first frame
     # One renderer per kind of frame (full, preview), each made at its first request; one full size per process:
     # the render thread starts another process for a new size.
     contents: dict[bool, _Content] = {}

@@ -1205,6 +1205,13 @@ def test_the_window_imports_without_torch():
     assert "app.window" in modules and not any(name == "torch" or name.startswith("torch.") for name in modules)
 
 
+def test_child_processes_import_open3d_without_its_machine_learning_package():
+    modules = _modules_after("from app.pipes import import_open3d\nimport_open3d()\n"
+                             "from open3d.visualization import rendering")
+    assert "open3d.visualization.rendering" in modules
+    assert "open3d.ml" not in modules and "sklearn" not in modules  # nor the placeholder left behind
+
+
 def test_remembered_settings_are_not_unsaved_changes(qapp, tmp_path):
     settings = QSettings(str(tmp_path / "studio.ini"), QSettings.Format.IniFormat)
     settings.setValue("config/method", "geometric")

@@ -165,6 +165,7 @@ class ViewWidget(QWidget):
         self.setMinimumSize(160, 120)
         self._resize = QTimer(self, singleShot=True, interval=150, timeout=self.request)
         self._moving = QTimer(self, singleShot=True, interval=REST_MS, timeout=self.request)  # running: previews
+        self._send = QTimer(self, singleShot=True, interval=0, timeout=self._send_state)  # see ``request``
         self.playing = False  # the timeline plays: previews
         self.render_thread = RenderThread()
         self.render_thread.rendered.connect(self._on_rendered)
@@ -289,11 +290,18 @@ class ViewWidget(QWidget):
         return self._moving.isActive() or self.playing or self.model.placing
 
     def request(self) -> int:
-        """Ask for a new frame of the current state (once the widget is shown); returns its serial."""
+        """Ask for a new frame of the current state (once the widget is shown); returns its serial.
+
+        The state is taken when the event loop next turns, so that the signals of one change make one frame of
+        its end: a new scene's frame has the camera fitted to it, where the render thread could otherwise start
+        on the first request of the burst (the old camera) and draw the room twice."""
         self._serial += 1
+        self._send.start()
+        return self._serial
+
+    def _send_state(self) -> None:
         if self.isVisible():
             self.render_thread.request(self.state(preview=self.previewing))
-        return self._serial
 
     def set_playing(self, playing: bool) -> None:
         """The timeline started (frames are previews) or stopped (a full frame)."""

@@ -6,13 +6,15 @@ property: each reader says why trimesh does not do that job. Label rules: ``paak
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import pygltflib
 
 from paak.classes import CLASS_NAMES, MISC
 from paak.errors import InputError
@@ -181,7 +183,7 @@ def _assemble(parts: list[_Part], names: list[str], classes: list[int], material
 
 # ---------------------------------------------------------------- glTF / GLB
 #
-# Read with pygltflib and the small accessor decoder below, not with trimesh.load(path, force="scene"),
+# Read with json and the small accessor decoder below, not with trimesh.load(path, force="scene"),
 # because a SceneMesh needs what trimesh's scene drops: it rounds baseColorFactor to 8 bits (0.8962 ->
 # 229/255 = 0.8980), its frames have no public link back to glTF nodes, meshes and material indices
 # (de-duplicated node and mesh names, random "<node>_<uuid>" frames for multi-primitive meshes, unused
@@ -189,39 +191,81 @@ def _assemble(parts: list[_Part], names: list[str], classes: list[int], material
 # would change), and it zero-fills sparse accessors and checks no triangle index.
 
 
-def _parse_gltf(path: Path, data: bytes) -> pygltflib.GLTF2:
-    """Parse glTF JSON or GLB bytes; InputError when they are not a glTF file."""
+class _Gltf:
+    """A glTF JSON object with its properties as attributes (an absent one reads None), objects within it
+    alike; ``extensions`` and ``extras`` stay dicts. pygltflib's classes read the same but are built through
+    dataclasses_json: 0.8 s of Python holding the GIL for the demo room's 500 objects (the whole read now 20 ms).
+    The file's meshes read the same, array for array (so do the grids' cache keys)."""
+
+    def __init__(self, properties: dict[str, Any], blob: bytes | None = None) -> None:
+        self.__dict__.update({key: value if key in ("extensions", "extras") else _gltf_value(value)
+                              for key, value in properties.items()})
+        self.blob = blob  # a GLB's binary chunk (the file's: only the top object has one)
+
+    def __getattr__(self, name: str) -> Any:  # called only for properties the object does not have: None
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return None
+
+
+def _gltf_value(value: Any) -> Any:
+    if isinstance(value, dict):
+        return _Gltf(value)
+    return [_gltf_value(item) for item in value] if isinstance(value, list) else value
+
+
+_GLB_JSON, _GLB_BIN = 0x4E4F534A, 0x004E4942  # the chunk types "JSON" and "BIN\0"
+
+
+def _parse_gltf(path: Path, data: bytes) -> _Gltf:
+    """Parse glTF JSON or GLB bytes (header, a JSON chunk, a binary one); InputError when they are not a glTF
+    file."""
     if path.suffix.lower() == ".glb" and data[:4] != b"glTF":
         raise InputError(path, "not a GLB file (missing 'glTF' header)")
     try:
+        text, blob = data, None
         if data[:4] == b"glTF":
-            gltf = pygltflib.GLTF2.load_from_bytes(data)
-        else:
-            gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
-    except Exception as error:  # pygltflib raises anything from struct.error to KeyError on bad bytes
+            text = b""
+            length, index = struct.unpack_from("<I", data, 8)[0], 12
+            while index < min(length, len(data)):
+                size, kind = struct.unpack_from("<II", data, index)
+                chunk = data[index + 8:index + 8 + size]
+                if len(chunk) < size:
+                    raise ValueError(f"chunk at byte {index} ends past the end of the file")
+                if kind == _GLB_JSON and not text:
+                    text = chunk
+                elif kind == _GLB_BIN and blob is None:
+                    blob = chunk
+                index += 8 + size
+        properties = json.loads(text.decode("utf-8"))
+        if not isinstance(properties, dict):
+            raise ValueError("the JSON is not an object")
+    except (struct.error, UnicodeDecodeError, ValueError) as error:
         raise InputError(path, f"corrupt glTF file ({type(error).__name__}: {error})") from None
-    if gltf is None:
-        raise InputError(path, "corrupt glTF file")
-    return gltf
+    for name in ("accessors", "bufferViews", "buffers", "materials", "meshes", "nodes", "scenes"):
+        properties.setdefault(name, [])  # absent lists are empty ones, as pygltflib read them
+    return _Gltf(properties, blob)
 
 
-def _buffer_bytes(path: Path, gltf: pygltflib.GLTF2, index: int) -> bytes:
+def _buffer_bytes(path: Path, gltf: _Gltf, index: int) -> bytes:
     """The bytes of one glTF buffer: GLB blob, data URI or file next to the scene."""
     buffer = gltf.buffers[index]
     if buffer.uri is None:
-        blob = gltf.binary_blob()
-        if blob is None:
+        if gltf.blob is None:
             raise InputError(path, "corrupt GLB file (missing binary chunk)")
-        return blob
+        return gltf.blob
     if buffer.uri.startswith("data:"):
-        return gltf.decode_data_uri(buffer.uri)
+        try:
+            return base64.b64decode(buffer.uri.split(",", 1)[1])
+        except (IndexError, ValueError) as error:
+            raise InputError(path, f"buffer {index}: corrupt data URI ({error})") from None
     file = path.parent / buffer.uri
     if not file.is_file():
         raise InputError(path, f"buffer file {buffer.uri!r} not found")
     return file.read_bytes()
 
 
-def _accessor(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], index: int) -> np.ndarray:
+def _accessor(path: Path, gltf: _Gltf, buffers: dict[int, bytes], index: int) -> np.ndarray:
     """Decode one accessor into a [count, components] float or int array."""
     try:
         acc = gltf.accessors[index]
@@ -249,7 +293,7 @@ def _accessor(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], inde
     return values
 
 
-def _local_matrix(path: Path, node: pygltflib.Node) -> np.ndarray:
+def _local_matrix(path: Path, node: _Gltf) -> np.ndarray:
     """A node's local 4x4 transform from its matrix or its TRS (rotation: an x, y, z, w unit quaternion)."""
     if node.matrix is not None and len(node.matrix) == 16:
         return np.asarray(node.matrix, np.float64).reshape(4, 4).T  # glTF matrices are column major
@@ -269,7 +313,7 @@ def _local_matrix(path: Path, node: pygltflib.Node) -> np.ndarray:
     return m
 
 
-def _materials(gltf: pygltflib.GLTF2) -> list[Material]:
+def _materials(gltf: _Gltf) -> list[Material]:
     """Every glTF material's name and base colour factor, plus a default white one at the end."""
     result = []
     for i, mat in enumerate(gltf.materials or []):
@@ -282,8 +326,16 @@ def _materials(gltf: pygltflib.GLTF2) -> list[Material]:
 
 
 def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
-    """Traverse the glTF node graph; an object is the highest node whose name a label rule matches."""
+    """A glTF or GLB file's mesh (``_gltf_mesh``)."""
     gltf = _parse_gltf(path, data)
+    try:
+        return _gltf_mesh(path, gltf, rules)
+    except (AttributeError, IndexError, KeyError, TypeError) as error:  # a property of the wrong type or shape
+        raise InputError(path, f"corrupt glTF file ({type(error).__name__}: {error})") from None
+
+
+def _gltf_mesh(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
+    """Traverse the glTF node graph; an object is the highest node whose name a label rule matches."""
     materials = _materials(gltf)
     nodes = gltf.nodes or []
     if gltf.scenes:
@@ -334,19 +386,19 @@ def _unlabelled_warning(path: Path, names: list[str]) -> list[str]:
     return [f"{path.name}: {len(names)} object(s) match no label rule and are 'misc': {shown}"]
 
 
-def _mesh_parts(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], mesh: pygltflib.Mesh,
+def _mesh_parts(path: Path, gltf: _Gltf, buffers: dict[int, bytes], mesh: _Gltf,
                 world: np.ndarray, owner: int, default_material: int) -> list[_Part]:
     """World-frame triangles of every triangle primitive of a mesh."""
     parts = []
     linear = GLTF_TO_WORLD @ world[:3, :3]
     offset = GLTF_TO_WORLD @ world[:3, 3]
     flip = np.linalg.det(world[:3, :3]) < 0
-    for prim in mesh.primitives:
+    for prim in mesh.primitives or []:
         if (prim.mode if prim.mode is not None else _TRIANGLES) != _TRIANGLES:
             continue
         if prim.extensions and "KHR_draco_mesh_compression" in prim.extensions:
             raise InputError(path, "Draco-compressed meshes are not supported; export without compression")
-        if prim.attributes.POSITION is None:
+        if prim.attributes is None or prim.attributes.POSITION is None:
             continue
         positions = _accessor(path, gltf, buffers, prim.attributes.POSITION).astype(np.float64)
         if prim.indices is not None:

@@ -26,7 +26,6 @@ from paak.body import BodySequence
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.interaction import Interactions
-from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
 from paak.io.scenes import SceneMesh
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
@@ -1038,11 +1037,14 @@ class StudioModel(QObject):
             self.error.emit("Cannot export", "open a scene and a clip first")
             return None
         path, mesh = str(path), self.scene.mesh
-        bodies = [PlacedBody(a.name, a.prepared.body, self.session.shown_transform(a), (*a.colour, 1.0), a.start_frame)
+        placed = [(a.name, a.prepared.body, self.session.shown_transform(a), (*a.colour, 1.0), a.start_frame)
                   for a in actors]
 
         def job(report, cancelled):
-            export_glb(path, scene_export_meshes(mesh), bodies, one_animation="populated")
+            from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes  # SciPy, pygltflib
+
+            export_glb(path, scene_export_meshes(mesh), [PlacedBody(*body) for body in placed],
+                       one_animation="populated")
             return path
 
         return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")

@@ -6,10 +6,9 @@ import os
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import version
+from typing import TYPE_CHECKING
 
 import numpy as np
-from mannequin import Mannequin
-from mannequin import _io as mannequin_io
 
 from paak.body import smplx
 from paak.body.parts import label_parts
@@ -17,6 +16,11 @@ from paak.body.sampling import farthest_point_sample
 from paak.body.skinning import skin, weight_matrix
 from paak.io.clips import Clip
 from paak.joints import NUM_BODY_JOINTS
+
+# mannequin-x and SciPy (0.4-0.6 s to import) are imported when a body is first posed: the application imports
+# this module (BodySequence) with its window and poses clips later, in a worker.
+if TYPE_CHECKING:
+    from mannequin import Mannequin
 
 MANNEQUIN_VERSION = version("mannequin-x")
 SKIN_INFLUENCES = 4
@@ -79,6 +83,8 @@ def mannequin_skin(model: Mannequin) -> MannequinSkin:
     """The one place that reads mannequin-x internals (it has no public API for its skin); a test checks that
     skinning with them reproduces the library's own ``Mannequin.vertices``, so a release that changes them
     fails loudly there rather than posing bodies wrongly."""
+    from mannequin import _io as mannequin_io
+
     try:
         identity = model._identity
         return MannequinSkin(
@@ -97,6 +103,8 @@ class MannequinBody:
     """The mannequin-x wooden body for one SMPL-X shape, posed from AMASS parameters in batches."""
 
     def __init__(self, betas: np.ndarray | None = None) -> None:
+        from mannequin import Mannequin
+
         shape = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32)[:10]
         self.model = Mannequin("wooden", shape=shape, flat_hand_mean=True)
         skin = mannequin_skin(self.model)

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.sparse as sparse
+
+if TYPE_CHECKING:
+    import scipy.sparse as sparse
 
 
 def weight_matrix(skin_joints: np.ndarray, skin_weights: np.ndarray, num_joints: int) -> sparse.csr_matrix:
     """Sparse [N, J] matrix of skinning weights from per-vertex joint indices and weights [N, K]."""
+    import scipy.sparse as sparse  # imported when a body is made, not with paak.body (see ``paak.body.model``)
+
     rows = np.repeat(np.arange(len(skin_joints)), skin_joints.shape[1])
     return sparse.csr_matrix(
         (skin_weights.ravel().astype(np.float32), (rows, skin_joints.ravel())),

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from paak.errors import InputError
 
@@ -78,6 +77,8 @@ def forward(
     model: SmplxModel, poses: np.ndarray, trans: np.ndarray, betas: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Posed vertices [T, N, 3], world joint transforms [T, 55, 4, 4] and shaped rest vertices [N, 3]."""
+    from scipy.spatial.transform import Rotation  # 0.2-0.4 s to import: when a clip is posed, not with paak.body
+
     frames = len(poses)
     rest_vertices, rest_joints = shaped(model, betas)
     rotations = Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(frames, NUM_JOINTS, 3, 3)

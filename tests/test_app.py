@@ -1205,11 +1205,12 @@ def test_the_window_imports_without_torch():
     assert "app.window" in modules and not any(name == "torch" or name.startswith("torch.") for name in modules)
 
 
-def test_child_processes_import_open3d_without_its_machine_learning_package():
+def test_child_processes_import_open3d_without_what_they_do_not_use():
     modules = _modules_after("from app.pipes import import_open3d\nimport_open3d()\n"
                              "from open3d.visualization import rendering")
     assert "open3d.visualization.rendering" in modules
-    assert "open3d.ml" not in modules and "sklearn" not in modules  # nor the placeholder left behind
+    assert not {"sklearn", "dash", "plotly"} & modules
+    assert not {"open3d.ml", "open3d.visualization.draw_plotly"} & modules  # nor the placeholders left behind
 
 
 def test_remembered_settings_are_not_unsaved_changes(qapp, tmp_path):

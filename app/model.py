@@ -9,7 +9,10 @@ The weights, settings, candidates and metrics the panels show are the selected a
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import importlib.util
+import os
 from collections.abc import Callable, Hashable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -45,6 +48,21 @@ INTER_ACTOR_DELAY_MS = 200  # a burst of edits (start-frame spin box steps) is m
 DRAG_MEASURE_MS = 150  # a dragged body's metrics are measured this long after it last moved
 STRUCTURE = {"wall", "floor", "ceiling", "void"}  # not furniture: never picked
 EXCLUDE_MARGIN = 0.1  # metres kept clear around an excluded object
+
+
+def load_torch_libraries() -> None:
+    """Load torch's two big shared libraries (450 MB) now, before the event loop runs: loading them holds the GIL
+    (0.2 s, more on a busy machine), which froze the window for that long when a worker first imported torch to
+    weigh a clip; the rest of that import then lets the GUI thread run (its longest pause 70 ms, measured). Only
+    an optimisation: a torch with other libraries is imported all the same."""
+    spec = importlib.util.find_spec("torch")  # not imported: torch's __init__ is the slow part
+    if spec is None or spec.origin is None:
+        return
+    folder = os.path.join(os.path.dirname(spec.origin), "lib")
+    for name in ("libtorch_cpu.so", "libtorch_python.so"):
+        path = os.path.join(folder, name)
+        if os.path.exists(path):
+            ctypes.CDLL(path)  # local, as the import loads them: it finds them loaded
 
 
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
@@ -200,6 +218,7 @@ class StudioModel(QObject):
 
     def __init__(self, runner: TaskRunner | None = None) -> None:
         super().__init__()
+        load_torch_libraries()  # before the event loop runs: the workers' torch import then keeps it running
         self.runner = runner if runner is not None else TaskRunner()
         # Started by ``start_placer`` once the room is drawn (its imports would take a core from the first frame),
         # or by the first Run or measurement before that.

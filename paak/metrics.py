@@ -16,6 +16,7 @@ from paak.transforms import transform_points
 CONTACT_DISTANCE = 0.02
 SEMANTIC_DISTANCE = 0.05
 FOOT_FLOOR_DISTANCE = 0.03
+SDF_POINTS = 262_144  # points placed and looked up at a time: bounded temporaries (8 corner indices each)
 
 
 @dataclass(frozen=True)
@@ -57,11 +58,37 @@ def doubts(metrics: Metrics) -> list[str]:
     return found
 
 
+def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points [T, N, 3] placed by ``transform`` (clip -> world) as float32 and their sdf [T, N] (as
+    ``Scene.sdf_at``: trilinear, growing outside the grid), in torch on its threads: a full-resolution clip is
+    millions of lookups, three times faster there than in numpy on one core."""
+    import torch  # here, not at the top: the application's window reads Metrics and doubts without torch
+
+    from paak.threads import threads_on_free_cores
+    from paak.trilinear import interpolate
+
+    rotation = torch.as_tensor(transform[:3, :3].T, dtype=torch.float32)
+    shift = torch.as_tensor(transform[:3, 3], dtype=torch.float32)
+    lo, hi = (torch.as_tensor(bound, dtype=torch.float32) for bound in scene.bounds)
+    origin = torch.as_tensor(scene.origin, dtype=torch.float32)
+    grid = torch.from_numpy(scene.sdf.reshape(-1))
+    placed = torch.empty(vertices.shape, dtype=torch.float32)
+    sdf = torch.empty(vertices.shape[:2], dtype=torch.float32)
+    per_piece = max(1, SDF_POINTS // max(vertices.shape[1], 1))
+    with torch.no_grad(), threads_on_free_cores():
+        for start in range(0, len(vertices), per_piece):
+            piece = slice(start, start + per_piece)
+            points = torch.as_tensor(vertices[piece], dtype=torch.float32) @ rotation + shift
+            within = torch.minimum(torch.maximum(points, lo), hi)
+            sdf[piece] = (interpolate(grid, (within - origin) / scene.cell, scene.shape)
+                          + torch.linalg.vector_norm(points - within, dim=-1))
+            placed[piece] = points
+    return placed.numpy(), sdf.numpy()
+
+
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
     """All metrics for the body placed by ``transform`` (clip -> world)."""
-    placed = transform_points(body.vertices, transform).astype(np.float32)  # [T, N, 3]
-    frames, count = placed.shape[:2]
-    sdf = scene.sdf_at(placed.reshape(-1, 3)).reshape(frames, count)
+    placed, sdf = placed_sdf(scene, body.vertices, transform)  # [T, N, 3], [T, N]
     non_collision = float((sdf >= 0).mean(axis=1).mean())
     contact = float((sdf <= CONTACT_DISTANCE).any(axis=1).mean())
 

@@ -19,6 +19,7 @@ from paak.metrics import Metrics, evaluate
 from paak.placement import DEFAULT_SETTINGS, Obstacle, Progress, SearchResult, SearchSettings, place
 from paak.resources import resource
 from paak.scene import Scene
+from paak.threads import threads_on_free_cores
 from paak.transforms import transform_points
 
 RESOURCES = resource()
@@ -88,9 +89,10 @@ def run_placement(
 ) -> PlacementOutcome:
     """Search the placement (clear of ``obstacles``, the actors placed before, with the clip starting at scene
     frame ``start_frame``) and measure it."""
-    result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel,
-                   obstacles, start_frame)
-    metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
+    with threads_on_free_cores():  # sampled once for the search and its metrics
+        result = place(scene, prepared.body, prepared.interactions, weights.used, settings, progress, cancel,
+                       obstacles, start_frame)
+        metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
 
 

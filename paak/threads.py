@@ -13,7 +13,8 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Iterator
-from contextlib import AbstractContextManager, contextmanager
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import torch
@@ -61,6 +62,22 @@ def torch_threads(count: int) -> Iterator[int]:
         torch.set_num_threads(previous)
 
 
-def threads_on_free_cores() -> AbstractContextManager[int]:
-    """Run the block with torch on the free cores (at most the threads torch had), and give the count back."""
-    return torch_threads(min(torch.get_num_threads(), free_cores()))
+_chosen: ContextVar[int | None] = ContextVar("paak_threads_chosen", default=None)  # inside threads_on_free_cores
+
+
+@contextmanager
+def threads_on_free_cores() -> Iterator[int]:
+    """Run the block with torch on the free cores (at most the threads torch had), and give the count back.
+
+    Inside another such block it keeps the count chosen there without sampling again (a placement's search and
+    its metrics are one piece of work, and a sample costs ``SAMPLE_S``)."""
+    outer = _chosen.get()
+    if outer is not None:
+        yield outer
+        return
+    with torch_threads(min(torch.get_num_threads(), free_cores())) as count:
+        token = _chosen.set(count)
+        try:
+            yield count
+        finally:
+            _chosen.reset(token)

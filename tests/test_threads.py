@@ -50,3 +50,15 @@ def test_threads_on_free_cores_never_exceeds_torch_and_restores_it(monkeypatch) 
     with threads.threads_on_free_cores() as count:
         assert count == 1 == torch.get_num_threads()
     assert torch.get_num_threads() == previous
+
+
+def test_a_block_inside_another_keeps_its_count_without_sampling_again(monkeypatch) -> None:
+    samples = iter([1])
+    monkeypatch.setattr(threads, "free_cores", lambda: next(samples))  # a second sample would raise StopIteration
+    with threads.threads_on_free_cores() as outer:
+        with threads.threads_on_free_cores() as inner:
+            assert inner == outer == 1 == torch.get_num_threads()
+        assert torch.get_num_threads() == 1
+    monkeypatch.setattr(threads, "free_cores", lambda: 1)
+    with threads.threads_on_free_cores() as again:  # outside every block: a new sample
+        assert again == 1

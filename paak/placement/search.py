@@ -1,8 +1,9 @@
 """The keyframe-weighted placement search of paper sec. 3.4 / 4.2 and design 4.4.
 
-A grid of candidate positions over the scene's floor times 12 yaws, each scored in one vectorised
-pass on a weight-preserving subset of frames and vertices; the 10 best distinct candidates are refined
-by gradient descent on (x, y, z, theta) with the full objective; the lowest energy wins.
+A grid of candidate positions over the scene's floor times 12 yaws, and candidates anchored on furniture,
+screened roughly, the best quarter scored in vectorised passes on weight-preserving subsets of frames and
+vertices; the 10 best distinct candidates are refined by gradient descent on (x, y, z, theta) with the full
+objective; the lowest energy wins.
 """
 
 from __future__ import annotations
@@ -55,6 +56,14 @@ class SearchSettings:
     # they are (still candidates). The winner ranked at most 5th at iteration 20 and 3rd at 40 on the validation
     # cases, and the refinement costs in proportion to the seeds it moves.
     narrowing: tuple[tuple[int, int], ...] = ((20, 5), (40, 3))
+    # A rough first look at every grid and object-anchored candidate on fewer frames and points; only the best
+    # ``screened_share`` of each kind is scored by the coarse pass (its cost is per point, so most of the search's).
+    screen_frames: int = 4
+    screen_vertices: int = 48
+    screen_contacts: int = 48
+    screen_bone_stride: int = 4
+    screen_sphere_stride: int = 4
+    screened_share: float = 0.25
     coarse_frames: int = 8
     coarse_vertices: int = 96  # free (non-contact) vertices kept in the coarse pass
     coarse_contacts: int = 96  # contact vertices kept in the coarse pass
@@ -146,6 +155,15 @@ def with_obstacle_field(terms: ObjectiveTerms) -> ObjectiveTerms:
         return terms
     field = obstacle_field(terms.obstacles.numpy(), terms.obstacle_radii.numpy())
     return dataclasses.replace(terms, obstacle_field=FieldLookup.of(field))
+
+
+def subset_terms(terms: ObjectiveTerms, frames: int, vertices: int, contacts: int, bone_stride: int,
+                 sphere_stride: int) -> ObjectiveTerms:
+    """The terms on ``frames`` frames (``frame_subset``) and a subset of points (``ObjectiveTerms.select``), with
+    other actors as a distance field."""
+    chosen, afford, collide, actor = frame_subset(terms, frames)
+    return with_obstacle_field(terms.select(chosen, afford, collide, actor, vertices, contacts, bone_stride,
+                                            sphere_stride))
 
 
 def systematic_frames(weights: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -279,10 +297,10 @@ def search(
     heights = floor_under_furniture(scene.floor_height, scene.cell)
     positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
-    frames, afford, collide, actor = frame_subset(terms, settings.coarse_frames)
-    coarse = terms.select(frames, afford, collide, actor, settings.coarse_vertices, settings.coarse_contacts,
+    screen = subset_terms(terms, settings.screen_frames, settings.screen_vertices, settings.screen_contacts,
+                          settings.screen_bone_stride, settings.screen_sphere_stride)
+    coarse = subset_terms(terms, settings.coarse_frames, settings.coarse_vertices, settings.coarse_contacts,
                           settings.coarse_bone_stride, settings.coarse_sphere_stride)
-    coarse = with_obstacle_field(coarse)
     grid_yaws = np.tile(yaws, len(positions))
     grid_positions = np.repeat(positions, len(yaws), axis=0)
     grid_translations = np.concatenate([grid_positions[:, :2] - _rotate_xy(anchor, grid_yaws),
@@ -310,9 +328,17 @@ def search(
     offsets = np.stack(np.meshgrid([-step, 0, step], [-step, 0, step], [-turn, 0, turn], indexing="ij"),
                        axis=-1).reshape(-1, 3)
     most_local = (settings.local_leaders + settings.anchored_leaders) * len(offsets)  # the local pass, at most
-    energies = _score(field_, coarse, first_translations, first_yaws, report, cancelled, 0,
-                      len(first_yaws) + most_local)
-    order = np.argsort(energies, kind="stable")
+    # The screen: the best share of the grid candidates and, apart, of the object-anchored ones go on.
+    groups = (np.flatnonzero(~anchored), np.flatnonzero(anchored))
+    passing = [int(np.ceil(settings.screened_share * len(group))) for group in groups]
+    expected = len(first_yaws) + sum(passing) + most_local
+    rough = _score(field_, screen, first_translations, first_yaws, report, cancelled, 0, expected)
+    kept = np.sort(np.concatenate([group[np.argsort(rough[group], kind="stable")[:count]]
+                                   for group, count in zip(groups, passing, strict=True)]))
+    energies = np.full(len(first_yaws), np.inf)  # the candidates the screen dropped are never leaders or seeds
+    energies[kept] = _score(field_, coarse, first_translations[kept], first_yaws[kept], report, cancelled,
+                            len(first_yaws), expected)
+    order = np.argsort(energies, kind="stable")[:len(kept)]
     pelvis_xy = first_translations[:, :2] + _rotate_xy(anchor, first_yaws)
     leaders = _distinct(order, pelvis_xy, first_yaws, settings, settings.local_leaders)
     anchored_order = order[anchored[order]]
@@ -324,11 +350,11 @@ def search(
     local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
-    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled, len(first_yaws),
-                            len(first_yaws) + len(local_yaws))
+    local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled,
+                            len(first_yaws) + len(kept), expected - most_local + len(local_yaws))
     if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
         local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
-    total = len(first_yaws) + len(local_yaws)
+    total = len(first_yaws) + len(kept) + len(local_yaws)
     all_translations = np.concatenate([first_translations, local_translations])
     all_yaws = np.concatenate([first_yaws, local_yaws])
     all_energies = np.concatenate([energies, local_energies])
@@ -356,6 +382,7 @@ def _seeds(xy: np.ndarray, yaws: np.ndarray, energies: np.ndarray, anchored: np.
     best distinct of all. An anchored candidate may start worse than a grid one and refine better: a seat
     10 cm off costs more than an open floor before the refinement slides it onto the seat."""
     order = np.argsort(energies, kind="stable")
+    order = order[np.isfinite(energies[order])]  # dropped by the screen or sliding into an excluded area
     reserved = _distinct(order[anchored[order]], xy, yaws, settings, settings.anchored_seeds)
     chosen = _distinct(np.concatenate([reserved, order]).astype(np.int64), xy, yaws, settings, settings.seeds)
     return chosen
@@ -447,9 +474,7 @@ def refine(
     total: int,
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
-    frames, afford, collide, actor = frame_subset(terms, settings.refine_frames)
-    subset = with_obstacle_field(terms.select(frames, afford, collide, actor, settings.refine_vertices,
-                                              settings.refine_contacts))
+    subset = subset_terms(terms, settings.refine_frames, settings.refine_vertices, settings.refine_contacts, 1, 1)
     translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32)
     yaw = torch.tensor([y for _, y in initial], dtype=torch.float32)
     moving = torch.arange(len(initial))  # the seeds still refined

@@ -6,13 +6,14 @@ property: each reader says why trimesh does not do that job. Label rules: ``paak
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 
 from paak.classes import CLASS_NAMES, MISC
 from paak.errors import InputError
@@ -181,116 +182,163 @@ def _assemble(parts: list[_Part], names: list[str], classes: list[int], material
 
 # ---------------------------------------------------------------- glTF / GLB
 #
-# Read with pygltflib and the small accessor decoder below, not with trimesh.load(path, force="scene"),
+# Read from the glTF JSON and the small accessor decoder below, not with trimesh.load(path, force="scene"),
 # because a SceneMesh needs what trimesh's scene drops: it rounds baseColorFactor to 8 bits (0.8962 ->
 # 229/255 = 0.8980), its frames have no public link back to glTF nodes, meshes and material indices
 # (de-duplicated node and mesh names, random "<node>_<uuid>" frames for multi-primitive meshes, unused
 # materials gone), it walks children in reverse order (so the triangle order and the grids' cache keys
-# would change), and it zero-fills sparse accessors and checks no triangle index.
+# would change), and it zero-fills sparse accessors and checks no triangle index. Nor with pygltflib (which
+# writes the exports): decoding the JSON into its dataclasses took 0.14 s of the demo room's 0.145 s load,
+# paid by every process that opens a scene; the members read here are few.
+
+_GLB_JSON, _GLB_BIN = 0x4E4F534A, 0x004E4942  # GLB chunk types
 
 
-def _parse_gltf(path: Path, data: bytes) -> pygltflib.GLTF2:
+@dataclass(frozen=True)
+class _Gltf:
+    """A parsed glTF: its JSON document and the GLB's binary chunk (None in a .gltf)."""
+
+    document: dict
+    blob: bytes | None
+
+    def items(self, name: str) -> list:
+        """A top-level array of the document (``nodes``, ``meshes``, ...), empty when absent."""
+        return self.document.get(name) or []
+
+
+def _parse_gltf(path: Path, data: bytes) -> _Gltf:
     """Parse glTF JSON or GLB bytes; InputError when they are not a glTF file."""
     if path.suffix.lower() == ".glb" and data[:4] != b"glTF":
         raise InputError(path, "not a GLB file (missing 'glTF' header)")
     try:
+        blob = None
         if data[:4] == b"glTF":
-            gltf = pygltflib.GLTF2.load_from_bytes(data)
+            text, blob = _glb_chunks(data)
         else:
-            gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
-    except Exception as error:  # pygltflib raises anything from struct.error to KeyError on bad bytes
+            text = data
+        document = json.loads(text)
+    except (ValueError, struct.error) as error:  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
         raise InputError(path, f"corrupt glTF file ({type(error).__name__}: {error})") from None
-    if gltf is None:
-        raise InputError(path, "corrupt glTF file")
-    return gltf
+    if not isinstance(document, dict):
+        raise InputError(path, "corrupt glTF file (its JSON is not an object)")
+    return _Gltf(document, blob)
 
 
-def _buffer_bytes(path: Path, gltf: pygltflib.GLTF2, index: int) -> bytes:
+def _glb_chunks(data: bytes) -> tuple[bytes, bytes | None]:
+    """The JSON chunk and the binary chunk (if any) of GLB bytes (glTF 2.0, section GLB File Format)."""
+    version, length = struct.unpack_from("<II", data, 4)
+    if version != 2:
+        raise ValueError(f"GLB version {version}, not 2")
+    if length > len(data):
+        raise ValueError(f"GLB of {length} bytes cut at {len(data)}")
+    chunks: dict[int, bytes] = {}
+    offset = 12
+    while offset + 8 <= length:
+        size, kind = struct.unpack_from("<II", data, offset)
+        if offset + 8 + size > length:
+            raise ValueError(f"chunk at byte {offset} runs past the end")
+        chunks.setdefault(kind, data[offset + 8:offset + 8 + size])
+        offset += 8 + size
+    if _GLB_JSON not in chunks:
+        raise ValueError("no JSON chunk")
+    return chunks[_GLB_JSON], chunks.get(_GLB_BIN)
+
+
+def _buffer_bytes(path: Path, gltf: _Gltf, index: int) -> bytes:
     """The bytes of one glTF buffer: GLB blob, data URI or file next to the scene."""
-    buffer = gltf.buffers[index]
-    if buffer.uri is None:
-        blob = gltf.binary_blob()
-        if blob is None:
+    uri = gltf.items("buffers")[index].get("uri")
+    if uri is None:
+        if gltf.blob is None:
             raise InputError(path, "corrupt GLB file (missing binary chunk)")
-        return blob
-    if buffer.uri.startswith("data:"):
-        return gltf.decode_data_uri(buffer.uri)
-    file = path.parent / buffer.uri
+        return gltf.blob
+    if uri.startswith("data:"):
+        return base64.b64decode(uri.split(",", 1)[1])
+    file = path.parent / uri
     if not file.is_file():
-        raise InputError(path, f"buffer file {buffer.uri!r} not found")
+        raise InputError(path, f"buffer file {uri!r} not found")
     return file.read_bytes()
 
 
-def _accessor(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], index: int) -> np.ndarray:
+def _accessor(path: Path, gltf: _Gltf, buffers: dict[int, bytes], index: int) -> np.ndarray:
     """Decode one accessor into a [count, components] float or int array."""
-    try:
-        acc = gltf.accessors[index]
-        if acc.sparse is not None or acc.bufferView is None:
-            raise InputError(path, f"accessor {index}: sparse or buffer-less accessors are not supported")
-        view = gltf.bufferViews[acc.bufferView]
-        if view.buffer not in buffers:
-            buffers[view.buffer] = _buffer_bytes(path, gltf, view.buffer)
-        dtype = np.dtype(_COMPONENT_DTYPES[acc.componentType]).newbyteorder("<")
-        width = _TYPE_SIZES[acc.type]
-        item = dtype.itemsize * width
-        stride = view.byteStride or item
-        start = (view.byteOffset or 0) + (acc.byteOffset or 0)
-        end = start + stride * (acc.count - 1) + item if acc.count else start
-        raw = buffers[view.buffer]
-        if end > len(raw) or end > (view.byteOffset or 0) + view.byteLength:
-            raise InputError(path, f"accessor {index} reads past the end of its buffer")
-        rows = np.lib.stride_tricks.as_strided(
-            np.frombuffer(raw, np.uint8, end - start, start), (acc.count, item), (stride, 1))
-        values = np.ascontiguousarray(rows).view(dtype).reshape(acc.count, width)
-    except (IndexError, KeyError, TypeError, ValueError) as error:
-        raise InputError(path, f"corrupt glTF accessor {index} ({error})") from None
-    if acc.normalized and dtype.kind in "iu":
+    acc = gltf.items("accessors")[index]
+    if acc.get("sparse") is not None or acc.get("bufferView") is None:
+        raise InputError(path, f"accessor {index}: sparse or buffer-less accessors are not supported")
+    view = gltf.items("bufferViews")[acc["bufferView"]]
+    buffer = view["buffer"]
+    if buffer not in buffers:
+        buffers[buffer] = _buffer_bytes(path, gltf, buffer)
+    dtype = np.dtype(_COMPONENT_DTYPES[acc["componentType"]]).newbyteorder("<")
+    width = _TYPE_SIZES[acc["type"]]
+    count = acc["count"]
+    item = dtype.itemsize * width
+    stride = view.get("byteStride") or item
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    end = start + stride * (count - 1) + item if count else start
+    raw = buffers[buffer]
+    if end > len(raw) or end > view.get("byteOffset", 0) + view["byteLength"]:
+        raise InputError(path, f"accessor {index} reads past the end of its buffer")
+    rows = np.lib.stride_tricks.as_strided(np.frombuffer(raw, np.uint8, end - start, start), (count, item),
+                                           (stride, 1))
+    values = np.ascontiguousarray(rows).view(dtype).reshape(count, width)
+    if acc.get("normalized") and dtype.kind in "iu":
         return values.astype(np.float32) / np.iinfo(dtype.type).max
     return values
 
 
-def _local_matrix(path: Path, node: pygltflib.Node) -> np.ndarray:
+def _local_matrix(path: Path, node: dict) -> np.ndarray:
     """A node's local 4x4 transform from its matrix or its TRS (rotation: an x, y, z, w unit quaternion)."""
-    if node.matrix is not None and len(node.matrix) == 16:
-        return np.asarray(node.matrix, np.float64).reshape(4, 4).T  # glTF matrices are column major
+    matrix = node.get("matrix")
+    if matrix is not None and len(matrix) == 16:
+        return np.asarray(matrix, np.float64).reshape(4, 4).T  # glTF matrices are column major
     # The quaternion as stored, not renormalised as scipy's Rotation does: that moves vertices of rotated
     # Kenney nodes by up to 2e-7 m, so the committed rooms (scripts/scene_builder.py) would not rebuild to
     # the same bytes and the grids' cache keys would change.
     try:
-        x, y, z, w = node.rotation if node.rotation is not None else [0.0, 0.0, 0.0, 1.0]
+        x, y, z, w = node.get("rotation", [0.0, 0.0, 0.0, 1.0])
         r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                       [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                       [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
         m = np.eye(4)
-        m[:3, :3] = r * np.asarray(node.scale if node.scale is not None else [1, 1, 1], np.float64)
-        m[:3, 3] = node.translation if node.translation is not None else [0, 0, 0]
+        m[:3, :3] = r * np.asarray(node.get("scale", [1, 1, 1]), np.float64)
+        m[:3, 3] = node.get("translation", [0, 0, 0])
     except (TypeError, ValueError) as error:  # a rotation, scale or translation of the wrong length
-        raise InputError(path, f"corrupt glTF node {node.name!r} transform ({error})") from None
+        raise InputError(path, f"corrupt glTF node {node.get('name')!r} transform ({error})") from None
     return m
 
 
-def _materials(gltf: pygltflib.GLTF2) -> list[Material]:
+def _materials(gltf: _Gltf) -> list[Material]:
     """Every glTF material's name and base colour factor, plus a default white one at the end."""
     result = []
-    for i, mat in enumerate(gltf.materials or []):
-        pbr = mat.pbrMetallicRoughness
-        factor = pbr.baseColorFactor if pbr is not None and pbr.baseColorFactor else [1.0, 1.0, 1.0, 1.0]
+    for i, mat in enumerate(gltf.items("materials")):
+        factor = (mat.get("pbrMetallicRoughness") or {}).get("baseColorFactor") or [1.0, 1.0, 1.0, 1.0]
         red, green, blue, alpha = (float(c) for c in factor)
-        result.append(Material(mat.name or f"material_{i}", (red, green, blue, alpha)))
+        result.append(Material(mat.get("name") or f"material_{i}", (red, green, blue, alpha)))
     result.append(Material("default"))
     return result
 
 
 def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
-    """Traverse the glTF node graph; an object is the highest node whose name a label rule matches."""
+    """A glTF's triangles; InputError naming the member when the document has the wrong structure."""
     gltf = _parse_gltf(path, data)
+    try:
+        return _traverse_gltf(path, gltf, rules)
+    except InputError:
+        raise
+    except (AttributeError, IndexError, KeyError, TypeError, ValueError) as error:
+        raise InputError(path, f"corrupt glTF file ({type(error).__name__}: {error})") from None
+
+
+def _traverse_gltf(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
+    """Traverse the glTF node graph; an object is the highest node whose name a label rule matches."""
     materials = _materials(gltf)
-    nodes = gltf.nodes or []
-    if gltf.scenes:
-        scene_index = gltf.scene if gltf.scene is not None and gltf.scene < len(gltf.scenes) else 0
-        roots = list(gltf.scenes[scene_index].nodes or [])
+    nodes, meshes, scenes = gltf.items("nodes"), gltf.items("meshes"), gltf.items("scenes")
+    if scenes:
+        scene_index = gltf.document.get("scene")
+        scene_index = scene_index if scene_index is not None and scene_index < len(scenes) else 0
+        roots = list(scenes[scene_index].get("nodes") or [])
     else:
-        children = {c for n in nodes for c in (n.children or [])}
+        children = {c for n in nodes for c in (n.get("children") or [])}
         roots = [i for i in range(len(nodes)) if i not in children]
     names: list[str] = []
     classes: list[int | None] = []  # None: no rule matched, misc
@@ -305,10 +353,12 @@ def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
         visited.add(index)
         node = nodes[index]
         world = parent @ _local_matrix(path, node)
-        mesh = gltf.meshes[node.mesh] if node.mesh is not None and node.mesh < len(gltf.meshes) else None
-        node_name = node.name or (mesh.name if mesh is not None and mesh.name else f"node_{index}")
+        mesh_index = node.get("mesh")
+        mesh = meshes[mesh_index] if mesh_index is not None and mesh_index < len(meshes) else None
+        mesh_name = mesh.get("name") if mesh is not None else None
+        node_name = node.get("name") or mesh_name or f"node_{index}"
         if owner is None:
-            cls = rules.classify([node.name or "", mesh.name if mesh is not None else ""])
+            cls = rules.classify([node.get("name") or "", mesh_name or ""])
             if cls is not None or mesh is not None:
                 owner = len(names)
                 names.append(node_name)
@@ -316,7 +366,7 @@ def _read_gltf(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
         if mesh is not None:
             assert owner is not None  # a mesh node with no owner above it became its own object just now
             parts += _mesh_parts(path, gltf, buffers, mesh, world, owner, len(materials) - 1)
-        stack += [(c, world, owner) for c in reversed(node.children or [])]
+        stack += [(c, world, owner) for c in reversed(node.get("children") or [])]
     used = sorted({p.object_index for p in parts if len(p.faces)})
     remap = {old: new for new, old in enumerate(used)}
     for p in parts:
@@ -334,36 +384,37 @@ def _unlabelled_warning(path: Path, names: list[str]) -> list[str]:
     return [f"{path.name}: {len(names)} object(s) match no label rule and are 'misc': {shown}"]
 
 
-def _mesh_parts(path: Path, gltf: pygltflib.GLTF2, buffers: dict[int, bytes], mesh: pygltflib.Mesh,
-                world: np.ndarray, owner: int, default_material: int) -> list[_Part]:
+def _mesh_parts(path: Path, gltf: _Gltf, buffers: dict[int, bytes], mesh: dict, world: np.ndarray, owner: int,
+                default_material: int) -> list[_Part]:
     """World-frame triangles of every triangle primitive of a mesh."""
     parts = []
     linear = GLTF_TO_WORLD @ world[:3, :3]
     offset = GLTF_TO_WORLD @ world[:3, 3]
     flip = np.linalg.det(world[:3, :3]) < 0
-    for prim in mesh.primitives:
-        if (prim.mode if prim.mode is not None else _TRIANGLES) != _TRIANGLES:
+    for prim in mesh.get("primitives") or []:
+        if prim.get("mode", _TRIANGLES) != _TRIANGLES:
             continue
-        if prim.extensions and "KHR_draco_mesh_compression" in prim.extensions:
+        if "KHR_draco_mesh_compression" in (prim.get("extensions") or {}):
             raise InputError(path, "Draco-compressed meshes are not supported; export without compression")
-        if prim.attributes.POSITION is None:
+        attributes = prim.get("attributes") or {}
+        if attributes.get("POSITION") is None:
             continue
-        positions = _accessor(path, gltf, buffers, prim.attributes.POSITION).astype(np.float64)
-        if prim.indices is not None:
-            faces = _accessor(path, gltf, buffers, prim.indices).astype(np.int64).reshape(-1, 3)
+        positions = _accessor(path, gltf, buffers, attributes["POSITION"]).astype(np.float64)
+        if prim.get("indices") is not None:
+            faces = _accessor(path, gltf, buffers, prim["indices"]).astype(np.int64).reshape(-1, 3)
         else:
             faces = np.arange(len(positions) // 3 * 3, dtype=np.int64).reshape(-1, 3)
         if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
-            raise InputError(path, f"mesh {mesh.name!r}: triangle index out of range")
+            raise InputError(path, f"mesh {mesh.get('name')!r}: triangle index out of range")
         if flip:
             faces = faces[:, ::-1]
         colors = None
-        if prim.attributes.COLOR_0 is not None:
-            colors = _accessor(path, gltf, buffers, prim.attributes.COLOR_0).astype(np.float32)
+        if attributes.get("COLOR_0") is not None:
+            colors = _accessor(path, gltf, buffers, attributes["COLOR_0"]).astype(np.float32)
             if colors.shape[1] == 3:
                 colors = np.concatenate([colors, np.ones((len(colors), 1), np.float32)], axis=1)
-        material = prim.material if prim.material is not None and prim.material < default_material \
-            else default_material
+        material = prim.get("material")
+        material = material if material is not None and material < default_material else default_material
         parts.append(_Part(positions @ linear.T + offset, faces, material, colors, owner))
     return parts
 

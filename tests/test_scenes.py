@@ -301,6 +301,27 @@ def test_corrupt_glb(tmp_path: Path) -> None:
     _assert_input_error(garbled, "corrupt")
 
 
+def test_a_gltf_of_the_wrong_structure_names_the_file(tmp_path: Path) -> None:
+    """Members of the wrong type or pointing nowhere, as a damaged or hand-written file has them."""
+    triangle = {"attributes": {"POSITION": 0}}
+    damaged = [
+        [1, 2, 3],  # not an object
+        {"nodes": "chair"},
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}]},  # no accessor
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}],
+         "accessors": [{"bufferView": 0, "componentType": 5126, "type": "VEC3", "count": 3}],
+         "bufferViews": [{"buffer": 0, "byteLength": 36}], "buffers": [{"byteLength": 36}]},  # no binary chunk
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}],
+         "accessors": [{"bufferView": 0, "componentType": 1, "type": "VEC3", "count": 3}],
+         "bufferViews": [{"buffer": 0, "byteLength": 36}],
+         "buffers": [{"uri": "data:application/octet-stream;base64," + "A" * 48, "byteLength": 36}]},  # bad type
+    ]
+    for i, document in enumerate(damaged):
+        path = tmp_path / f"damaged{i}.gltf"
+        path.write_text(json.dumps(document))
+        _assert_input_error(path, "corrupt")
+
+
 def test_empty_scene(tmp_path: Path) -> None:
     path = tmp_path / "empty.gltf"
     gltf = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{"name": "chair"}]}

@@ -48,6 +48,8 @@ ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam") 
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
+COARSEST_REACH = 0.3  # metres from planar triangles within which the coarsest level uses their tables
+PLANE_TOLERANCE = 1e-6  # metres: a triangle whose corners differ no more along an axis lies in a plane across it
 
 
 Item = TypeVar("Item")
@@ -145,23 +147,38 @@ def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.Raycas
     return raycaster
 
 
+ExactDistance = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+"""Flat indices [N] of a level's nodes -> (exact distance [N] float32 to a group's triangles, their class [N] uint8)."""
+
+
 @dataclass(frozen=True)
 class _Triangles:
-    """A group of the scene's triangles for closest-point queries, and the class of each."""
+    """A group of the scene's triangles for Open3D's closest-point queries, and the class of each."""
 
     raycaster: o3d.t.geometry.RaycastingScene
     face_class: np.ndarray  # [F of the group] uint8
 
+    def exact(self, grid: _Grid, reach: float) -> ExactDistance:
+        """The exact distance at nodes of ``grid``, by a query per node (``reach`` does not matter)."""
+        return lambda flat: _closest(self, grid, flat)
 
-def _triangle_groups(mesh: SceneMesh) -> list[_Triangles]:
-    """The architecture's triangles and the others' (each group that has any).
+
+def _triangle_groups(mesh: SceneMesh) -> list[_Triangles | _PlanarTriangles]:
+    """The architecture's triangles in planes across an axis, its others, and the rest (each group that has any).
 
     Walls and floors bound the room, furniture stands apart from them: most cells near a surface are near
     only one of the groups, and a query over one group's triangles costs about half of one over all of them
-    (measured, demo room)."""
+    (measured, demo room). Modelled walls and floors are mostly axis-aligned boxes: their distance comes from
+    in-plane tables (``_PlanarTriangles``), about a tenth of the cost of Open3D's queries (demo room)."""
     architecture = np.isin(mesh.face_class, [CLASS_INDEX[name] for name in ARCHITECTURE_CLASSES])
-    return [_Triangles(_raycaster(mesh.vertices, mesh.faces[chosen]), mesh.face_class[chosen].astype(np.uint8))
-            for chosen in (architecture, ~architecture) if chosen.any()]
+    planar = _plane_axis(mesh.vertices[mesh.faces]) >= 0
+    groups: list[_Triangles | _PlanarTriangles] = []
+    if (architecture & planar).any():
+        chosen = architecture & planar
+        groups.append(_PlanarTriangles(mesh.vertices[mesh.faces[chosen]], mesh.face_class[chosen].astype(np.uint8)))
+    groups += [_Triangles(_raycaster(mesh.vertices, mesh.faces[chosen]), mesh.face_class[chosen].astype(np.uint8))
+               for chosen in (architecture & ~planar, ~architecture) if chosen.any()]
+    return groups
 
 
 def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +195,166 @@ def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.n
             np.concatenate([np.zeros(0, np.uint8), *(r[1] for r in results)]))
 
 
-def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_floor: _BelowFloor,
+def _plane_axis(triangles: np.ndarray) -> np.ndarray:
+    """[T] the first axis along which each triangle's corners ([T, 3, 3]) agree within PLANE_TOLERANCE, else -1."""
+    flat = np.ptp(triangles, axis=1) <= PLANE_TOLERANCE
+    return np.where(flat.any(axis=1), np.argmax(flat, axis=1), -1)
+
+
+@dataclass(frozen=True)
+class _Plane:
+    """The triangles of a group lying in the plane ``axis`` = ``value``, in that plane's coordinates."""
+
+    axis: int
+    value: float
+    corners: np.ndarray  # [T, 3, 2] float64: each triangle's corners along the two other axes, in order
+    classes: np.ndarray  # [T] uint8
+
+
+@dataclass(frozen=True)
+class _PlaneTable:
+    """A plane's triangles on one level: nodes ``lo`` to ``hi`` (exclusive, [3] each) hold every node within the
+    reach of them, ``across`` their squared distance to the plane along its axis, ``in_plane`` the squared
+    distance to the nearest triangle within the plane (inf: beyond the reach) and ``classes`` its class."""
+
+    axis: int
+    lo: np.ndarray
+    hi: np.ndarray
+    across: np.ndarray  # [hi - lo along the axis] float32
+    in_plane: np.ndarray  # [hi - lo along the other two axes] float32
+    classes: np.ndarray  # as in_plane, uint8
+
+
+class _PlanarTriangles:
+    """Triangles each in a plane across an axis (walls, floors): the distance from a node to a plane's
+    triangles is the hypotenuse of its distance to the plane and, within the plane, to the nearest of them.
+
+    The in-plane part is tabulated once per level on the plane's nodes (2D), the distance across the plane
+    once per layer: the band's nodes then cost an addition and a comparison each per plane near them, instead
+    of a search per node. The tables reach as far as the level asks; the few nodes found farther than that
+    (their estimate was low) are queried from Open3D."""
+
+    def __init__(self, triangles: np.ndarray, classes: np.ndarray) -> None:
+        """``triangles`` [T, 3, 3] with ``_plane_axis`` >= 0, and their classes [T] uint8."""
+        triangles = triangles.astype(np.float64)
+        axis = _plane_axis(triangles)
+        assert np.all(axis >= 0), "a triangle in no plane across an axis"
+        value = triangles[np.arange(len(triangles)), :, axis].mean(axis=1)
+        self.planes = []
+        for a in range(3):
+            others = [b for b in range(3) if b != a]
+            in_axis = axis == a
+            keys, plane_of = np.unique(np.rint(value[in_axis] / PLANE_TOLERANCE), return_inverse=True)
+            for p in range(len(keys)):
+                chosen = np.flatnonzero(in_axis)[plane_of == p]
+                self.planes.append(_Plane(a, float(value[chosen].mean()), triangles[chosen][:, :, others],
+                                          classes[chosen]))
+        vertices = triangles.reshape(-1, 3).astype(np.float32)
+        self.fallback = _Triangles(_raycaster(vertices, np.arange(len(vertices)).reshape(-1, 3)), classes)
+
+    def exact(self, grid: _Grid, reach: float) -> ExactDistance:
+        """The exact distance at nodes of ``grid``: from the tables within ``reach`` metres, else by a query."""
+        tables = [_plane_table(plane, grid, reach) for plane in self.planes]
+
+        def closest(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            if not len(flat):
+                return np.zeros(0, np.float32), np.zeros(0, np.uint8)
+            per_row = grid.shape[1] * grid.shape[2]
+            rows = slice(int(flat.min()) // per_row, int(flat.max()) // per_row + 1)
+            squared, classes = _planes_on_rows(tables, grid, rows)
+            local = flat - rows.start * per_row
+            distance, found_class = np.sqrt(squared.reshape(-1)[local]), classes.reshape(-1)[local]
+            farther = np.flatnonzero(~(distance <= reach))  # the tables hold every triangle within the reach
+            distance[farther], found_class[farther] = _closest(self.fallback, grid, flat[farther])
+            return distance, found_class
+
+        return closest
+
+
+def _plane_table(plane: _Plane, grid: _Grid, reach: float) -> _PlaneTable:
+    """A plane's distance tables on a level, over the nodes within ``reach`` of its triangles."""
+    others = [b for b in range(3) if b != plane.axis]
+    origin, shape = grid.origin[others], np.asarray(grid.shape)[others]
+    corners = plane.corners
+    lo, hi = _node_range(corners.min(axis=(0, 1)), corners.max(axis=(0, 1)), reach, origin, grid.cell, shape)
+    in_plane = np.full(hi - lo, np.inf, np.float64)
+    classes = np.zeros(hi - lo, np.uint8)
+    for triangle, triangle_class in zip(corners, plane.classes, strict=True):
+        start, stop = _node_range(triangle.min(axis=0), triangle.max(axis=0), reach, origin, grid.cell, shape)
+        u = (origin[0] + grid.cell * np.arange(start[0], stop[0]))[:, None]
+        v = (origin[1] + grid.cell * np.arange(start[1], stop[1]))[None, :]
+        part = (slice(start[0] - lo[0], stop[0] - lo[0]), slice(start[1] - lo[1], stop[1] - lo[1]))
+        squared = _squared_distance_in_plane(triangle, u, v)
+        nearer = squared < in_plane[part]
+        in_plane[part][nearer] = squared[nearer]
+        classes[part][nearer] = triangle_class
+    value = np.array([plane.value])
+    (first,), (stop_across,) = _node_range(value, value, reach, grid.origin[[plane.axis]], grid.cell,
+                                           np.asarray(grid.shape)[[plane.axis]])
+    across = grid.origin[plane.axis] + grid.cell * np.arange(first, stop_across) - plane.value
+    box_lo, box_hi = np.insert(lo, plane.axis, first), np.insert(hi, plane.axis, stop_across)
+    return _PlaneTable(plane.axis, box_lo, box_hi, (across * across).astype(np.float32),
+                       in_plane.astype(np.float32), classes)
+
+
+def _node_range(lo: np.ndarray, hi: np.ndarray, reach: float, origin: np.ndarray, cell: float,
+                shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index ranges [start, stop) of the nodes with coordinates lo - reach to hi + reach in each axis, within
+    the grid, and a node more on either side: rounding never leaves one out."""
+    start = np.floor((lo - reach - origin) / cell).astype(np.int64) - 1
+    stop = np.ceil((hi + reach - origin) / cell).astype(np.int64) + 2
+    return np.clip(start, 0, shape), np.clip(stop, 0, shape)
+
+
+def _squared_distance_in_plane(triangle: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Squared distance [U, V] from the points (u [U, 1], v [1, V]) to a triangle ([3, 2] corners) in their
+    plane: 0 inside it, else to the nearest of its edges (a degenerate triangle has no inside)."""
+    nearest = np.full(np.broadcast_shapes(u.shape, v.shape), np.inf)
+    sides = []
+    for (pu, pv), (qu, qv) in zip(triangle, np.roll(triangle, -1, axis=0), strict=True):
+        eu, ev = qu - pu, qv - pv
+        wu, wv = u - pu, v - pv
+        length2 = eu * eu + ev * ev
+        t = np.clip((wu * eu + wv * ev) / length2, 0.0, 1.0) if length2 > 0 else np.zeros_like(nearest)
+        du, dv = wu - t * eu, wv - t * ev
+        np.minimum(nearest, du * du + dv * dv, out=nearest)
+        sides.append(eu * wv - ev * wu)  # > 0: left of the edge
+    (au, av), (bu, bv), (cu, cv) = triangle
+    area = (bu - au) * (cv - av) - (bv - av) * (cu - au)  # twice the signed area
+    if area != 0:
+        inside = np.logical_and.reduce([side * area >= 0 for side in sides])
+        nearest[inside] = 0.0
+    return nearest
+
+
+def _planes_on_rows(tables: list[_PlaneTable], grid: _Grid, rows: slice) -> tuple[np.ndarray, np.ndarray]:
+    """Squared distance [rows, Y, Z] float32 to the nearest of the planes' triangles (inf: beyond their tables)
+    and its class, on these rows of a level."""
+    shape = (rows.stop - rows.start, *grid.shape[1:])
+    squared = np.full(shape, np.inf, np.float32)
+    classes = np.zeros(shape, np.uint8)
+    rows_lo, rows_hi = np.array([rows.start, 0, 0]), np.array([rows.stop, *grid.shape[1:]])
+    for table in tables:
+        lo, hi = np.maximum(table.lo, rows_lo), np.minimum(table.hi, rows_hi)
+        if np.any(hi <= lo):
+            continue
+        a = table.axis
+        others = [b for b in range(3) if b != a]
+        across = table.across[lo[a] - table.lo[a]:hi[a] - table.lo[a]]
+        part = tuple(slice(lo[b] - table.lo[b], hi[b] - table.lo[b]) for b in others)
+        layer = [1, 1, 1]
+        layer[a] = len(across)
+        plane_shape = list(hi - lo)
+        plane_shape[a] = 1
+        candidate = across.reshape(layer) + table.in_plane[part].reshape(plane_shape)
+        target = tuple(slice(lo[b] - rows_lo[b], hi[b] - rows_lo[b]) for b in range(3))
+        nearer = candidate < squared[target]
+        np.copyto(squared[target], candidate, where=nearer)
+        np.copyto(classes[target], table.classes[part].reshape(plane_shape), where=nearer)
+    return squared, classes
+
+
+def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: list[_Grid], below_floor: _BelowFloor,
                         report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
@@ -193,19 +369,20 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
     with the volume, and each is over one group's triangles where only that group is near. Fine cells more
     than FLOOR_SKIN below a floor top are left out (0 there: the depth rule sets their sdf).
     """
-    coarsest = pyramid[-1]
-    everywhere = np.arange(np.prod(coarsest.shape))
-    fields, classes_of = zip(*(_closest(group, coarsest, everywhere) for group in groups), strict=True)
-    fields = [field.reshape(coarsest.shape) for field in fields]
-    nearest = np.argmin(np.stack(fields), axis=0)
-    distances = [np.choose(nearest, fields)]
-    classes = np.choose(nearest, [c.reshape(coarsest.shape) for c in classes_of])
-    del nearest, classes_of
     band = EXACT_BAND_CELLS * pyramid[0].cell
     bands = [band]
     for grid in pyramid[:-1]:
         band += np.sqrt(3.0) * grid.cell
         bands.append(band)
+    coarsest = pyramid[-1]
+    everywhere = np.arange(np.prod(coarsest.shape))
+    exact_fields, classes_of = zip(*(group.exact(coarsest, COARSEST_REACH)(everywhere) for group in groups),
+                                   strict=True)
+    fields = [field.reshape(coarsest.shape) for field in exact_fields]
+    nearest = np.argmin(np.stack(fields), axis=0)
+    distances = [np.choose(nearest, fields)]
+    classes = np.choose(nearest, [c.reshape(coarsest.shape) for c in classes_of])
+    del nearest, exact_fields, classes_of
     for level in reversed(range(len(pyramid) - 1)):
         grid = pyramid[level]
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
@@ -218,6 +395,7 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
         # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
         below = np.full((2, 2, 2), bands[level + 1])
         below[0, 0, 0] = -np.inf
+        exact = [group.exact(grid, bands[level + 1]) for group in groups]
         for rows, near, limit in _band(udf, below, None if level else below_floor.deep):
             if not level:
                 udf[rows][below_floor.deep(rows)] = 0.0
@@ -228,11 +406,11 @@ def _unsigned_distances(groups: list[_Triangles], pyramid: list[_Grid], below_fl
             least = np.full(len(near), np.inf, np.float32)
             coarse_class = slab_classes[near]
             least_class = coarse_class.copy()
-            for g, group in enumerate(groups):
+            for g in range(len(groups)):
                 field = _upsample2(fields[g][coarse_rows], slab_shape).reshape(-1)
                 estimate = field[near]
                 asked = np.flatnonzero(estimate < limit)
-                estimate[asked], exact_class = _closest(group, grid, near[asked] + rows.start * per_row)
+                estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
                 if refined:
                     field[near[asked]] = estimate[asked]
                     refined[g][rows] = field.reshape(slab_shape)

@@ -177,6 +177,41 @@ def test_grids_agree_with_exact_queries(demo_scene: paak.scene.Scene) -> None:
     assert wrong[clear].mean() < 3e-4
 
 
+def test_planar_triangles_give_open3d_distances_and_classes() -> None:
+    """The in-plane tables of triangles across an axis (slanted ones within, a degenerate one among them) against
+    Open3D's closest points at every node of a small grid, within and beyond the tables' reach."""
+    rng = np.random.default_rng(5)
+    triangles = rng.uniform(0.0, 1.0, (60, 3, 3))
+    axis = np.arange(60) % 3
+    triangles[np.arange(60), :, axis] = rng.uniform(0.0, 1.0, (60, 1))  # each in a plane across its axis
+    triangles[0:18:3, :, 0] = triangles[0, 0, 0]  # six sharing a plane (x)
+    triangles[7] = [[0.2, 0.3, 0.5], [0.6, 0.3, 0.5], [0.4, 0.3, 0.5]]  # degenerate: a segment
+    triangles[8, :, axis[8]] += [0.0, 5e-7, -5e-7]  # within PLANE_TOLERANCE of a plane
+    classes = rng.integers(1, 40, 60).astype(np.uint8)
+    planar = paak.grids._PlanarTriangles(triangles, classes)
+    grid = paak.grids._Grid(np.array([-0.3, -0.3, -0.3]), 0.05, (33, 33, 33))
+    flat = np.arange(np.prod(grid.shape))
+    reach = 0.12
+    distance, found_class = planar.exact(grid, reach)(flat)
+    points = grid.centres(flat)
+    raycaster = o3d.t.geometry.RaycastingScene()
+    vertices = triangles.reshape(-1, 3).astype(np.float32)
+    raycaster.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(np.arange(180, dtype=np.uint32).reshape(-1, 3)))
+    result = raycaster.compute_closest_points(o3d.core.Tensor(points))
+    exact = np.linalg.norm(result["points"].numpy() - points, axis=1)
+    assert np.abs(distance - exact).max() < 2e-6
+    near = exact < reach
+    assert near.mean() > 0.2 and (~near).mean() > 0.2  # both the tables and Open3D's queries answered
+    import igl
+
+    faces = np.arange(180).reshape(-1, 3)
+    for c in np.unique(found_class[near]):  # a triangle of the class found is nearest (ties: either's class)
+        at = near & (found_class == c)
+        squared, _, _ = igl.point_mesh_squared_distance(points[at].astype(np.float64), vertices.astype(np.float64),
+                                                        faces[classes == c])
+        assert np.abs(np.sqrt(squared) - exact[at]).max() < 2e-6
+
+
 def test_grids_import_open3d_without_its_machine_learning_package() -> None:
     """paak.grids skips open3d.ml's import (scikit-learn and more, 1.5-2 s), and a later import still gets it."""
     check = ("import sys, paak.grids; assert 'sklearn' not in sys.modules; "

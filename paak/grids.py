@@ -13,7 +13,7 @@ import importlib
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from types import ModuleType
@@ -73,23 +73,26 @@ def _chunks(count: int) -> list[slice]:
     return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
-def _band(values: np.ndarray, below: np.ndarray,
-          left_out: Callable[[slice], np.ndarray] | None = None) -> Iterator[tuple[slice, np.ndarray, np.ndarray]]:
-    """Slab by slab along the first axis: its rows, the flat indices in it of the cells (i, j, k) with
+def _slabs(shape: tuple[int, ...]) -> list[slice]:
+    """Consecutive row ranges along the first axis of about SLAB_CELLS cells, each starting on an even row."""
+    per_row = int(np.prod(shape[1:]))
+    rows = max(2, SLAB_CELLS // per_row // 2 * 2)
+    return [slice(start, min(start + rows, shape[0])) for start in range(0, shape[0], rows)]
+
+
+def _band(values: np.ndarray, rows: slice, below: np.ndarray,
+          left_out: Callable[[slice], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The flat indices in slab ``rows`` (starting on an even row) of the cells (i, j, k) with
     ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
     their limits; without the cells that ``left_out(rows)`` ([rows, Y, Z] bool) marks."""
-    per_row = values[0].size
-    rows = max(2, SLAB_CELLS // per_row // 2 * 2)  # even: a slab's first row has an even index
-    parity = [np.arange(n) % 2 for n in values.shape]
-    limits = below[parity[0][:rows, None, None], parity[1][None, :, None], parity[2][None, None, :]]
-    for start in range(0, len(values), rows):
-        slab = values[start:start + rows]
-        slab_limits = limits[:len(slab)].reshape(-1)
-        chosen = slab.reshape(-1) < slab_limits
-        if left_out is not None:
-            chosen &= ~left_out(slice(start, start + len(slab))).reshape(-1)
-        near = np.flatnonzero(chosen)
-        yield slice(start, start + len(slab)), near, slab_limits[near]
+    slab = values[rows]
+    parity = [np.arange(n) % 2 for n in slab.shape]
+    limits = below[parity[0][:, None, None], parity[1][None, :, None], parity[2][None, None, :]].reshape(-1)
+    chosen = slab.reshape(-1) < limits
+    if left_out is not None:
+        chosen &= ~left_out(rows).reshape(-1)
+    near = np.flatnonzero(chosen)
+    return near, limits[near]
 
 
 @dataclass(frozen=True)
@@ -388,40 +391,54 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = _upsample2(distances[-1], grid.shape)
         classes = _repeat2(classes, grid.shape)
-        # The groups' fields at this level, kept only to estimate the next one.
-        refined = [np.empty(grid.shape, np.float32) for _ in fields] if level else []
         # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
         # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
         # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
         below = np.full((2, 2, 2), bands[level + 1])
         below[0, 0, 0] = -np.inf
         exact = [group.exact(grid, bands[level + 1]) for group in groups]
-        for rows, near, limit in _band(udf, below, None if level else below_floor.deep):
-            if not level:
-                udf[rows][below_floor.deep(rows)] = 0.0
-            slab_shape = (rows.stop - rows.start, *grid.shape[1:])
-            per_row = grid.shape[1] * grid.shape[2]
-            coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
-            slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
-            least = np.full(len(near), np.inf, np.float32)
-            coarse_class = slab_classes[near]
-            least_class = coarse_class.copy()
-            for g in range(len(groups)):
-                field = _upsample2(fields[g][coarse_rows], slab_shape).reshape(-1)
-                estimate = field[near]
-                asked = np.flatnonzero(estimate < limit)
-                estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
-                if refined:
-                    field[near[asked]] = estimate[asked]
-                    refined[g][rows] = field.reshape(slab_shape)
-                group_class = coarse_class.copy()
-                group_class[asked] = exact_class
-                nearer = estimate < least
-                least[nearer], least_class[nearer] = estimate[nearer], group_class[nearer]
-            slab_udf[near], slab_classes[near] = least, least_class
+        refined = _refine_level(grid, exact, fields, udf, classes, below, None if level else below_floor, bool(level))
         distances.append(udf)
         fields = refined
     return distances[::-1], classes
+
+
+def _refine_level(grid: _Grid, exact: list[ExactDistance], fields: list[np.ndarray], udf: np.ndarray,
+                  classes: np.ndarray, below: np.ndarray, below_floor: _BelowFloor | None,
+                  keep_fields: bool) -> list[np.ndarray]:
+    """One level of ``_unsigned_distances``, in place on its ``udf`` and ``classes`` (upsampled from the level
+    above): the band cells' distance is the least of the groups' (each upsampled from its coarser ``fields``,
+    exact where below the limit ``below``) and its class; the groups' fields on this level if ``keep_fields``
+    (to estimate the next one). Cells deep below a floor top (``below_floor``) are left out, at 0."""
+    refined = [np.empty(grid.shape, np.float32) for _ in fields] if keep_fields else []
+    per_row = grid.shape[1] * grid.shape[2]
+
+    def refine(rows: slice) -> None:
+        near, limit = _band(udf, rows, below, None if below_floor is None else below_floor.deep)
+        if below_floor is not None:
+            udf[rows][below_floor.deep(rows)] = 0.0
+        slab_shape = (rows.stop - rows.start, *grid.shape[1:])
+        coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
+        slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
+        least = np.full(len(near), np.inf, np.float32)
+        coarse_class = slab_classes[near]
+        least_class = coarse_class.copy()
+        for g, coarse_field in enumerate(fields):
+            field = _upsample2(coarse_field[coarse_rows], slab_shape).reshape(-1)
+            estimate = field[near]
+            asked = np.flatnonzero(estimate < limit)
+            estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
+            if refined:
+                field[near[asked]] = estimate[asked]
+                refined[g][rows] = field.reshape(slab_shape)
+            group_class = coarse_class.copy()
+            group_class[asked] = exact_class
+            nearer = estimate < least
+            least[nearer], least_class[nearer] = estimate[nearer], group_class[nearer]
+        slab_udf[near], slab_classes[near] = least, least_class
+
+    _map(refine, _slabs(grid.shape))  # each slab writes rows of its own
+    return refined
 
 
 def _repeat2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
@@ -472,10 +489,20 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        for rows, near, _ in _band(udf, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
-                                   None if level else below_floor.deep):
-            _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
+        _copy_level_signs(raycaster, grid, udf, above, inside, objects, None if level else below_floor)
     return inside
+
+
+def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
+                      inside: np.ndarray, objects: _WindingObjects, below_floor: _BelowFloor | None) -> None:
+    """The signs of a level's nodes near a surface (``_copy_clear_signs``), slab by slab on the threads."""
+
+    def copy_signs(rows: slice) -> None:
+        near, _ = _band(udf, rows, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
+                        None if below_floor is None else below_floor.deep)
+        _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
+
+    _map(copy_signs, _slabs(grid.shape))  # each slab writes rows of its own
 
 
 def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,

@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from types import ModuleType
 from typing import TypeVar
 
@@ -206,12 +207,49 @@ def _plane_axis(triangles: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Plane:
-    """The triangles of a group lying in the plane ``axis`` = ``value``, in that plane's coordinates."""
+    """The triangles of a group lying in the plane ``axis`` = ``value``, in that plane's coordinates: the pairs of
+    them that make up an axis-aligned rectangle (the faces of boxes) as rectangles, the others as they are."""
 
     axis: int
     value: float
     corners: np.ndarray  # [T, 3, 2] float64: each triangle's corners along the two other axes, in order
     classes: np.ndarray  # [T] uint8
+    rectangles: np.ndarray  # [R, 2, 2] float64: each rectangle's low and high corner
+    rectangle_classes: np.ndarray  # [R] uint8
+
+
+def _plane(axis: int, value: float, corners: np.ndarray, classes: np.ndarray) -> _Plane:
+    """The triangles (corners [T, 3, 2], classes [T]) in a plane, those in pairs making rectangles as rectangles."""
+    pairs = _rectangle_pairs(corners, classes)
+    paired = np.zeros(len(corners), bool)
+    paired[pairs.reshape(-1)] = True
+    first = corners[pairs[:, 0]]
+    rectangles = np.stack([first.min(axis=1), first.max(axis=1)], axis=1)
+    return _Plane(axis, value, corners[~paired], classes[~paired], rectangles, classes[pairs[:, 0]])
+
+
+def _rectangle_pairs(corners: np.ndarray, classes: np.ndarray) -> np.ndarray:
+    """Pairs [R, 2] of triangles (corners [T, 3, 2]) of a class that together are an axis-aligned rectangle: each
+    has three corners of the same bounding box, and the box corners they leave out are opposite ones."""
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    at_lo = np.abs(corners - lo[:, None]) <= PLANE_TOLERANCE
+    at_hi = np.abs(corners - hi[:, None]) <= PLANE_TOLERANCE
+    code = 2 * at_hi[..., 0] + at_hi[..., 1]  # [T, 3]: which corner of its box each corner is, 0 to 3
+    on_box = (at_lo | at_hi).all(axis=(1, 2)) & np.all(hi - lo > PLANE_TOLERANCE, axis=1)
+    distinct = (code[:, 0] != code[:, 1]) & (code[:, 1] != code[:, 2]) & (code[:, 0] != code[:, 2])
+    left_out = 6 - code.sum(axis=1)  # the box corner a triangle leaves out (the codes sum to 6)
+    candidates = np.flatnonzero(on_box & distinct)
+    if not len(candidates):
+        return np.zeros((0, 2), np.int64)
+    key = np.column_stack([np.rint(np.concatenate([lo, hi], axis=1) / PLANE_TOLERANCE), classes])[candidates]
+    group = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+    pairs: list[tuple[int, int]] = []
+    for g in range(group.max() + 1):
+        members = candidates[group == g]
+        for corner in (0, 1):  # opposite corners: 0 and 3, 1 and 2
+            pairs += zip(members[left_out[members] == corner], members[left_out[members] == 3 - corner],
+                         strict=False)
+    return np.array(pairs, np.int64).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
@@ -250,7 +288,7 @@ class _PlanarTriangles:
             keys, plane_of = np.unique(np.rint(value[in_axis] / PLANE_TOLERANCE), return_inverse=True)
             for p in range(len(keys)):
                 chosen = np.flatnonzero(in_axis)[plane_of == p]
-                self.planes.append(_Plane(a, float(value[chosen].mean()), triangles[chosen][:, :, others],
+                self.planes.append(_plane(a, float(value[chosen].mean()), triangles[chosen][:, :, others],
                                           classes[chosen]))
         vertices = triangles.reshape(-1, 3).astype(np.float32)
         self.fallback = _Triangles(_raycaster(vertices, np.arange(len(vertices)).reshape(-1, 3)), classes)
@@ -278,19 +316,23 @@ def _plane_table(plane: _Plane, grid: _Grid, reach: float) -> _PlaneTable:
     """A plane's distance tables on a level, over the nodes within ``reach`` of its triangles."""
     others = [b for b in range(3) if b != plane.axis]
     origin, shape = grid.origin[others], np.asarray(grid.shape)[others]
-    corners = plane.corners
-    lo, hi = _node_range(corners.min(axis=(0, 1)), corners.max(axis=(0, 1)), reach, origin, grid.cell, shape)
+    extent = np.concatenate([plane.corners.reshape(-1, 2), plane.rectangles.reshape(-1, 2)])
+    lo, hi = _node_range(extent.min(axis=0), extent.max(axis=0), reach, origin, grid.cell, shape)
     in_plane = np.full(hi - lo, np.inf, np.float64)
     classes = np.zeros(hi - lo, np.uint8)
-    for triangle, triangle_class in zip(corners, plane.classes, strict=True):
-        start, stop = _node_range(triangle.min(axis=0), triangle.max(axis=0), reach, origin, grid.cell, shape)
+    primitives = [(triangle.min(axis=0), triangle.max(axis=0), partial(_squared_distance_in_plane, triangle), c)
+                  for triangle, c in zip(plane.corners, plane.classes, strict=True)]
+    primitives += [(low, high, partial(_squared_distance_to_rectangle, low, high), c)
+                   for (low, high), c in zip(plane.rectangles, plane.rectangle_classes, strict=True)]
+    for low, high, squared_distance, primitive_class in primitives:
+        start, stop = _node_range(low, high, reach, origin, grid.cell, shape)
         u = (origin[0] + grid.cell * np.arange(start[0], stop[0]))[:, None]
         v = (origin[1] + grid.cell * np.arange(start[1], stop[1]))[None, :]
         part = (slice(start[0] - lo[0], stop[0] - lo[0]), slice(start[1] - lo[1], stop[1] - lo[1]))
-        squared = _squared_distance_in_plane(triangle, u, v)
+        squared = squared_distance(u, v)
         nearer = squared < in_plane[part]
         in_plane[part][nearer] = squared[nearer]
-        classes[part][nearer] = triangle_class
+        classes[part][nearer] = primitive_class
     value = np.array([plane.value])
     (first,), (stop_across,) = _node_range(value, value, reach, grid.origin[[plane.axis]], grid.cell,
                                            np.asarray(grid.shape)[[plane.axis]])
@@ -328,6 +370,13 @@ def _squared_distance_in_plane(triangle: np.ndarray, u: np.ndarray, v: np.ndarra
         inside = np.logical_and.reduce([side * area >= 0 for side in sides])
         nearest[inside] = 0.0
     return nearest
+
+
+def _squared_distance_to_rectangle(low: np.ndarray, high: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Squared distance [U, V] from the points (u [U, 1], v [1, V]) to an axis-aligned rectangle in their plane."""
+    du = np.maximum(np.maximum(low[0] - u, u - high[0]), 0.0)
+    dv = np.maximum(np.maximum(low[1] - v, v - high[1]), 0.0)
+    return du * du + dv * dv
 
 
 def _planes_on_rows(tables: list[_PlaneTable], grid: _Grid, rows: slice) -> tuple[np.ndarray, np.ndarray]:

@@ -187,8 +187,13 @@ def test_planar_triangles_give_open3d_distances_and_classes() -> None:
     triangles[0:18:3, :, 0] = triangles[0, 0, 0]  # six sharing a plane (x)
     triangles[7] = [[0.2, 0.3, 0.5], [0.6, 0.3, 0.5], [0.4, 0.3, 0.5]]  # degenerate: a segment
     triangles[8, :, axis[8]] += [0.0, 5e-7, -5e-7]  # within PLANE_TOLERANCE of a plane
-    classes = rng.integers(1, 40, 60).astype(np.uint8)
+    corner = np.array([[0.1, 0.6, 0.2], [0.7, 0.6, 0.2], [0.7, 0.6, 0.9], [0.1, 0.6, 0.9]])  # a rectangle at y = 0.6
+    triangles = np.concatenate([triangles, corner[[[0, 1, 2], [0, 2, 3]]],  # its two halves: one rectangle
+                                corner[[[0, 1, 2], [0, 1, 3]]] + [0.1, 0.1, 0.0]])  # overlapping halves: not one
+    classes = rng.integers(1, 40, len(triangles)).astype(np.uint8)
+    classes[60] = classes[61]
     planar = paak.grids._PlanarTriangles(triangles, classes)
+    assert sum(len(plane.rectangles) for plane in planar.planes) == 1
     grid = paak.grids._Grid(np.array([-0.3, -0.3, -0.3]), 0.05, (33, 33, 33))
     flat = np.arange(np.prod(grid.shape))
     reach = 0.12
@@ -196,7 +201,8 @@ def test_planar_triangles_give_open3d_distances_and_classes() -> None:
     points = grid.centres(flat)
     raycaster = o3d.t.geometry.RaycastingScene()
     vertices = triangles.reshape(-1, 3).astype(np.float32)
-    raycaster.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(np.arange(180, dtype=np.uint32).reshape(-1, 3)))
+    faces = np.arange(len(vertices)).reshape(-1, 3)
+    raycaster.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(faces.astype(np.uint32)))
     result = raycaster.compute_closest_points(o3d.core.Tensor(points))
     exact = np.linalg.norm(result["points"].numpy() - points, axis=1)
     assert np.abs(distance - exact).max() < 2e-6
@@ -204,7 +210,6 @@ def test_planar_triangles_give_open3d_distances_and_classes() -> None:
     assert near.mean() > 0.2 and (~near).mean() > 0.2  # both the tables and Open3D's queries answered
     import igl
 
-    faces = np.arange(180).reshape(-1, 3)
     for c in np.unique(found_class[near]):  # a triangle of the class found is nearest (ties: either's class)
         at = near & (found_class == c)
         squared, _, _ = igl.point_mesh_squared_distance(points[at].astype(np.float64), vertices.astype(np.float64),

@@ -49,7 +49,7 @@ ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam") 
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
-COARSEST_REACH = 0.3  # metres from planar triangles within which the coarsest level uses their tables
+COARSEST_REACH = 2.0  # metres: the coarsest level's planar tables reach this far, Open3D answers beyond (demo: 0.2 %)
 PLANE_TOLERANCE = 1e-6  # metres: a triangle whose corners differ no more along an axis lies in a plane across it
 
 

@@ -438,7 +438,7 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
     for level in reversed(range(len(pyramid) - 1)):
         grid = pyramid[level]
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
-        udf = _upsample2(distances[-1], grid.shape)
+        udf = np.empty(grid.shape, np.float32)  # upsampled from the level above slab by slab, on the threads
         classes = _repeat2(classes, grid.shape)
         # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
         # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
@@ -446,28 +446,31 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
         below = np.full((2, 2, 2), bands[level + 1])
         below[0, 0, 0] = -np.inf
         exact = [group.exact(grid, bands[level + 1]) for group in groups]
-        refined = _refine_level(grid, exact, fields, udf, classes, below, None if level else below_floor, bool(level))
+        refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, below,
+                                None if level else below_floor, bool(level))
         distances.append(udf)
         fields = refined
     return distances[::-1], classes
 
 
-def _refine_level(grid: _Grid, exact: list[ExactDistance], fields: list[np.ndarray], udf: np.ndarray,
-                  classes: np.ndarray, below: np.ndarray, below_floor: _BelowFloor | None,
+def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, fields: list[np.ndarray],
+                  udf: np.ndarray, classes: np.ndarray, below: np.ndarray, below_floor: _BelowFloor | None,
                   keep_fields: bool) -> list[np.ndarray]:
-    """One level of ``_unsigned_distances``, in place on its ``udf`` and ``classes`` (upsampled from the level
-    above): the band cells' distance is the least of the groups' (each upsampled from its coarser ``fields``,
-    exact where below the limit ``below``) and its class; the groups' fields on this level if ``keep_fields``
-    (to estimate the next one). Cells deep below a floor top (``below_floor``) are left out, at 0."""
+    """One level of ``_unsigned_distances``, in place on its ``udf`` (the level above's distances ``coarse``
+    upsampled) and ``classes`` (upsampled from the level above): the band cells' distance is the least of the
+    groups' (each upsampled from its coarser ``fields``, exact where below the limit ``below``) and its class; the
+    groups' fields on this level if ``keep_fields`` (to estimate the next one). Cells deep below a floor top
+    (``below_floor``) are left out, at 0."""
     refined = [np.empty(grid.shape, np.float32) for _ in fields] if keep_fields else []
     per_row = grid.shape[1] * grid.shape[2]
 
     def refine(rows: slice) -> None:
+        slab_shape = (rows.stop - rows.start, *grid.shape[1:])
+        coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
+        udf[rows] = _upsample2(coarse[coarse_rows], slab_shape)
         near, limit = _band(udf, rows, below, None if below_floor is None else below_floor.deep)
         if below_floor is not None:
             udf[rows][below_floor.deep(rows)] = 0.0
-        slab_shape = (rows.stop - rows.start, *grid.shape[1:])
-        coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
         slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
         least = np.full(len(near), np.inf, np.float32)
         coarse_class = slab_classes[near]

@@ -143,10 +143,36 @@ def compare_with(revision: str) -> None:
               f"| {100 * err_then.max():.2f}, {100 * np.percentile(err_then, 99):.2f} "
               f"| {100 * diff.max():.2f}, {100 * np.percentile(diff, 99):.2f} |")
     near = np.abs(then) <= 0.1
-    classes_differ = scene.classes.reshape(-1)[flat][near] != classes_before.reshape(-1)[flat][near]
+    class_now, class_then = scene.classes.reshape(-1)[flat], classes_before.reshape(-1)[flat]
+    classes_differ = near & (class_now != class_then)
     floors_equal = np.array_equal(scene.floor_height, floor_before, equal_nan=True)
-    print(f"\nsign differs on {np.mean(np.sign(now) != np.sign(then)) * 100:.4f} % of nodes; class differs on "
-          f"{np.mean(classes_differ) * 100:.3f} % of nodes within 10 cm; floor height equal: {floors_equal}")
+    signs_differ = np.sign(now) != np.sign(then)
+    off_surface = (np.abs(now) > 1e-5) & (np.abs(then) > 1e-5)  # on a surface one may be 0 and the other 6e-6 m
+    not_ties = not_a_tie(mesh, points, class_now, class_then, classes_differ)
+    print(f"\nsign differs on {np.mean(signs_differ) * 100:.4f} % of nodes, on "
+          f"{np.mean(signs_differ[off_surface]) * 100:.4f} % of those more than 1e-5 m off a surface; class differs "
+          f"on {np.mean(classes_differ[near]) * 100:.3f} % of nodes within 10 cm, {np.mean(not_ties[near]) * 100:.3f} "
+          f"% not a tie; floor height equal: {floors_equal}")
+
+
+def not_a_tie(mesh: SceneMesh, points: np.ndarray, one: np.ndarray, other: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """[N] bool, at ``where``: the nearest triangle of class ``one`` and of class ``other`` differ in distance by more
+    than 1e-5 m (else either class is an answer)."""
+    import open3d as o3d
+
+    def distance_to(classes: np.ndarray) -> np.ndarray:
+        out = np.zeros(len(classes), np.float32)
+        for c in np.unique(classes):
+            raycaster = o3d.t.geometry.RaycastingScene()
+            faces = mesh.faces[mesh.face_class == c].astype(np.uint32)
+            raycaster.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(faces))
+            out[classes == c] = raycaster.compute_distance(
+                o3d.core.Tensor(points[where][classes == c].astype(np.float32))).numpy()
+        return out
+
+    differ = np.zeros(len(points), bool)
+    differ[where] = np.abs(distance_to(one[where]) - distance_to(other[where])) > 1e-5
+    return differ
 
 
 def main() -> None:

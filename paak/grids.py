@@ -60,7 +60,7 @@ Result = TypeVar("Result")
 def _map(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Result]:
     """``[function(item) for item in items]`` on a thread per core.
 
-    Open3D's and libigl's queries release the GIL but run on one core each. Many small pieces share the
+    Open3D's and libigl's queries and numpy's work on large arrays release the GIL. Many small pieces share the
     cores that are free, with no thread waiting for another: a core taken by another program slows the
     work down by its share and no more (torch's spinning threads would stall)."""
     if len(items) <= 1:
@@ -173,7 +173,7 @@ def _triangle_groups(mesh: SceneMesh) -> list[_Triangles | _PlanarTriangles]:
     Walls and floors bound the room, furniture stands apart from them: most cells near a surface are near
     only one of the groups, and a query over one group's triangles costs about half of one over all of them
     (measured, demo room). Modelled walls and floors are mostly axis-aligned boxes: their distance comes from
-    in-plane tables (``_PlanarTriangles``), about a tenth of the cost of Open3D's queries (demo room)."""
+    in-plane tables (``_PlanarTriangles``), about an eighth of the cost of Open3D's queries (demo room)."""
     architecture = np.isin(mesh.face_class, [CLASS_INDEX[name] for name in ARCHITECTURE_CLASSES])
     planar = _plane_axis(mesh.vertices[mesh.faces]) >= 0
     groups: list[_Triangles | _PlanarTriangles] = []
@@ -410,7 +410,8 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
                         report: ReportLoading) -> tuple[list[np.ndarray], np.ndarray]:
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
-    Each group of triangles has its own distance field, exact (Open3D) on the coarsest level; each finer
+    Each group of triangles has its own distance field, exact (Open3D's queries, or a planar group's tables) on
+    the coarsest level; each finer
     level is the coarser one upsampled trilinearly, then exact again on the cells whose estimate is below
     that level's band. The distance is 1-Lipschitz, so an estimate is off by at most sqrt(3) of the finer
     level's cells where the eight coarse nodes around it are exact: each band widens the finer one's by

@@ -411,12 +411,11 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
     """Distance to the nearest triangle on every level (fine first), and that triangle's class on the fine grid.
 
     Each group of triangles has its own distance field, exact (Open3D's queries, or a planar group's tables) on
-    the coarsest level; each finer
-    level is the coarser one upsampled trilinearly, then exact again on the cells whose estimate is below
-    that level's band. The distance is 1-Lipschitz, so an estimate is off by at most sqrt(3) of the finer
-    level's cells where the eight coarse nodes around it are exact: each band widens the finer one's by
-    that much, and every fine cell within EXACT_BAND_CELLS of a group's triangles has its exact distance to
-    them. The distance to the scene is the least of the groups'; it is exact where it is within the band
+    the coarsest level; each finer level is the coarser one upsampled trilinearly, then exact again on the cells
+    whose estimate is below that level's band. The distance is 1-Lipschitz, so an estimate is off by at most
+    sqrt(3) of the finer level's cells where the eight coarse nodes around it are exact: each band widens the
+    finer one's by that much, and every fine cell within EXACT_BAND_CELLS of a group's triangles has its exact
+    distance to them. The distance to the scene is the least of the groups'; it is exact where it is within the band
     (the nearest group's is, and the others' are exact or estimates beyond the band), elsewhere an
     interpolation (only its sign and rough size matter). The exact queries grow with the surface area, not
     with the volume, and each is over one group's triangles where only that group is near. Fine cells more

@@ -175,7 +175,7 @@ def _triangle_groups(mesh: SceneMesh) -> list[_Triangles | _PlanarTriangles]:
     (measured, demo room). Modelled walls and floors are mostly axis-aligned boxes: their distance comes from
     in-plane tables (``_PlanarTriangles``), about an eighth of the cost of Open3D's queries (demo room)."""
     architecture = np.isin(mesh.face_class, [CLASS_INDEX[name] for name in ARCHITECTURE_CLASSES])
-    planar = _plane_axis(mesh.vertices[mesh.faces]) >= 0
+    planar = _plane_axis(mesh.vertices[mesh.faces].astype(np.float64)) >= 0  # as _PlanarTriangles tests them
     groups: list[_Triangles | _PlanarTriangles] = []
     if (architecture & planar).any():
         chosen = architecture & planar
@@ -281,7 +281,7 @@ class _PlanarTriangles:
         axis = _plane_axis(triangles)
         assert np.all(axis >= 0), "a triangle in no plane across an axis"
         value = triangles[np.arange(len(triangles)), :, axis].mean(axis=1)
-        self.planes = []
+        self.planes: list[_Plane] = []
         for a in range(3):
             others = [b for b in range(3) if b != a]
             in_axis = axis == a

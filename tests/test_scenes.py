@@ -177,6 +177,46 @@ def test_grids_agree_with_exact_queries(demo_scene: paak.scene.Scene) -> None:
     assert wrong[clear].mean() < 3e-4
 
 
+def test_planar_triangles_give_open3d_distances_and_classes() -> None:
+    """The in-plane tables of triangles across an axis (slanted ones within, a degenerate one among them) against
+    Open3D's closest points at every node of a small grid, within and beyond the tables' reach."""
+    rng = np.random.default_rng(5)
+    triangles = rng.uniform(0.0, 1.0, (60, 3, 3))
+    axis = np.arange(60) % 3
+    triangles[np.arange(60), :, axis] = rng.uniform(0.0, 1.0, (60, 1))  # each in a plane across its axis
+    triangles[0:18:3, :, 0] = triangles[0, 0, 0]  # six sharing a plane (x)
+    triangles[7] = [[0.2, 0.3, 0.5], [0.6, 0.3, 0.5], [0.4, 0.3, 0.5]]  # degenerate: a segment
+    triangles[8, :, axis[8]] += [0.0, 5e-7, -5e-7]  # within PLANE_TOLERANCE of a plane
+    corner = np.array([[0.1, 0.6, 0.2], [0.7, 0.6, 0.2], [0.7, 0.6, 0.9], [0.1, 0.6, 0.9]])  # a rectangle at y = 0.6
+    triangles = np.concatenate([triangles, corner[[[0, 1, 2], [0, 2, 3]]],  # its two halves: one rectangle
+                                corner[[[0, 1, 2], [0, 1, 3]]] + [0.1, 0.1, 0.0]])  # overlapping halves: not one
+    classes = rng.integers(1, 40, len(triangles)).astype(np.uint8)
+    classes[60] = classes[61]
+    planar = paak.grids._PlanarTriangles(triangles, classes)
+    assert sum(len(plane.rectangles) for plane in planar.planes) == 1
+    grid = paak.grids._Grid(np.array([-0.3, -0.3, -0.3]), 0.05, (33, 33, 33))
+    flat = np.arange(np.prod(grid.shape))
+    reach = 0.12
+    distance, found_class = planar.exact(grid, reach)(flat)
+    points = grid.centres(flat)
+    raycaster = o3d.t.geometry.RaycastingScene()
+    vertices = triangles.reshape(-1, 3).astype(np.float32)
+    faces = np.arange(len(vertices)).reshape(-1, 3)
+    raycaster.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(faces.astype(np.uint32)))
+    result = raycaster.compute_closest_points(o3d.core.Tensor(points))
+    exact = np.linalg.norm(result["points"].numpy() - points, axis=1)
+    assert np.abs(distance - exact).max() < 2e-6
+    near = exact < reach
+    assert near.mean() > 0.2 and (~near).mean() > 0.2  # both the tables and Open3D's queries answered
+    import igl
+
+    for c in np.unique(found_class[near]):  # a triangle of the class found is nearest (ties: either's class)
+        at = near & (found_class == c)
+        squared, _, _ = igl.point_mesh_squared_distance(points[at].astype(np.float64), vertices.astype(np.float64),
+                                                        faces[classes == c])
+        assert np.abs(np.sqrt(squared) - exact[at]).max() < 2e-6
+
+
 def test_grids_import_open3d_without_its_machine_learning_package() -> None:
     """paak.grids skips open3d.ml's import (scikit-learn and more, 1.5-2 s), and a later import still gets it."""
     check = ("import sys, paak.grids; assert 'sklearn' not in sys.modules; "
@@ -299,6 +339,27 @@ def test_corrupt_glb(tmp_path: Path) -> None:
     garbled = tmp_path / "garbled.glb"
     garbled.write_bytes(data[:20] + bytes(range(256)) * 8)
     _assert_input_error(garbled, "corrupt")
+
+
+def test_a_gltf_of_the_wrong_structure_names_the_file(tmp_path: Path) -> None:
+    """Members of the wrong type or pointing nowhere, as a damaged or hand-written file has them."""
+    triangle = {"attributes": {"POSITION": 0}}
+    damaged = [
+        [1, 2, 3],  # not an object
+        {"nodes": "chair"},
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}]},  # no accessor
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}],
+         "accessors": [{"bufferView": 0, "componentType": 5126, "type": "VEC3", "count": 3}],
+         "bufferViews": [{"buffer": 0, "byteLength": 36}], "buffers": [{"byteLength": 36}]},  # no binary chunk
+        {"scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}], "meshes": [{"primitives": [triangle]}],
+         "accessors": [{"bufferView": 0, "componentType": 1, "type": "VEC3", "count": 3}],
+         "bufferViews": [{"buffer": 0, "byteLength": 36}],
+         "buffers": [{"uri": "data:application/octet-stream;base64," + "A" * 48, "byteLength": 36}]},  # bad type
+    ]
+    for i, document in enumerate(damaged):
+        path = tmp_path / f"damaged{i}.gltf"
+        path.write_text(json.dumps(document))
+        _assert_input_error(path, "corrupt")
 
 
 def test_empty_scene(tmp_path: Path) -> None:

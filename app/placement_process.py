@@ -48,9 +48,11 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     from paak.pipeline import run_placement
     from paak.placement import Cancelled
 
-    # One core stays with the GUI and the render process: torch's threads wait for each other at every
-    # parallel step, so one of them losing its core to the view's redraws stalls all of them.
-    torch.set_num_threads(max(1, (os.cpu_count() or 2) - 1))
+    # Every core, as the command line has: each Run takes the cores free when it starts (paak.threads), so a
+    # view being orbited then keeps its core. Live seeds redraw at most every LIVE_REDRAW_MS (app.viewer), 10 %
+    # of a core. Keeping a core for the view always made every Run as slow as one thread (Run / command line
+    # 1.57 in bench_speed; 15 % less time to result with every core, bench_app alternating both).
+    torch.set_num_threads(os.cpu_count() or 1)
     import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
 
     scene, clips = None, {}

@@ -8,16 +8,11 @@ import multiprocessing
 import multiprocessing.process
 import os
 import pickle
-import sys
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
-from types import ModuleType
 
 VERBOSE_ENV = "PAAK_VERBOSE"  # set: the child processes' own output reaches the terminal
 SPAWN = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the GUI's threads and Qt state
-# What Open3D's ``__init__`` imports eagerly and no child uses, with the names imported from it: its machine-learning
-# package (scikit-learn, SciPy's statistics, pandas: 1.5-2 s) and its Plotly viewer (Dash and Plotly: 0.4 s).
-UNUSED_OPEN3D = {"open3d.ml": (), "open3d.visualization.draw_plotly": ("draw_plotly", "draw_plotly_server")}
 
 
 def start_child(target: Callable[..., None], name: str, *args: object) -> tuple[multiprocessing.process.BaseProcess,
@@ -39,27 +34,6 @@ def _run_quietly(target: Callable[..., None], *args: object) -> None:
             for fd in (1, 2):
                 os.dup2(devnull.fileno(), fd)
     target(*args)
-
-
-def import_open3d() -> None:
-    """Import Open3D (its renderer included) without ``UNUSED_OPEN3D``: 1.2 s instead of 3.2 s, on the cores the
-    GUI's first frame needs. Placeholders stand in while Open3D is imported and are removed afterwards, so that a
-    later import of one imports the real one (as ``paak.grids`` does for the first)."""
-    if "open3d" in sys.modules:
-        return
-    for name, functions in UNUSED_OPEN3D.items():
-        sys.modules[name] = placeholder = ModuleType(name)
-        for function in functions:
-            setattr(placeholder, function, _not_imported)
-    try:
-        import open3d  # noqa: F401
-    finally:
-        for name in UNUSED_OPEN3D:
-            del sys.modules[name]
-
-
-def _not_imported(*args: object, **kwargs: object) -> None:
-    raise RuntimeError("Open3D's Plotly viewer is not imported in PAAK Studio's child processes")
 
 
 def stop_child(process: multiprocessing.process.BaseProcess | None, connection: Connection | None) -> None:

@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.pipes import SPAWN, import_open3d, messages, send_large, start_child, stop_child
+from app.pipes import SPAWN, messages, send_large, start_child, stop_child
+from paak.open3d_import import import_open3d
 
 # The search's modules (torch among them) are imported where they are used: the child imports them when it
 # starts, the GUI process not with its window (it draws the room first).

@@ -25,7 +25,8 @@ from multiprocessing.connection import Connection
 import numpy as np
 
 from app.geometry import Frame, cut_away
-from app.pipes import import_open3d, messages, start_child
+from app.pipes import messages, start_child
+from paak.open3d_import import import_open3d
 from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)

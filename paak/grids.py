@@ -9,15 +9,12 @@ queries follow the surfaces, not the volume, so empty space costs little (docs/a
 
 from __future__ import annotations
 
-import importlib
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
-from types import ModuleType
 from typing import TypeVar
 
 import igl
@@ -25,18 +22,11 @@ import numpy as np
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.scenes import SceneMesh
+from paak.open3d_import import import_open3d
 from paak.scene import ReportLoading
 
-if "open3d" not in sys.modules:
-    # open3d/__init__.py imports its machine-learning package eagerly (scikit-learn, SciPy's statistics, pandas):
-    # 1.5-2 s of its 2.5-3 s import, none of it used here. A placeholder stands in while Open3D is imported and
-    # is removed afterwards, so that a later ``import open3d.ml`` imports the real one.
-    sys.modules["open3d.ml"] = ModuleType("open3d.ml")
-    try:
-        importlib.import_module("open3d")
-    finally:
-        del sys.modules["open3d.ml"]
-import open3d as o3d
+import_open3d()  # without its machine-learning package and Plotly viewer (paak.open3d_import)
+import open3d as o3d  # noqa: E402 (after import_open3d)
 
 CHUNK = 65_536  # query points per Open3D or libigl call: bounded temporaries, work for every core
 SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: index arrays stay small

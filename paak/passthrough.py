@@ -3,7 +3,7 @@
 A bone passes through when it crosses a scene triangle and reaches at least ``PASS_MARGIN`` past it on
 both sides: a shin through a chair's backrest, a forearm through an armrest, a thigh through a bed frame.
 The grids cannot see a 2 cm board at 2 cm cells reliably, so this test casts rays along the bones
-against the triangles themselves (Open3D, imported on first use: it costs about 1.5 s).
+against the triangles themselves (Open3D, imported on first use without its unused parts: about 1 s).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import numpy as np
 
 from paak.body.bones import bone_segments
 from paak.io.scenes import SceneMesh
+from paak.open3d_import import import_open3d
 
 PASS_MARGIN = 0.025  # metres a bone must reach past a surface on both sides
 
@@ -24,6 +25,7 @@ def _raycaster(mesh: SceneMesh) -> Any:  # an Open3D RaycastingScene (Open3D has
     """Open3D's ray queries over the scene's triangles, kept per mesh (one scene at a time in practice)."""
     key = mesh.digest
     if key not in _raycasters:
+        import_open3d()
         import open3d as o3d
 
         raycaster = o3d.t.geometry.RaycastingScene()
@@ -36,6 +38,7 @@ def _raycaster(mesh: SceneMesh) -> Any:  # an Open3D RaycastingScene (Open3D has
 
 def segments_through(mesh: SceneMesh, starts: np.ndarray, ends: np.ndarray, margin: float = PASS_MARGIN) -> np.ndarray:
     """Whether each segment (starts, ends [N, 3] world) crosses a triangle with ``margin`` to spare at both ends."""
+    import_open3d()
     import open3d as o3d
 
     starts = np.asarray(starts, np.float64).reshape(-1, 3)

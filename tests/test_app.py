@@ -1206,7 +1206,7 @@ def test_the_window_imports_without_torch():
 
 
 def test_child_processes_import_open3d_without_what_they_do_not_use():
-    modules = _modules_after("from app.pipes import import_open3d\nimport_open3d()\n"
+    modules = _modules_after("from paak.open3d_import import import_open3d\nimport_open3d()\n"
                              "from open3d.visualization import rendering")
     assert "open3d.visualization.rendering" in modules
     assert not {"sklearn", "dash", "plotly"} & modules

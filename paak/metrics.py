@@ -65,11 +65,11 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
     import torch  # here, not at the top: the application's window reads Metrics and doubts without torch
 
     from paak.threads import threads_on_free_cores
-    from paak.trilinear import interpolate
+    from paak.trilinear import interpolate_growing
 
     rotation = torch.as_tensor(transform[:3, :3].T, dtype=torch.float32)
     shift = torch.as_tensor(transform[:3, 3], dtype=torch.float32)
-    lo, hi = (torch.as_tensor(bound, dtype=torch.float32) for bound in scene.bounds)
+    low, high = (torch.as_tensor(bound, dtype=torch.float32) for bound in scene.bounds)
     origin = torch.as_tensor(scene.origin, dtype=torch.float32)
     grid = torch.from_numpy(scene.sdf.reshape(-1))
     placed = torch.empty(vertices.shape, dtype=torch.float32)
@@ -79,9 +79,7 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
         for start in range(0, len(vertices), per_piece):
             piece = slice(start, start + per_piece)
             points = torch.as_tensor(vertices[piece], dtype=torch.float32) @ rotation + shift
-            within = torch.minimum(torch.maximum(points, lo), hi)
-            sdf[piece] = (interpolate(grid, (within - origin) / scene.cell, scene.shape)
-                          + torch.linalg.vector_norm(points - within, dim=-1))
+            sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
             placed[piece] = points
     return placed.numpy(), sdf.numpy()
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from paak.io.atomic import write_npz
 from paak.io.scenes import SceneMesh, load_scene_mesh
-from paak.trilinear import interpolate
+from paak.trilinear import interpolate_growing
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 GRID_VERSION = 4  # bump whenever the grid computation changes: it is part of the cache key
@@ -53,9 +53,7 @@ class Scene:
 
     def _sdf_chunk(self, points: np.ndarray) -> np.ndarray:
         lo, hi = self.bounds
-        inside = np.clip(points, lo, hi)
-        value = interpolate(self.sdf.reshape(-1), (inside - self.origin) / self.cell, self.shape)
-        return value + np.linalg.norm(points - inside, axis=1)
+        return interpolate_growing(self.sdf.reshape(-1), points, self.origin, self.cell, (lo, hi), self.shape)
 
     def class_at(self, points: np.ndarray) -> np.ndarray:
         """Class [N] of the nearest surface at world points [N, 3] (nearest cell, clamped to the grid)."""

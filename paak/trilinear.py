@@ -76,3 +76,15 @@ def interpolate(flat: Any, u: Any, shape: tuple[int, int, int]) -> Any:
     """Trilinear value [...] of a grid stored flat (``flat`` [X * Y * Z]) at grid coordinates ``u`` [..., 3]."""
     indices, fraction = corners(u, shape)
     return blend(flat[indices], fraction)[0]
+
+
+def interpolate_growing(flat: Any, points: Any, origin: Any, cell: float, bounds: tuple[Any, Any],
+                        shape: tuple[int, int, int]) -> Any:
+    """Trilinear value [...] of a distance grid stored flat at world points [..., 3]: inside the box of its cell
+    centres (``bounds``: low and high corner), the interpolation; outside, the value at the box's nearest point
+    plus the distance to it (a distance grows at most that fast)."""
+    xp = _namespace(points)
+    low, high = bounds
+    within = xp.minimum(xp.maximum(points, low), high)
+    outside = points - within
+    return interpolate(flat, (within - origin) / cell, shape) + xp.sqrt((outside * outside).sum(-1))

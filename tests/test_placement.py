@@ -107,6 +107,18 @@ def test_same_seed_same_result_and_seed_changes_the_grid(scene):
     assert len(first.candidates) == 10
 
 
+@pytest.mark.parametrize("name", ["sit_down", "lie_back"])
+def test_the_screen_keeps_the_placement_a_full_coarse_pass_finds(scene, name):
+    """Scoring only the best quarter of the candidates after the rough screen lands where scoring all does."""
+    prepared = clip(name)
+    weights = weigh(prepared, "geometric").used
+    screened = place(scene, prepared.body, prepared.interactions, weights)
+    unscreened = place(scene, prepared.body, prepared.interactions, weights, SearchSettings(screened_share=1.0))
+    np.testing.assert_allclose(screened.best.translation, unscreened.best.translation, atol=0.02)
+    assert abs(screened.best.yaw - unscreened.best.yaw) < np.radians(3)
+    assert screened.best.energy <= unscreened.best.energy * 1.01
+
+
 def test_place_on_the_sofa_keeps_the_search_there(scene):
     """The app's "Place on": the demo sit-down, which the open search puts in the armchair, on the sofa."""
     prepared = clip("sit_down")

@@ -350,11 +350,11 @@ def search(
     local_yaws = (first_yaws[leaders][:, None] + offsets[None, :, 2]).reshape(-1)
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
+    total = len(first_yaws) + len(kept) + len(local_yaws)
     local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled,
-                            len(first_yaws) + len(kept), expected - most_local + len(local_yaws))
+                            len(first_yaws) + len(kept), total)
     if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
         local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
-    total = len(first_yaws) + len(kept) + len(local_yaws)
     all_translations = np.concatenate([first_translations, local_translations])
     all_yaws = np.concatenate([first_yaws, local_yaws])
     all_energies = np.concatenate([energies, local_energies])

@@ -606,9 +606,15 @@ class _WindingObjects:
 
     def inside(self, points: np.ndarray) -> np.ndarray:
         """[N] bool: inside any object, each tested only at the points within its padded box."""
+        by_x = np.argsort(points[:, 0], kind="stable")  # each box's points from a slice, not a test of all points
+        sorted_points = points[by_x].astype(np.float64)
         pieces = []
         for faces, lo, hi in self.objects:
-            chosen = np.flatnonzero(np.all((points >= lo) & (points <= hi), axis=1))
+            start, stop = np.searchsorted(sorted_points[:, 0], lo[0], "left"), np.searchsorted(
+                sorted_points[:, 0], hi[0], "right")
+            slab = sorted_points[start:stop]
+            within = (slab[:, 1] >= lo[1]) & (slab[:, 1] <= hi[1]) & (slab[:, 2] >= lo[2]) & (slab[:, 2] <= hi[2])
+            chosen = np.sort(by_x[start:stop][within])
             pieces += [(faces, chosen[part]) for part in _chunks(len(chosen))]
 
         def winding(piece: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

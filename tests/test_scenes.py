@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -227,6 +228,20 @@ def test_open3d_is_imported_without_its_machine_learning_package(use: str) -> No
     check = (f"import sys; {use}; assert 'open3d' in sys.modules and 'sklearn' not in sys.modules; "
              "import open3d.ml; assert hasattr(open3d.ml, 'datasets') and 'sklearn' in sys.modules")
     subprocess.run([sys.executable, "-c", check, str(DEMO)], check=True, cwd=ROOT, timeout=120)
+
+
+@pytest.mark.parametrize(("first", "variable", "expected"), [("paak", None, False), ("numpy", None, False),
+                                                               ("paak", "1", True)])
+def test_numpy_writes_big_arrays_without_huge_pages(first: str, variable: str | None, expected: bool) -> None:
+    """Importing paak turns numpy's transparent huge pages off (their first write is 25 times slower on this
+    VM), whether numpy came first or not, unless the user asked for them."""
+    environment = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
+    if variable is not None:
+        environment["NUMPY_MADVISE_HUGEPAGE"] = variable
+    other = "numpy" if first == "paak" else "paak"
+    check = (f"import {first}, {other}; from numpy._core import multiarray; "
+             f"assert multiarray._get_madvise_hugepage() is {expected}")
+    subprocess.run([sys.executable, "-c", check], check=True, cwd=ROOT, timeout=60, env=environment)
 
 
 def test_class_grid_and_floor_height(demo_scene: paak.scene.Scene) -> None:

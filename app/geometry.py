@@ -21,7 +21,8 @@ _FIXED = {"void": (0.55, 0.55, 0.55), "wall": (0.86, 0.85, 0.82), "floor": (0.74
           "ceiling": (0.92, 0.92, 0.92)}
 
 
-# The classes a body sits, lies, leans or reaches on get colours far apart (Tableau 10): told apart at a glance.
+# The classes a body uses most (paak.classes.FURNITURE_CLASSES) get colours far apart (Tableau 10): told apart
+# at a glance.
 _FURNITURE = {"chair": (0.122, 0.467, 0.706), "sofa": (1.0, 0.498, 0.055), "bed": (0.173, 0.627, 0.173),
               "table": (0.839, 0.153, 0.157), "stool": (0.580, 0.404, 0.741), "counter": (0.549, 0.337, 0.294),
               "seating": (0.890, 0.467, 0.761), "cabinet": (0.498, 0.498, 0.498), "shelving": (0.737, 0.741, 0.133),

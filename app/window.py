@@ -31,15 +31,12 @@ from app.panel import PlacementPanel
 from app.timeline import Timeline
 from app.viewer import ViewWidget
 from app.workers import TaskKind
-from paak.classes import CLASS_NAMES
+from paak.classes import CLASS_NAMES, FURNITURE_CLASSES
 from paak.io.formats import is_clip, is_scene, suffix_list
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS
 from paak.session import SUFFIX, Config
 
 MAX_RECENT = 8
-# The furniture Placement > Place On offers: what bodies sit, lie, lean or reach on.
-AIMABLE = {"chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet", "shelving", "chest_of_drawers",
-           "toilet", "bathtub", "sink"}
 NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degrees
 TOGGLE_STYLE = ("QToolButton { padding: 3px 6px; border: 1px solid transparent; border-radius: 3px; }"
                 "QToolButton:hover { border-color: #9bb8d9; }"
@@ -261,7 +258,7 @@ class MainWindow(QMainWindow):
         if scene is None:
             return
         for index, kind in enumerate(scene.mesh.object_classes):
-            if CLASS_NAMES[kind] in AIMABLE:
+            if CLASS_NAMES[kind] in FURNITURE_CLASSES:
                 action = self.place_on_menu.addAction(object_label(scene.mesh, index))
                 action.setToolTip("Place the selected actor on this and around it, the rest of the room left out")
                 action.triggered.connect(lambda checked=False, index=index: self.model.place_on(index))

@@ -18,4 +18,7 @@ FLOOR = CLASS_INDEX["floor"]
 MISC = CLASS_INDEX["misc"]
 
 FLOOR_CLASSES: tuple[str, ...] = ("floor", "stairs")
+# What a body sits, lies, leans or reaches on: the furniture the application offers to place an actor on.
+FURNITURE_CLASSES: tuple[str, ...] = ("chair", "sofa", "bed", "table", "stool", "counter", "seating", "cabinet",
+                                      "shelving", "chest_of_drawers", "toilet", "bathtub", "sink")
 

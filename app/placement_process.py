@@ -50,10 +50,10 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     from paak.placement import Cancelled
 
     # Every core, as the command line has: each Run takes the cores free when it starts (paak.threads), so a
-    # view being orbited then keeps its core. Live seeds redraw at most every LIVE_REDRAW_MS (app.viewer), 10 %
-    # of a core. Keeping a core for the view always made every Run as slow as one thread (Run / command line
-    # 1.57 in bench_speed); with every core, Run to result was shorter in 5 of 6 alternating bench_app pairs,
-    # 2.21 s against 2.40 s on average (the machine's noise is as large).
+    # view being orbited then keeps its core. Live seeds redraw at most every LIVE_REDRAW_MS (app.viewer), a
+    # few preview frames a Run. Keeping a core for the view always made every Run as slow as one thread (Run /
+    # command line 1.57 in bench_speed); with every core, Run to result was shorter in 5 of 6 alternating
+    # bench_app pairs, 2.21 s against 2.40 s on average (the machine's noise is as large).
     torch.set_num_threads(os.cpu_count() or 1)
     import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
 

@@ -34,7 +34,11 @@ from paak.session import Actor
 from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
-LIVE_REDRAW_MS = 400  # live seeds redraw at most this often, leaving the CPU to the search
+# Live seeds redraw at most this often (the first at once), leaving the CPU to the search: each preview frame
+# takes the cores from torch's threads for a moment and stalls them all (paak.threads). 12 alternating Runs in
+# one window on a busy machine (benchmarks/bench_app.py --live-every 400,1000): every 400 ms, 7-11 frames a Run
+# and a median Run of 3.91 s; every 1000 ms, 3-4 frames and 3.41 s.
+LIVE_REDRAW_MS = 1000
 REST_MS = 200  # the view is at rest this long after the last camera move: then a full frame
 CLICK_PX = 4  # a press and release closer than this is a click (pick), not a drag
 TURN_DEG_PER_NOTCH = 5.0  # Ctrl+wheel turns the placed body this much per wheel notch
@@ -172,11 +176,12 @@ class ViewWidget(QWidget):
         self.render_thread.failed.connect(self._on_failed)
         self._failure = ""
         self.render_thread.start()
-        self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self.request)
+        self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self._live_due)
+        self._live_waiting = False  # a live seed came while the last one's interval ran
         for signal in (model.sceneChanged, model.actorsChanged, model.actorChanged, model.selectionChanged,
                        model.frameChanged, model.placementChanged):
             signal.connect(self.request)
-        model.liveChanged.connect(lambda: self._live.isActive() or self._live.start())
+        model.liveChanged.connect(self._live_changed)
         model.sceneChanged.connect(self.fit_scene)
         model.sceneChanged.connect(self._keep_walls)
         for signal in (model.pickedChanged, model.exclusionsChanged):
@@ -288,6 +293,20 @@ class ViewWidget(QWidget):
     def previewing(self) -> bool:
         """Whether the next frames are previews: the view moving, the timeline playing or a search running."""
         return self._moving.isActive() or self.playing or self.model.placing
+
+    def _live_changed(self) -> None:
+        """A new live seed: drawn now if none was in the last LIVE_REDRAW_MS, else once that interval ends."""
+        if self._live.isActive():
+            self._live_waiting = True
+            return
+        self.request()
+        self._live.start()
+
+    def _live_due(self) -> None:
+        if self._live_waiting:
+            self._live_waiting = False
+            self.request()
+            self._live.start()
 
     def request(self) -> int:
         """Ask for a new frame of the current state (once the widget is shown); returns its serial.

@@ -4,6 +4,8 @@ second), a weight edit, Run to first live seed and to result against the command
 clip, Place all of three actors.
 
 Run: .venv/bin/python benchmarks/bench_app.py [--size 1400x900] [--seconds 6]
+     .venv/bin/python benchmarks/bench_app.py --live-every 400,1000 [--runs 12]: only Runs, alternating how often
+     live seeds redraw (milliseconds), each Run's time and live frames, and the median of each
 Offscreen (QT_QPA_PLATFORM=offscreen, EGL_PLATFORM=surfaceless). Also reports the longest stall of the
 GUI event loop (a 10 ms QTimer's largest gap) during each phase, and the cost of one weight edit. The last line
 is the main figures as JSON (``benchmarks/bench_speed.py`` reads it).
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -100,10 +103,29 @@ def command_line_seconds(scene: object, prepared: object, weights: object, repea
     return sorted(times[1:])[len(times[1:]) // 2]
 
 
+def compare_live_redraws(args: argparse.Namespace, model: object, view: object,
+                         placing: Callable[[Callable[[], object], float], tuple[float, float, int, float]]) -> None:
+    """Runs in one window, alternating the live seeds' redraw interval: on a shared machine only runs side by side
+    compare."""
+    intervals = [int(ms) for ms in args.live_every.split(",")]
+    seconds: dict[int, list[float]] = {ms: [] for ms in intervals}
+    for run in range(args.runs):
+        interval = intervals[run % len(intervals)]
+        view._live.setInterval(interval)
+        _, total, drawn, _ = placing(model.run_placement, 300)
+        seconds[interval].append(total)
+        print(f"Run {run} with live seeds every {interval} ms: {total:.2f} s, {drawn} frames drawn")
+        wait_until(lambda: False, 1.5)  # the candidates' metrics measured, the view at rest
+    for interval, values in seconds.items():
+        print(f"live seeds every {interval} ms: median Run {statistics.median(values):.2f} s over {len(values)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--size", default="1400x900")
     parser.add_argument("--seconds", type=float, default=6.0)
+    parser.add_argument("--live-every", help="only Runs, alternating these live redraw intervals (ms, comma-separated)")
+    parser.add_argument("--runs", type=int, default=12, help="with --live-every: how many Runs")
     args = parser.parse_args()
     from app.render_process import start_early
 
@@ -189,6 +211,10 @@ def main() -> None:
         total = time.perf_counter() - started
         return (first_seed[0] - started if first_seed else float("nan")), total, len(frames), meter.stop()
 
+    if args.live_every:
+        compare_live_redraws(args, model, view, placing)
+        window.shutdown()
+        return
     seed, total, drawn, stall = placing(model.run_placement, 300)
     print(f"placement: Run to first live seed {seed:.2f} s, to result {total:.2f} s ({drawn} live frames "
           f"drawn); longest GUI stall {stall:.0f} ms; metrics {model.metrics}")

@@ -76,9 +76,9 @@ class _Runnable(QRunnable):
 
 def _is_cancelled(error: Exception) -> bool:
     """Whether ``error`` is a search's ``paak.placement.Cancelled``. Only a job that imported paak.placement can
-    have raised it, so this does not import it (and torch with it) for the others."""
-    search = sys.modules.get("paak.placement.search")
-    return search is not None and isinstance(error, search.Cancelled)
+    have raised it, so this does not import it for the others."""
+    records = sys.modules.get("paak.placement.records")
+    return records is not None and isinstance(error, records.Cancelled)
 
 
 class TaskRunner(QObject):

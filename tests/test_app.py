@@ -1205,6 +1205,16 @@ def test_the_window_imports_without_torch():
     assert "app.window" in modules and not any(name == "torch" or name.startswith("torch.") for name in modules)
 
 
+def test_the_placement_data_a_run_sends_and_reads_import_without_the_search():
+    """A Run in the window's process sends settings and obstacles and reads progress: paak.placement gives them
+    without torch or the search's modules (its first Run imported them there, holding the GIL)."""
+    modules = _modules_after("from paak.placement import Cancelled, Candidate, Obstacle, Progress, SearchResult, "
+                             "SearchSettings, obstacle")
+    assert "paak.placement.records" in modules and "paak.placement.obstacles" in modules
+    assert not any(name == "torch" or name.startswith("torch.") for name in modules)
+    assert not modules & {"paak.placement.search", "paak.placement.objective", "scipy.spatial"}
+
+
 def test_child_processes_import_open3d_without_what_they_do_not_use():
     modules = _modules_after("from paak.open3d_import import import_open3d\nimport_open3d()\n"
                              "from open3d.visualization import rendering")

@@ -14,8 +14,8 @@ from paak.io.scenes import load_scene_mesh
 from paak.joints import JOINT
 from paak.metrics import evaluate
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
+from paak.placement import placement_matrix
 from paak.placement.objective import SceneField, energy, make_terms
-from paak.placement.search import placement_matrix
 from paak.posture import POSTURE_INDEX
 from paak.scene import build_scene, load_scene
 from paak.transforms import transform_points

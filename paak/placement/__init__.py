@@ -1,4 +1,7 @@
-"""Placement of a clip in a scene: objective, candidate search, refinement, progress, cancellation."""
+"""Placement of a clip in a scene: objective, candidate search, refinement, progress, cancellation.
+
+Importing the package brings its plain data (``paak.placement.records``) and the obstacles, not torch: the
+search's modules are imported by ``place``."""
 
 from __future__ import annotations
 
@@ -8,29 +11,24 @@ from dataclasses import replace
 import numpy as np
 
 from paak.body import BodySequence
-from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
 from paak.errors import InputError
 from paak.interaction import Interactions
-from paak.placement.anchors import contact_targets
-from paak.placement.objective import ObjectiveTerms, make_terms
-from paak.placement.obstacles import Obstacle, body_spheres, held_poses, obstacle, obstacle_spheres
-from paak.placement.search import (
+from paak.placement.obstacles import Obstacle, obstacle
+from paak.placement.records import (
     Cancelled,
     Candidate,
     Progress,
     SearchResult,
     SearchSettings,
     placement_matrix,
-    search,
 )
 from paak.scene import Scene
-from paak.threads import threads_on_free_cores
 
 DEFAULT_SETTINGS = SearchSettings()
 
 __all__ = [
-    "DEFAULT_SETTINGS", "Cancelled", "Candidate", "ObjectiveTerms", "Obstacle", "Progress", "SearchResult",
-    "SearchSettings", "obstacle", "place", "placement_matrix",
+    "DEFAULT_SETTINGS", "Cancelled", "Candidate", "Obstacle", "Progress", "SearchResult", "SearchSettings",
+    "obstacle", "place", "placement_matrix",
 ]
 
 
@@ -50,6 +48,14 @@ def place(
     ``weights`` [T]: one finite, non-negative keyframe weight per frame, not all zero (else ``InputError``).
     ``obstacles``: other actors already placed, which the body must not touch at any frame; the clip's frame t
     plays at scene frame ``start_frame + t``."""
+    # Imported here: the package's data and obstacles come without torch, for the application's window.
+    from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
+    from paak.placement.anchors import contact_targets
+    from paak.placement.objective import make_terms
+    from paak.placement.obstacles import body_spheres, held_poses, obstacle_spheres
+    from paak.placement.search import search
+    from paak.threads import threads_on_free_cores
+
     weights = check_weights(weights, body.num_frames)
     bone, fraction = bone_fractions(rest_joints(body))
     placed = list(obstacles)

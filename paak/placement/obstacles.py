@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from paak.body import BodySequence
 from paak.body.bones import BONES, bone_fractions, bone_points, bone_segments, rest_pose, segment_distances
@@ -102,6 +101,8 @@ class ObstacleField:
 
 def obstacle_field(centres: np.ndarray, radii: np.ndarray, cell: float = FIELD_CELL) -> ObstacleField:
     """The field of spheres (centres [F, Q, 3] world, radii [Q]) over their bounds padded by FIELD_PADDING."""
+    from scipy.spatial import cKDTree  # here: 0.2 s to import, and only placements beside other actors use it
+
     low = centres.reshape(-1, 3).min(axis=0) - radii.max() - FIELD_PADDING
     high = centres.reshape(-1, 3).max(axis=0) + radii.max() + FIELD_PADDING
     shape = np.ceil((high - low) / cell).astype(int) + 1

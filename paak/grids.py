@@ -71,19 +71,14 @@ def _slabs(shape: tuple[int, ...]) -> list[slice]:
     return [slice(start, min(start + rows, shape[0])) for start in range(0, shape[0], rows)]
 
 
-def _band(values: np.ndarray, rows: slice, below: np.ndarray,
-          left_out: Callable[[slice], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The flat indices in slab ``rows`` (starting on an even row) of the cells (i, j, k) with
-    ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
-    their limits; without the cells that ``left_out(rows)`` ([rows, Y, Z] bool) marks."""
-    slab = values[rows]
-    parity = [np.arange(n) % 2 for n in slab.shape]
-    limits = below[parity[0][:, None, None], parity[1][None, :, None], parity[2][None, None, :]].reshape(-1)
-    chosen = slab.reshape(-1) < limits
-    if left_out is not None:
-        chosen &= ~left_out(rows).reshape(-1)
-    near = np.flatnonzero(chosen)
-    return near, limits[near]
+def _band(slab: np.ndarray, limit: float, deep: np.ndarray | None) -> np.ndarray:
+    """The flat indices in a slab (starting on an even row) of the cells below ``limit``, without the nodes of the
+    level above (even in all three axes: exact and signed there already) and the cells that ``deep`` marks."""
+    chosen = slab < np.float64(limit)  # compared in float64: a limit rounded to float32 could move the band
+    chosen[::2, ::2, ::2] = False
+    if deep is not None:
+        chosen &= ~deep
+    return np.flatnonzero(chosen)
 
 
 @dataclass(frozen=True)
@@ -430,13 +425,11 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = np.empty(grid.shape, np.float32)  # upsampled from the level above slab by slab, on the threads
         classes = _repeat2(classes, grid.shape)
-        # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
-        # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
-        # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
-        below = np.full((2, 2, 2), bands[level + 1])
-        below[0, 0, 0] = -np.inf
+        # (A limit of the band plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 %
+        # fewer queries, but it moved answers 8-11 cm from a surface and with them a placement of the quality
+        # benchmark.)
         exact = [group.exact(grid, bands[level + 1]) for group in groups]
-        refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, below,
+        refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, bands[level + 1],
                                 None if level else below_floor, bool(level))
         distances.append(udf)
         fields = refined
@@ -444,11 +437,11 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
 
 
 def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, fields: list[np.ndarray],
-                  udf: np.ndarray, classes: np.ndarray, below: np.ndarray, below_floor: _BelowFloor | None,
+                  udf: np.ndarray, classes: np.ndarray, limit: float, below_floor: _BelowFloor | None,
                   keep_fields: bool) -> list[np.ndarray]:
     """One level of ``_unsigned_distances``, in place on its ``udf`` (the level above's distances ``coarse``
     upsampled) and ``classes`` (upsampled from the level above): the band cells' distance is the least of the
-    groups' (each upsampled from its coarser ``fields``, exact where below the limit ``below``) and its class; the
+    groups' (each upsampled from its coarser ``fields``, exact where below ``limit``) and its class; the
     groups' fields on this level if ``keep_fields`` (to estimate the next one). Cells deep below a floor top
     (``below_floor``) are left out, at 0."""
     refined = [np.empty(grid.shape, np.float32) for _ in fields] if keep_fields else []
@@ -458,9 +451,10 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
         slab_shape = (rows.stop - rows.start, *grid.shape[1:])
         coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
         udf[rows] = _upsample2(coarse[coarse_rows], slab_shape)
-        near, limit = _band(udf, rows, below, None if below_floor is None else below_floor.deep)
-        if below_floor is not None:
-            udf[rows][below_floor.deep(rows)] = 0.0
+        deep = None if below_floor is None else below_floor.deep(rows)
+        near = _band(udf[rows], limit, deep)
+        if deep is not None:
+            udf[rows][deep] = 0.0
         slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
         least = np.full(len(near), np.inf, np.float32)
         coarse_class = slab_classes[near]
@@ -468,7 +462,7 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
         for g, coarse_field in enumerate(fields):
             field = _upsample2(coarse_field[coarse_rows], slab_shape).reshape(-1)
             estimate = field[near]
-            asked = np.flatnonzero(estimate < limit)
+            asked = np.flatnonzero(estimate < np.float64(limit))
             estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
             if refined:
                 field[near[asked]] = estimate[asked]
@@ -540,8 +534,7 @@ def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ud
     """The signs of a level's nodes near a surface (``_copy_clear_signs``), slab by slab on the threads."""
 
     def copy_signs(rows: slice) -> None:
-        near, _ = _band(udf, rows, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
-                        None if below_floor is None else below_floor.deep)
+        near = _band(udf[rows], SIGN_BAND_CELLS * grid.cell, None if below_floor is None else below_floor.deep(rows))
         _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
 
     _map(copy_signs, _slabs(grid.shape))  # each slab writes rows of its own
@@ -549,43 +542,77 @@ def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, ud
 
 def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,
                       above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
-    """The signs of nodes ``near`` [N] (flat) a surface (``udf``: this level's distances, exact there): each from
-    its first clear node ``above``, else its own."""
-    index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
-    odd = index & 1
-    between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
-    index, odd = index[:, between], odd[:, between]
+    """The signs of nodes ``near`` [N] (flat, none even in all three axes) a surface (``udf``: this level's
+    distances, exact there): each from its first clear node ``above``, else its own (``inside``: ``above``
+    repeated, ``_repeat2``)."""
+    segments = _segments(grid, near, udf, above.shape)
     for side in np.ndindex(2, 2, 2):
-        step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
-        tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
-        offset = step * odd[:, tried]
-        clear = _clear_segments(raycaster, grid, index[:, tried], offset, udf)
-        resolved = tried[clear]
-        corner = index[:, resolved] + offset[:, clear]
-        inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
-        keep = np.ones(index.shape[1], bool)
-        keep[resolved] = False
-        index, odd = index[:, keep], odd[:, keep]
-    inside[tuple(index)] = objects.inside(grid.centres(index))
+        after = np.array(side, bool)  # along each axis, True: the node after, False: the node before
+        tried = np.flatnonzero(np.all(~after[:, None] | segments.odd, axis=0))  # after on an even axis repeats before
+        resolved = tried[_clear_segments(raycaster, grid, segments, tried, after, udf)]
+        if any(side):  # the first side's nodes above are the repeated ones: inside holds their signs already
+            inside.reshape(-1)[segments.near[resolved]] = above.reshape(-1)[segments.corner(resolved, after)]
+        segments = segments.without(resolved)
+    inside.reshape(-1)[segments.near] = objects.inside(grid.centres(segments.near))
 
 
-def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
-                    offset: np.ndarray, udf: np.ndarray) -> np.ndarray:
-    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away.
+@dataclass(frozen=True)
+class _Segments:
+    """Nodes of a level and what their segments to the nodes of the level above need."""
+
+    near: np.ndarray  # [N] int64: flat indices of the nodes
+    odd: np.ndarray  # [3, N] bool: the index is odd along that axis
+    last: np.ndarray  # [3, N] bool: the index is the grid's last along that axis (the node after is outside)
+    coarse: np.ndarray  # [N] int64: flat index of the node above at the index halved, rounded down
+    coarse_strides: np.ndarray  # [3] int64: of the level above's flat indices
+    here: np.ndarray  # [N] float32: the distance to the surface at the node
+    length: np.ndarray  # [N] float64: of the node's segments (a step of one cell along each odd axis)
+
+    def corner(self, chosen: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """Flat indices in the level above of the nodes ``chosen`` [M]'s ends on side ``after`` [3]."""
+        return self.coarse[chosen] + self.coarse_strides @ (after[:, None] & self.odd[:, chosen])
+
+    def without(self, done: np.ndarray) -> _Segments:
+        """These nodes but those at ``done`` [M]."""
+        keep = np.ones(len(self.near), bool)
+        keep[done] = False
+        return _Segments(self.near[keep], self.odd[:, keep], self.last[:, keep], self.coarse[keep],
+                         self.coarse_strides, self.here[keep], self.length[keep])
+
+
+def _segments(grid: _Grid, near: np.ndarray, udf: np.ndarray, coarse_shape: tuple[int, ...]) -> _Segments:
+    """The nodes ``near`` (flat) of ``grid`` with its distances ``udf``, the level above of ``coarse_shape``."""
+    index = np.unravel_index(near, grid.shape)
+    odd = np.stack([(i & 1).astype(bool) for i in index])
+    return _Segments(near, odd, np.stack([i == n - 1 for i, n in zip(index, grid.shape, strict=True)]),
+                     np.ravel_multi_index(tuple(i >> 1 for i in index), coarse_shape),
+                     _strides(coarse_shape), udf.reshape(-1)[near], grid.cell * np.sqrt(odd.sum(axis=0)))
+
+
+def _strides(shape: tuple[int, ...]) -> np.ndarray:
+    """[3] int64: the steps in a C-order flat index of one node along each axis."""
+    return np.array([shape[1] * shape[2], shape[2], 1], np.int64)
+
+
+def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, segments: _Segments, tried: np.ndarray,
+                    after: np.ndarray, udf: np.ndarray) -> np.ndarray:
+    """[M] bool: no triangle on the segment from each node ``tried`` [M] to its node of the level above on side
+    ``after`` [3] (a step of one cell along each odd axis).
 
     A segment shorter than the distance to the surface (``udf``) at either end lies in a ball free of triangles:
     clear without a ray (the margin keeps float rounding on the ray's side)."""
-    length = grid.cell * np.sqrt(np.add.reduce(offset * offset, axis=0))
-    end = index + offset
-    in_grid = np.all(end < np.asarray(grid.shape)[:, None], axis=0)  # +1 from the last (odd) node leaves the grid
-    end_distance = np.where(in_grid, udf[tuple(np.minimum(end, np.asarray(grid.shape)[:, None] - 1))], 0.0)
-    clear = np.maximum(udf[tuple(index)], end_distance) > length + CLEAR_MARGIN
+    odd, near, length = segments.odd[:, tried], segments.near[tried], segments.length[tried]
+    offset = np.where(after, 1, -1)[:, None] * odd  # [3, M]
+    outside = segments.last[after][:, tried].any(axis=0)  # after the last node (odd: tried has odd after-axes)
+    end = np.where(outside, near, near + _strides(grid.shape) @ offset)
+    end_distance = np.where(outside, 0.0, udf.reshape(-1)[end])
+    clear = np.maximum(segments.here[tried], end_distance) > length + CLEAR_MARGIN
     unsure = np.flatnonzero(~clear)
 
     def cast(part: slice) -> np.ndarray:
         chosen = unsure[part]
         step = offset[:, chosen].T.astype(np.float32)
-        rays = np.concatenate([grid.centres(index[:, chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
+        rays = np.concatenate([grid.centres(near[chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
         return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length[chosen]
 
     clear[unsure] = np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(unsure)))])

@@ -34,6 +34,7 @@ EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
 CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
+FARTHER_MARGIN = 1e-3  # metres: a group's bound must beat the nearest so far by this to skip its query (Open3D: 8e-5 m)
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
@@ -443,7 +444,12 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
     upsampled) and ``classes`` (upsampled from the level above): the band cells' distance is the least of the
     groups' (each upsampled from its coarser ``fields``, exact where below ``limit``) and its class; the
     groups' fields on this level if ``keep_fields`` (to estimate the next one). Cells deep below a floor top
-    (``below_floor``) are left out, at 0."""
+    (``below_floor``) are left out, at 0.
+
+    An asked cell's distance to a group is at least its estimate less sqrt(3) cells: either it is under the band,
+    and the coarse nodes around it are exact (1-Lipschitz), or it is at least the band, which is more. On the fine
+    level, whose fields are not kept, a group is not asked where an earlier group's distance is less than that
+    (the least and its class are the same)."""
     refined = [np.empty(grid.shape, np.float32) for _ in fields] if keep_fields else []
     per_row = grid.shape[1] * grid.shape[2]
 
@@ -463,6 +469,8 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
             field = _upsample2(coarse_field[coarse_rows], slab_shape).reshape(-1)
             estimate = field[near]
             asked = np.flatnonzero(estimate < np.float64(limit))
+            if not refined:  # the fine level: where this group is certainly farther than one before, it cannot win
+                asked = asked[~(least[asked] < estimate[asked] - (np.sqrt(3.0) * grid.cell + FARTHER_MARGIN))]
             estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
             if refined:
                 field[near[asked]] = estimate[asked]
@@ -531,62 +539,52 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
 
 def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
                       inside: np.ndarray, objects: _WindingObjects, below_floor: _BelowFloor | None) -> None:
-    """The signs of a level's nodes near a surface (``_copy_clear_signs``), slab by slab on the threads."""
+    """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``inside``: ``above`` repeated), slab by
+    slab on the threads; the nodes walled off from every node above get their own winding number."""
 
     def copy_signs(rows: slice) -> None:
-        near = _band(udf[rows], SIGN_BAND_CELLS * grid.cell, None if below_floor is None else below_floor.deep(rows))
-        _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
+        deep = None if below_floor is None else below_floor.deep(rows)
+        walled = np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep)
+                                 for parity in np.ndindex(2, 2, 2) if any(parity)])
+        inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
 
     _map(copy_signs, _slabs(grid.shape))  # each slab writes rows of its own
 
 
-def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,
-                      above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
-    """The signs of nodes ``near`` [N] (flat, none even in all three axes) a surface (``udf``: this level's
-    distances, exact there): each from its first clear node ``above``, else its own (``inside``: ``above``
-    repeated, ``_repeat2``)."""
-    segments = _segments(grid, near, udf, above.shape)
+def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, rows: slice, parity: tuple[int, ...],
+                       udf: np.ndarray, above: np.ndarray, inside: np.ndarray, deep: np.ndarray | None) -> np.ndarray:
+    """The signs of the nodes near a surface in slab ``rows`` (starting on an even row, ``deep`` [rows, Y, Z] left
+    out) whose index has ``parity`` (odd along some axis): each from its first clear node ``above`` (one step
+    before or after along each odd axis). Returns the flat indices of the nodes walled off from all of them.
+
+    A segment shorter than the distance to the surface (``udf``, exact there) at either end lies in a ball free of
+    triangles: clear without a ray (the margin keeps float rounding on the ray's side). A node farther from the
+    surface than its segments are long is clear to the node before it in each odd axis, whose sign ``inside``
+    holds already (``_repeat2``): it needs nothing."""
+    odd = np.array(parity, bool)
+    length = grid.cell * np.sqrt(odd.sum())
+    of_parity = tuple(slice(p, None, 2) for p in parity)
+    slab = udf[rows][of_parity]
+    chosen = (slab < np.float64(SIGN_BAND_CELLS * grid.cell)) & (slab <= length + CLEAR_MARGIN)
+    if deep is not None:
+        chosen &= ~deep[of_parity]
+    half = np.nonzero(chosen)  # the index halved, in the slab
+    index = np.stack([2 * h + p for h, p in zip(half, parity, strict=True)]) + np.array([[rows.start], [0], [0]])
+    near, coarse, here = _strides(grid.shape) @ index, _strides(above.shape) @ (index >> 1), slab[half]
     for side in np.ndindex(2, 2, 2):
         after = np.array(side, bool)  # along each axis, True: the node after, False: the node before
-        tried = np.flatnonzero(np.all(~after[:, None] | segments.odd, axis=0))  # after on an even axis repeats before
-        resolved = tried[_clear_segments(raycaster, grid, segments, tried, after, udf)]
-        if any(side):  # the first side's nodes above are the repeated ones: inside holds their signs already
-            inside.reshape(-1)[segments.near[resolved]] = above.reshape(-1)[segments.corner(resolved, after)]
-        segments = segments.without(resolved)
-    inside.reshape(-1)[segments.near] = objects.inside(grid.centres(segments.near))
-
-
-@dataclass(frozen=True)
-class _Segments:
-    """Nodes of a level and what their segments to the nodes of the level above need."""
-
-    near: np.ndarray  # [N] int64: flat indices of the nodes
-    odd: np.ndarray  # [3, N] bool: the index is odd along that axis
-    last: np.ndarray  # [3, N] bool: the index is the grid's last along that axis (the node after is outside)
-    coarse: np.ndarray  # [N] int64: flat index of the node above at the index halved, rounded down
-    coarse_strides: np.ndarray  # [3] int64: of the level above's flat indices
-    here: np.ndarray  # [N] float32: the distance to the surface at the node
-    length: np.ndarray  # [N] float64: of the node's segments (a step of one cell along each odd axis)
-
-    def corner(self, chosen: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """Flat indices in the level above of the nodes ``chosen`` [M]'s ends on side ``after`` [3]."""
-        return self.coarse[chosen] + self.coarse_strides @ (after[:, None] & self.odd[:, chosen])
-
-    def without(self, done: np.ndarray) -> _Segments:
-        """These nodes but those at ``done`` [M]."""
-        keep = np.ones(len(self.near), bool)
-        keep[done] = False
-        return _Segments(self.near[keep], self.odd[:, keep], self.last[:, keep], self.coarse[keep],
-                         self.coarse_strides, self.here[keep], self.length[keep])
-
-
-def _segments(grid: _Grid, near: np.ndarray, udf: np.ndarray, coarse_shape: tuple[int, ...]) -> _Segments:
-    """The nodes ``near`` (flat) of ``grid`` with its distances ``udf``, the level above of ``coarse_shape``."""
-    index = np.unravel_index(near, grid.shape)
-    odd = np.stack([(i & 1).astype(bool) for i in index])
-    return _Segments(near, odd, np.stack([i == n - 1 for i, n in zip(index, grid.shape, strict=True)]),
-                     np.ravel_multi_index(tuple(i >> 1 for i in index), coarse_shape),
-                     _strides(coarse_shape), udf.reshape(-1)[near], grid.cell * np.sqrt(odd.sum(axis=0)))
+        if np.any(after & ~odd):  # the node after along an even axis is the node before
+            continue
+        step = np.where(after, 1, -1) * odd
+        outside = np.any(index[after] == np.array(grid.shape)[after, None] - 1, axis=0)  # after the grid's last node
+        end = np.where(outside, near, near + _strides(grid.shape) @ step)
+        clear = np.maximum(here, np.where(outside, 0.0, udf.reshape(-1)[end])) > length + CLEAR_MARGIN
+        unsure = np.flatnonzero(~clear)
+        clear[unsure] = _rays_clear(raycaster, grid, near[unsure], step, length)
+        if any(side):  # the nodes before: inside holds their signs already
+            inside.reshape(-1)[near[clear]] = above.reshape(-1)[coarse[clear] + _strides(above.shape) @ after]
+        near, coarse, here, index = near[~clear], coarse[~clear], here[~clear], index[:, ~clear]
+    return near
 
 
 def _strides(shape: tuple[int, ...]) -> np.ndarray:
@@ -594,29 +592,19 @@ def _strides(shape: tuple[int, ...]) -> np.ndarray:
     return np.array([shape[1] * shape[2], shape[2], 1], np.int64)
 
 
-def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, segments: _Segments, tried: np.ndarray,
-                    after: np.ndarray, udf: np.ndarray) -> np.ndarray:
-    """[M] bool: no triangle on the segment from each node ``tried`` [M] to its node of the level above on side
-    ``after`` [3] (a step of one cell along each odd axis).
-
-    A segment shorter than the distance to the surface (``udf``) at either end lies in a ball free of triangles:
-    clear without a ray (the margin keeps float rounding on the ray's side)."""
-    odd, near, length = segments.odd[:, tried], segments.near[tried], segments.length[tried]
-    offset = np.where(after, 1, -1)[:, None] * odd  # [3, M]
-    outside = segments.last[after][:, tried].any(axis=0)  # after the last node (odd: tried has odd after-axes)
-    end = np.where(outside, near, near + _strides(grid.shape) @ offset)
-    end_distance = np.where(outside, 0.0, udf.reshape(-1)[end])
-    clear = np.maximum(segments.here[tried], end_distance) > length + CLEAR_MARGIN
-    unsure = np.flatnonzero(~clear)
+def _rays_clear(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, step: np.ndarray,
+                length: float) -> np.ndarray:
+    """[N] bool: no triangle within ``length`` of the nodes ``near`` (flat) along ``step`` [3] (cells)."""
+    direction = step[None].astype(np.float32)
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
 
     def cast(part: slice) -> np.ndarray:
-        chosen = unsure[part]
-        step = offset[:, chosen].T.astype(np.float32)
-        rays = np.concatenate([grid.centres(near[chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
-        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length[chosen]
+        chosen = near[part]
+        rays = np.empty((len(chosen), 6), np.float32)
+        rays[:, :3], rays[:, 3:] = grid.centres(chosen), direction
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length
 
-    clear[unsure] = np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(unsure)))])
-    return clear
+    return np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(near)))])
 
 
 class _WindingObjects:

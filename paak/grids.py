@@ -540,15 +540,16 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
 def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
                       inside: np.ndarray, objects: _WindingObjects, below_floor: _BelowFloor | None) -> None:
     """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``inside``: ``above`` repeated), slab by
-    slab on the threads; the nodes walled off from every node above get their own winding number."""
+    slab on the threads; the nodes walled off from every node above get their own winding number, all at once
+    (libigl holds the GIL and runs on one core for fewer than about 2,000 points)."""
 
-    def copy_signs(rows: slice) -> None:
+    def copy_signs(rows: slice) -> np.ndarray:
         deep = None if below_floor is None else below_floor.deep(rows)
-        walled = np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep)
-                                 for parity in np.ndindex(2, 2, 2) if any(parity)])
-        inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
+        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep)
+                               for parity in np.ndindex(2, 2, 2) if any(parity)])
 
-    _map(copy_signs, _slabs(grid.shape))  # each slab writes rows of its own
+    walled = np.concatenate(_map(copy_signs, _slabs(grid.shape)))  # each slab writes rows of its own
+    inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
 
 
 def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, rows: slice, parity: tuple[int, ...],

@@ -3,15 +3,18 @@
 Run: .venv/bin/python benchmarks/bench_grids.py [--before REV] [--repeats 2]
 
 Rooms: the demo living room and an apartment of four of them side by side (2 x 2, 15.6 x 10.5 m). Each figure is
-measured in a fresh process (peak memory is the process's maximum resident set): cold grids, cached grids, and a
-placement of the demo sit-down on cached grids. ``--before`` (default: the commit before the coarse-to-fine
-pyramid) builds the same grids with that revision's ``paak/grids.py`` and compares answers node by node with
-Open3D's exact distance.
+measured in a fresh process (peak memory is the process's maximum resident set): ``compute_grids`` of ``--before``'s
+``paak/grids.py`` and of this tree's, alternating ``--repeats`` times (each with its import of Open3D and libigl),
+cold grids (``build_scene`` with an empty cache, which also writes the cache file), cached grids, and a placement of
+the demo sit-down on cached grids. ``--before`` (default: the commit before the coarse-to-fine pyramid) also
+builds the demo's grids with that revision's code and compares answers node by node with Open3D's exact distance.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import resource
 import subprocess
@@ -59,8 +62,6 @@ def room(name: str) -> SceneMesh:
 
 def grids_module(revision: str, folder: Path) -> ModuleType:
     """``paak/grids.py`` as it was at ``revision``, imported from a copy in ``folder``."""
-    import importlib.util
-
     source = subprocess.run(["git", "show", f"{revision}:paak/grids.py"], check=True, capture_output=True,
                             text=True, cwd=ROOT).stdout
     path = folder / "grids_before.py"
@@ -75,16 +76,18 @@ def grids_module(revision: str, folder: Path) -> ModuleType:
 
 def measure(task: str, name: str, cache: str) -> dict:
     """One figure in this process: 'cold', 'cached' or 'place' on room ``name`` with grid cache ``cache``, or
-    'cold-REV': the grids computed by revision REV's code."""
+    'compute-REV': the grids computed by revision REV's code ('compute-now': this tree's)."""
     from paak.scene import build_scene, grid_box
 
     mesh = room(name)
-    if task.startswith("cold-"):
+    if task.startswith("compute-"):
         lo, shape = grid_box(mesh, CELL)  # build_scene's default cell and padding, as "cold" below
+        revision = task.removeprefix("compute-")
         started = time.perf_counter()  # as build_scene's cold path: Open3D and libigl imported on the way
         with tempfile.TemporaryDirectory() as folder:
-            grids_module(task.removeprefix("cold-"), Path(folder)).compute_grids(mesh, lo, CELL, shape,
-                                                                                lambda *_: None)
+            module = importlib.import_module("paak.grids") if revision == "now" else grids_module(revision,
+                                                                                                  Path(folder))
+            module.compute_grids(mesh, lo, CELL, shape, lambda *_: None)
         return {"seconds": time.perf_counter() - started, "cells": int(np.prod(shape)), "shape": shape,
                 "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     started = time.perf_counter()
@@ -184,18 +187,22 @@ def main() -> None:
     if args.measure:
         print(json.dumps(measure(*args.measure)))
         return
-    print(f"| room | cells | cold s ({args.before}) | cold peak MB ({args.before}) | cold s | cold peak MB | cached s "
-          "| placement s (cached grids) | placement peak MB |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"| room | cells | compute s ({args.before}) | its peak MB | compute s (now) | its peak MB | cold s "
+          "| cold peak MB | cached s | placement s (cached grids) | placement peak MB |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for name in ("demo", "apartment"):
         with tempfile.TemporaryDirectory() as cache:
-            before = in_process(f"cold-{args.before}", name, cache)
+            runs = [(in_process(f"compute-{args.before}", name, cache), in_process("compute-now", name, cache))
+                    for _ in range(args.repeats)]  # alternating: the machine's load moves both alike
             cold = in_process("cold", name, cache)
             cached = min((in_process("cached", name, cache) for _ in range(args.repeats)), key=lambda r: r["seconds"])
             place = in_process("place", name, cache)
-        print(f"| {name} | {cold['cells'] / 1e6:.1f} M | {before['seconds']:.2f} | {before['peak_mb']:.0f} | "
-              f"{cold['seconds']:.2f} | {cold['peak_mb']:.0f} | "
+        (before, before_peak), (now, now_peak) = ((min(run[i]["seconds"] for run in runs),
+                                                   max(run[i]["peak_mb"] for run in runs)) for i in (0, 1))
+        print(f"| {name} | {cold['cells'] / 1e6:.1f} M | {before:.2f} | {before_peak:.0f} | "
+              f"{now:.2f} | {now_peak:.0f} | {cold['seconds']:.2f} | {cold['peak_mb']:.0f} | "
               f"{cached['seconds']:.2f} | {place['seconds']:.2f} | {place['peak_mb']:.0f} |", flush=True)
+        print("  each run (before, now):", ", ".join(f"{b['seconds']:.2f} {n['seconds']:.2f}" for b, n in runs))
     compare_with(args.before)
 
 

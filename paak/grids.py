@@ -372,10 +372,12 @@ def _planes_on_rows(tables: list[_PlaneTable], grid: _Grid, rows: slice) -> tupl
     squared = np.full(shape, np.inf, np.float32)
     classes = np.zeros(shape, np.uint8)
     rows_lo, rows_hi = np.array([rows.start, 0, 0]), np.array([rows.stop, *grid.shape[1:]])
-    for table in tables:
+    boxes_lo = np.array([table.lo for table in tables]).reshape(-1, 3)
+    boxes_hi = np.array([table.hi for table in tables]).reshape(-1, 3)
+    crossing = np.all(np.minimum(boxes_hi, rows_hi) > np.maximum(boxes_lo, rows_lo), axis=1)  # one test for all planes
+    for t in np.flatnonzero(crossing):
+        table = tables[t]
         lo, hi = np.maximum(table.lo, rows_lo), np.minimum(table.hi, rows_hi)
-        if np.any(hi <= lo):
-            continue
         a = table.axis
         others = [b for b in range(3) if b != a]
         across = table.across[lo[a] - table.lo[a]:hi[a] - table.lo[a]]

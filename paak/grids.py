@@ -121,13 +121,18 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor)
     sdf = distances[0]
     del distances
-    np.negative(sdf, out=sdf, where=inside)
+    _negate_inside(sdf, inside)
     del inside
     report(0.9, "floor")
     below_floor.apply(sdf)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf, classes, floor
+
+
+def _negate_inside(sdf: np.ndarray, inside: np.ndarray) -> None:
+    """sdf = -sdf where ``inside``, in place, slab by slab on the threads."""
+    _map(lambda rows: np.negative(sdf[rows], out=sdf[rows], where=inside[rows]), _slabs(sdf.shape))
 
 
 def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
@@ -428,9 +433,9 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = np.empty(grid.shape, np.float32)  # upsampled from the level above slab by slab, on the threads
         classes = _repeat2(classes, grid.shape)
-        # (A limit of the band plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 %
+        # A limit of the band plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 %
         # fewer queries, but it moved answers 8-11 cm from a surface and with them a placement of the quality
-        # benchmark.)
+        # benchmark.
         exact = [group.exact(grid, bands[level + 1]) for group in groups]
         refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, bands[level + 1],
                                 None if level else below_floor, bool(level))
@@ -488,11 +493,17 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
 
 
 def _repeat2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
-    """Nearest upsampling by 2: fine cell (i, j, k) takes coarse node (i // 2, j // 2, k // 2), no temporaries."""
+    """Nearest upsampling by 2: fine cell (i, j, k) takes coarse node (i // 2, j // 2, k // 2), no temporaries,
+    slab by slab on the threads."""
     fine = np.empty(shape, coarse.dtype)
-    for offset in np.ndindex(2, 2, 2):
-        target = fine[tuple(slice(o, None, 2) for o in offset)]
-        target[...] = coarse[tuple(slice(0, n) for n in target.shape)]
+
+    def fill(rows: slice) -> None:
+        for offset in np.ndindex(2, 2, 2):
+            target = fine[rows][tuple(slice(o, None, 2) for o in offset)]
+            start = rows.start // 2  # slabs start on even rows
+            target[...] = coarse[start:start + target.shape[0], :target.shape[1], :target.shape[2]]
+
+    _map(fill, _slabs(shape))
     return fine
 
 
@@ -686,10 +697,13 @@ class _BelowFloor:
         if not np.isfinite(self.top).any():
             return
         layers = int(np.searchsorted(self.heights, np.nanmax(self.top)))  # the layers with a cell below a top
-        for k in range(layers):
+
+        def apply_layer(k: int) -> None:
             depth = self.top - self.heights[k]
             below = depth > 0
             sdf[:, :, k][below] = -depth[below]
+
+        _map(apply_layer, range(layers))
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

@@ -34,6 +34,7 @@ EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
 CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
+FARTHER_MARGIN = 1e-3  # metres: a group's bound must beat the nearest so far by this to skip its query (Open3D: 8e-5 m)
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
@@ -71,19 +72,14 @@ def _slabs(shape: tuple[int, ...]) -> list[slice]:
     return [slice(start, min(start + rows, shape[0])) for start in range(0, shape[0], rows)]
 
 
-def _band(values: np.ndarray, rows: slice, below: np.ndarray,
-          left_out: Callable[[slice], np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The flat indices in slab ``rows`` (starting on an even row) of the cells (i, j, k) with
-    ``values < below[i % 2, j % 2, k % 2]`` (``below`` [2, 2, 2]: a limit for each parity of the index) and
-    their limits; without the cells that ``left_out(rows)`` ([rows, Y, Z] bool) marks."""
-    slab = values[rows]
-    parity = [np.arange(n) % 2 for n in slab.shape]
-    limits = below[parity[0][:, None, None], parity[1][None, :, None], parity[2][None, None, :]].reshape(-1)
-    chosen = slab.reshape(-1) < limits
-    if left_out is not None:
-        chosen &= ~left_out(rows).reshape(-1)
-    near = np.flatnonzero(chosen)
-    return near, limits[near]
+def _band(slab: np.ndarray, limit: float, deep: np.ndarray | None) -> np.ndarray:
+    """The flat indices in a slab (starting on an even row) of the cells below ``limit``, without the nodes of the
+    level above (even in all three axes: exact and signed there already) and the cells that ``deep`` marks."""
+    chosen = slab < np.float64(limit)  # compared in float64: a limit rounded to float32 could move the band
+    chosen[::2, ::2, ::2] = False
+    if deep is not None:
+        chosen &= ~deep
+    return np.flatnonzero(chosen)
 
 
 @dataclass(frozen=True)
@@ -125,13 +121,18 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor)
     sdf = distances[0]
     del distances
-    np.negative(sdf, out=sdf, where=inside)
+    _negate_inside(sdf, inside)
     del inside
     report(0.9, "floor")
     below_floor.apply(sdf)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf, classes, floor
+
+
+def _negate_inside(sdf: np.ndarray, inside: np.ndarray) -> None:
+    """sdf = -sdf where ``inside``, in place, slab by slab on the threads."""
+    _map(lambda rows: np.negative(sdf[rows], out=sdf[rows], where=inside[rows]), _slabs(sdf.shape))
 
 
 def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
@@ -376,10 +377,12 @@ def _planes_on_rows(tables: list[_PlaneTable], grid: _Grid, rows: slice) -> tupl
     squared = np.full(shape, np.inf, np.float32)
     classes = np.zeros(shape, np.uint8)
     rows_lo, rows_hi = np.array([rows.start, 0, 0]), np.array([rows.stop, *grid.shape[1:]])
-    for table in tables:
+    boxes_lo = np.array([table.lo for table in tables]).reshape(-1, 3)
+    boxes_hi = np.array([table.hi for table in tables]).reshape(-1, 3)
+    crossing = np.all(np.minimum(boxes_hi, rows_hi) > np.maximum(boxes_lo, rows_lo), axis=1)  # one test for all planes
+    for t in np.flatnonzero(crossing):
+        table = tables[t]
         lo, hi = np.maximum(table.lo, rows_lo), np.minimum(table.hi, rows_hi)
-        if np.any(hi <= lo):
-            continue
         a = table.axis
         others = [b for b in range(3) if b != a]
         across = table.across[lo[a] - table.lo[a]:hi[a] - table.lo[a]]
@@ -430,13 +433,11 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
         report(0.05 + 0.5 * (len(pyramid) - 1 - level) / len(pyramid), f"distances at {100 * grid.cell:.0f} cm")
         udf = np.empty(grid.shape, np.float32)  # upsampled from the level above slab by slab, on the threads
         classes = _repeat2(classes, grid.shape)
-        # A node even in all three axes is a coarse node, already exact within the band. (A limit of the band
-        # plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 % fewer queries,
-        # but it moved answers 8-11 cm from a surface and with them a placement of the quality benchmark.)
-        below = np.full((2, 2, 2), bands[level + 1])
-        below[0, 0, 0] = -np.inf
+        # A limit of the band plus sqrt(k) cells for a node odd in k axes would be enough for the band, with 10 %
+        # fewer queries, but it moved answers 8-11 cm from a surface and with them a placement of the quality
+        # benchmark.
         exact = [group.exact(grid, bands[level + 1]) for group in groups]
-        refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, below,
+        refined = _refine_level(grid, exact, distances[-1], fields, udf, classes, bands[level + 1],
                                 None if level else below_floor, bool(level))
         distances.append(udf)
         fields = refined
@@ -444,13 +445,18 @@ def _unsigned_distances(groups: list[_Triangles | _PlanarTriangles], pyramid: li
 
 
 def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, fields: list[np.ndarray],
-                  udf: np.ndarray, classes: np.ndarray, below: np.ndarray, below_floor: _BelowFloor | None,
+                  udf: np.ndarray, classes: np.ndarray, limit: float, below_floor: _BelowFloor | None,
                   keep_fields: bool) -> list[np.ndarray]:
     """One level of ``_unsigned_distances``, in place on its ``udf`` (the level above's distances ``coarse``
     upsampled) and ``classes`` (upsampled from the level above): the band cells' distance is the least of the
-    groups' (each upsampled from its coarser ``fields``, exact where below the limit ``below``) and its class; the
+    groups' (each upsampled from its coarser ``fields``, exact where below ``limit``) and its class; the
     groups' fields on this level if ``keep_fields`` (to estimate the next one). Cells deep below a floor top
-    (``below_floor``) are left out, at 0."""
+    (``below_floor``) are left out, at 0.
+
+    An asked cell's distance to a group is at least its estimate less sqrt(3) cells: either it is under the band,
+    and the coarse nodes around it are exact (1-Lipschitz), or it is at least the band, which is more. On the fine
+    level, whose fields are not kept, a group is not asked where an earlier group's distance is less than that
+    (the least and its class are the same)."""
     refined = [np.empty(grid.shape, np.float32) for _ in fields] if keep_fields else []
     per_row = grid.shape[1] * grid.shape[2]
 
@@ -458,9 +464,10 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
         slab_shape = (rows.stop - rows.start, *grid.shape[1:])
         coarse_rows = slice(rows.start // 2, rows.stop // 2 + 1)
         udf[rows] = _upsample2(coarse[coarse_rows], slab_shape)
-        near, limit = _band(udf, rows, below, None if below_floor is None else below_floor.deep)
-        if below_floor is not None:
-            udf[rows][below_floor.deep(rows)] = 0.0
+        deep = None if below_floor is None else below_floor.deep(rows)
+        near = _band(udf[rows], limit, deep)
+        if deep is not None:
+            udf[rows][deep] = 0.0
         slab_udf, slab_classes = udf[rows].reshape(-1), classes[rows].reshape(-1)
         least = np.full(len(near), np.inf, np.float32)
         coarse_class = slab_classes[near]
@@ -468,7 +475,9 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
         for g, coarse_field in enumerate(fields):
             field = _upsample2(coarse_field[coarse_rows], slab_shape).reshape(-1)
             estimate = field[near]
-            asked = np.flatnonzero(estimate < limit)
+            asked = np.flatnonzero(estimate < np.float64(limit))
+            if not refined:  # the fine level: where this group is certainly farther than one before, it cannot win
+                asked = asked[~(least[asked] < estimate[asked] - (np.sqrt(3.0) * grid.cell + FARTHER_MARGIN))]
             estimate[asked], exact_class = exact[g](near[asked] + rows.start * per_row)
             if refined:
                 field[near[asked]] = estimate[asked]
@@ -484,11 +493,17 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
 
 
 def _repeat2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
-    """Nearest upsampling by 2: fine cell (i, j, k) takes coarse node (i // 2, j // 2, k // 2), no temporaries."""
+    """Nearest upsampling by 2: fine cell (i, j, k) takes coarse node (i // 2, j // 2, k // 2), no temporaries,
+    slab by slab on the threads."""
     fine = np.empty(shape, coarse.dtype)
-    for offset in np.ndindex(2, 2, 2):
-        target = fine[tuple(slice(o, None, 2) for o in offset)]
-        target[...] = coarse[tuple(slice(0, n) for n in target.shape)]
+
+    def fill(rows: slice) -> None:
+        for offset in np.ndindex(2, 2, 2):
+            target = fine[rows][tuple(slice(o, None, 2) for o in offset)]
+            start = rows.start // 2  # slabs start on even rows
+            target[...] = coarse[start:start + target.shape[0], :target.shape[1], :target.shape[2]]
+
+    _map(fill, _slabs(shape))
     return fine
 
 
@@ -537,59 +552,73 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
 
 def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
                       inside: np.ndarray, objects: _WindingObjects, below_floor: _BelowFloor | None) -> None:
-    """The signs of a level's nodes near a surface (``_copy_clear_signs``), slab by slab on the threads."""
+    """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``inside``: ``above`` repeated), slab by
+    slab on the threads; the nodes walled off from every node above get their own winding number, all at once
+    (libigl holds the GIL and runs on one core for fewer than about 2,000 points)."""
 
-    def copy_signs(rows: slice) -> None:
-        near, _ = _band(udf, rows, np.full((2, 2, 2), SIGN_BAND_CELLS * grid.cell),
-                        None if below_floor is None else below_floor.deep)
-        _copy_clear_signs(raycaster, grid, near + rows.start * udf[0].size, udf, above, inside, objects)
+    def copy_signs(rows: slice) -> np.ndarray:
+        deep = None if below_floor is None else below_floor.deep(rows)
+        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep)
+                               for parity in np.ndindex(2, 2, 2) if any(parity)])
 
-    _map(copy_signs, _slabs(grid.shape))  # each slab writes rows of its own
+    walled = np.concatenate(_map(copy_signs, _slabs(grid.shape)))  # each slab writes rows of its own
+    inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
 
 
-def _copy_clear_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, udf: np.ndarray,
-                      above: np.ndarray, inside: np.ndarray, objects: _WindingObjects) -> None:
-    """The signs of nodes ``near`` [N] (flat) a surface (``udf``: this level's distances, exact there): each from
-    its first clear node ``above``, else its own."""
-    index = np.stack(np.unravel_index(near, grid.shape)).astype(np.int32)  # [3, N]
-    odd = index & 1
-    between = odd.any(axis=0)  # nodes on an even index in every axis are nodes of the level above
-    index, odd = index[:, between], odd[:, between]
+def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, rows: slice, parity: tuple[int, ...],
+                       udf: np.ndarray, above: np.ndarray, inside: np.ndarray, deep: np.ndarray | None) -> np.ndarray:
+    """The signs of the nodes near a surface in slab ``rows`` (starting on an even row, ``deep`` [rows, Y, Z] left
+    out) whose index has ``parity`` (odd along some axis): each from its first clear node ``above`` (one step
+    before or after along each odd axis). Returns the flat indices of the nodes walled off from all of them.
+
+    A segment shorter than the distance to the surface (``udf``, exact there) at either end lies in a ball free of
+    triangles: clear without a ray (the margin keeps float rounding on the ray's side). A node farther from the
+    surface than its segments are long is clear to the node before it in each odd axis, whose sign ``inside``
+    holds already (``_repeat2``): it needs nothing."""
+    odd = np.array(parity, bool)
+    length = grid.cell * np.sqrt(odd.sum())
+    of_parity = tuple(slice(p, None, 2) for p in parity)
+    slab = udf[rows][of_parity]
+    chosen = (slab < np.float64(SIGN_BAND_CELLS * grid.cell)) & (slab <= length + CLEAR_MARGIN)
+    if deep is not None:
+        chosen &= ~deep[of_parity]
+    half = np.nonzero(chosen)  # the index halved, in the slab
+    index = np.stack([2 * h + p for h, p in zip(half, parity, strict=True)]) + np.array([[rows.start], [0], [0]])
+    near, coarse, here = _strides(grid.shape) @ index, _strides(above.shape) @ (index >> 1), slab[half]
     for side in np.ndindex(2, 2, 2):
-        step = np.asarray(side, np.int32)[:, None] * 2 - 1  # -1: the node before, +1: after
-        tried = np.flatnonzero(np.all((step < 0) | (odd > 0), axis=0))  # +1 on an even axis repeats -1
-        offset = step * odd[:, tried]
-        clear = _clear_segments(raycaster, grid, index[:, tried], offset, udf)
-        resolved = tried[clear]
-        corner = index[:, resolved] + offset[:, clear]
-        inside[tuple(index[:, resolved])] = above[tuple(corner // 2)]
-        keep = np.ones(index.shape[1], bool)
-        keep[resolved] = False
-        index, odd = index[:, keep], odd[:, keep]
-    inside[tuple(index)] = objects.inside(grid.centres(index))
+        after = np.array(side, bool)  # along each axis, True: the node after, False: the node before
+        if np.any(after & ~odd):  # the node after along an even axis is the node before
+            continue
+        step = np.where(after, 1, -1) * odd
+        outside = np.any(index[after] == np.array(grid.shape)[after, None] - 1, axis=0)  # after the grid's last node
+        end = np.where(outside, near, near + _strides(grid.shape) @ step)
+        clear = np.maximum(here, np.where(outside, 0.0, udf.reshape(-1)[end])) > length + CLEAR_MARGIN
+        unsure = np.flatnonzero(~clear)
+        clear[unsure] = _rays_clear(raycaster, grid, near[unsure], step, length)
+        if any(side):  # the nodes before: inside holds their signs already
+            inside.reshape(-1)[near[clear]] = above.reshape(-1)[coarse[clear] + _strides(above.shape) @ after]
+        near, coarse, here, index = near[~clear], coarse[~clear], here[~clear], index[:, ~clear]
+    return near
 
 
-def _clear_segments(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, index: np.ndarray,
-                    offset: np.ndarray, udf: np.ndarray) -> np.ndarray:
-    """[N] bool: no triangle on the segment from node ``index`` [3, N] to the node ``offset`` [3, N] cells away.
+def _strides(shape: tuple[int, ...]) -> np.ndarray:
+    """[3] int64: the steps in a C-order flat index of one node along each axis."""
+    return np.array([shape[1] * shape[2], shape[2], 1], np.int64)
 
-    A segment shorter than the distance to the surface (``udf``) at either end lies in a ball free of triangles:
-    clear without a ray (the margin keeps float rounding on the ray's side)."""
-    length = grid.cell * np.sqrt(np.add.reduce(offset * offset, axis=0))
-    end = index + offset
-    in_grid = np.all(end < np.asarray(grid.shape)[:, None], axis=0)  # +1 from the last (odd) node leaves the grid
-    end_distance = np.where(in_grid, udf[tuple(np.minimum(end, np.asarray(grid.shape)[:, None] - 1))], 0.0)
-    clear = np.maximum(udf[tuple(index)], end_distance) > length + CLEAR_MARGIN
-    unsure = np.flatnonzero(~clear)
+
+def _rays_clear(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np.ndarray, step: np.ndarray,
+                length: float) -> np.ndarray:
+    """[N] bool: no triangle within ``length`` of the nodes ``near`` (flat) along ``step`` [3] (cells)."""
+    direction = step[None].astype(np.float32)
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
 
     def cast(part: slice) -> np.ndarray:
-        chosen = unsure[part]
-        step = offset[:, chosen].T.astype(np.float32)
-        rays = np.concatenate([grid.centres(index[:, chosen]), step / np.linalg.norm(step, axis=1)[:, None]], axis=1)
-        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length[chosen]
+        chosen = near[part]
+        rays = np.empty((len(chosen), 6), np.float32)
+        rays[:, :3], rays[:, 3:] = grid.centres(chosen), direction
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length
 
-    clear[unsure] = np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(unsure)))])
-    return clear
+    return np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(near)))])
 
 
 class _WindingObjects:
@@ -668,10 +697,13 @@ class _BelowFloor:
         if not np.isfinite(self.top).any():
             return
         layers = int(np.searchsorted(self.heights, np.nanmax(self.top)))  # the layers with a cell below a top
-        for k in range(layers):
+
+        def apply_layer(k: int) -> None:
             depth = self.top - self.heights[k]
             below = depth > 0
             sdf[:, :, k][below] = -depth[below]
+
+        _map(apply_layer, range(layers))
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

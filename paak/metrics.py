@@ -60,11 +60,11 @@ def doubts(metrics: Metrics) -> list[str]:
 
 def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The points [T, N, 3] placed by ``transform`` (clip -> world) as float32 and their sdf [T, N] (as
-    ``Scene.sdf_at``: trilinear, growing outside the grid), in torch, frames in pieces on the threads
-    (``paak.threads``): a full-resolution clip is millions of lookups, three times faster there than in numpy."""
+    ``Scene.sdf_at``: trilinear, growing outside the grid), in torch on its threads: a full-resolution clip is
+    millions of lookups, three times faster there than in numpy on one core."""
     import torch  # here, not at the top: the application's window reads Metrics and doubts without torch
 
-    from paak.threads import in_pieces, threads_on_free_cores
+    from paak.threads import threads_on_free_cores
     from paak.trilinear import interpolate_growing
 
     rotation = torch.as_tensor(transform[:3, :3].T, dtype=torch.float32)
@@ -75,16 +75,12 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
     placed = torch.empty(vertices.shape, dtype=torch.float32)
     sdf = torch.empty(vertices.shape[:2], dtype=torch.float32)
     per_piece = max(1, SDF_POINTS // max(vertices.shape[1], 1))
-
-    @torch.no_grad()
-    def place_piece(start: int) -> None:
-        piece = slice(start, start + per_piece)
-        points = torch.as_tensor(vertices[piece], dtype=torch.float32) @ rotation + shift
-        sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
-        placed[piece] = points
-
-    with threads_on_free_cores():
-        list(in_pieces(place_piece, range(0, len(vertices), per_piece)))  # each piece fills its own rows
+    with torch.no_grad(), threads_on_free_cores():
+        for start in range(0, len(vertices), per_piece):
+            piece = slice(start, start + per_piece)
+            points = torch.as_tensor(vertices[piece], dtype=torch.float32) @ rotation + shift
+            sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
+            placed[piece] = points
     return placed.numpy(), sdf.numpy()
 
 

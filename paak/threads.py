@@ -1,42 +1,27 @@
-"""How the placement uses the cores: torch on the cores free when it starts, and independent pieces of work on
-a pool of threads, torch on one thread in each.
+"""How many threads the search's torch kernels use: the cores free when it starts, not every core.
 
-torch's OpenMP threads split each operation between them and wait for each other at its end. When another
-program holds one of the cores, a thread that lost its core stalls all the others: on this 2-core machine a
-two-thread placement of a demo clip took 23-27 s beside one spinning process against 6.6-10.3 s on the free
-core alone, and 50-100 s beside a test suite (``benchmarks/bench_speed.py``, ``docs/placement.md``). So torch's
-own threads are as many as there are cores free of other programs when the placement starts, sampled from
-``/proc/stat``, never more than torch was given: the refinement's many small steps run that way.
-
-Work that splits into large independent pieces (candidates scored in chunks, a clip's frames measured in
-pieces) runs on a pool of as many threads as torch was given, each piece a whole computation with torch on
-one thread: a thread that is done takes the next piece and none waits for another, so a core another program
-takes slows that work by its share and no more, and a busy core still does part of it. The pieces do not
-depend on the number of threads, so neither do the results. (The refinement's steps in groups of seeds on
-the pool were slower: 0.58 s against 0.44 s on an idle machine, its threads waiting for Python's GIL between
-torch's small calls.)
+torch's OpenMP threads spin while they wait for each other at every parallel step. When another program holds
+one of the cores, a thread that lost its core stalls all the others: on this 2-core machine a two-thread
+placement of a demo clip took 23-27 s beside one spinning process against 6.6-10.3 s on the free core alone, and
+50-100 s beside a test suite (``benchmarks/bench_speed.py``, ``docs/placement.md``). So the search runs with as
+many threads as there are cores free of other programs when it starts, sampled from ``/proc/stat``, never more
+than torch was given.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TypeVar
 
 import torch
 
 SAMPLE_S = 0.05  # how long the idle share of the cores is sampled
 PROC_STAT = Path("/proc/stat")
 PROC_SELF_STAT = Path("/proc/self/stat")
-
-Item = TypeVar("Item")
-Result = TypeVar("Result")
 
 
 def _cpu_times() -> tuple[float, float] | None:
@@ -77,43 +62,22 @@ def torch_threads(count: int) -> Iterator[int]:
         torch.set_num_threads(previous)
 
 
-@dataclass(frozen=True)
-class _Block:
-    """What a ``threads_on_free_cores`` block chose: torch's threads in its thread, and a pool for ``in_pieces``."""
-
-    count: int
-    pool: ThreadPoolExecutor
-
-
-_block: ContextVar[_Block | None] = ContextVar("paak_threads_block", default=None)
+_chosen: ContextVar[int | None] = ContextVar("paak_threads_chosen", default=None)  # inside threads_on_free_cores
 
 
 @contextmanager
 def threads_on_free_cores() -> Iterator[int]:
-    """Run the block with torch on the free cores (at most the threads torch had) and a pool of as many threads
-    as torch had for ``in_pieces``; give the count of torch's threads back.
+    """Run the block with torch on the free cores (at most the threads torch had), and give the count back.
 
-    Inside another such block it keeps what was chosen there without sampling again (a placement's search and
+    Inside another such block it keeps the count chosen there without sampling again (a placement's search and
     its metrics are one piece of work, and a sample costs ``SAMPLE_S``)."""
-    outer = _block.get()
+    outer = _chosen.get()
     if outer is not None:
-        yield outer.count
+        yield outer
         return
-    given = torch.get_num_threads()
-    # torch's thread count is each thread's own: the pool's threads set theirs to one as they start
-    pool = ThreadPoolExecutor(given, "paak-piece", initializer=torch.set_num_threads, initargs=(1,))
-    with pool, torch_threads(min(given, free_cores())) as count:
-        token = _block.set(_Block(count, pool))
+    with torch_threads(min(torch.get_num_threads(), free_cores())) as count:
+        token = _chosen.set(count)
         try:
             yield count
         finally:
-            _block.reset(token)
-
-
-def in_pieces(function: Callable[[Item], Result], items: Iterable[Item]) -> Iterator[Result]:
-    """``function(item)`` for each item, in order, on the pool of the enclosing ``threads_on_free_cores`` block
-    (in this thread outside one). A piece's exception is raised here, and the pieces not started are dropped."""
-    block = _block.get()
-    if block is None:
-        return map(function, items)
-    return block.pool.map(function, items)
+            _chosen.reset(token)

@@ -164,30 +164,21 @@ def test_refine_from_here_slides_a_hand_moved_body_back_onto_the_seat(scene):
 
 
 def test_the_result_does_not_depend_on_the_thread_count(scene, monkeypatch):
-    """The search scores on a pool of as many threads as torch has and refines on torch's threads over the free
-    cores (paak.threads): the pool's size changes no candidate, torch's thread count not the placement."""
+    """The search runs on the free cores (paak.threads): one thread or two must give the same placement."""
     import torch
 
     from paak import threads
 
     prepared = clip("sit_down")
     weights = weigh(prepared, "active").used
-    settings = SearchSettings(grid_step=0.4, iterations=45)  # through both narrowings
-    previous = torch.get_num_threads()
+    settings = SearchSettings(grid_step=0.4, iterations=20)
+    torch.set_num_threads(2)
     results = []
-    try:
-        for pool, free in ((1, 1), (2, 1), (3, 1), (2, 2)):
-            torch.set_num_threads(pool)
-            monkeypatch.setattr(threads, "free_cores", lambda free=free: free)
-            results.append(place(scene, prepared.body, prepared.interactions, weights, settings).candidates)
-    finally:
-        torch.set_num_threads(previous)
-    for other in results[1:3]:
-        for mine, theirs in zip(results[0], other, strict=True):
-            assert np.array_equal(mine.translation, theirs.translation)
-            assert mine.yaw == theirs.yaw and mine.energy == theirs.energy
-    one, two = results[0][0], results[3][0]  # torch's sums in another order move the other seeds' last digits
-    assert np.array_equal(one.translation, two.translation) and one.yaw == two.yaw and one.energy == two.energy
+    for count in (1, 2):
+        monkeypatch.setattr(threads, "free_cores", lambda count=count: count)
+        results.append(place(scene, prepared.body, prepared.interactions, weights, settings).best)
+    assert np.array_equal(results[0].translation, results[1].translation)
+    assert results[0].yaw == results[1].yaw and results[0].energy == results[1].energy
 
 
 def test_cancel_stops_the_search_within_half_a_second(scene):

@@ -1,9 +1,7 @@
-"""The search's thread count (the cores free when it starts) and its pieces of work on a pool of threads."""
+"""The search's thread count: the cores free when it starts."""
 
 import os
-import threading
 
-import pytest
 import torch
 
 from paak import threads
@@ -64,37 +62,3 @@ def test_a_block_inside_another_keeps_its_count_without_sampling_again(monkeypat
     monkeypatch.setattr(threads, "free_cores", lambda: 1)
     with threads.threads_on_free_cores() as again:  # outside every block: a new sample
         assert again == 1
-
-
-def test_pieces_run_in_order_on_the_pool_each_with_torch_on_one_thread(monkeypatch) -> None:
-    previous = torch.get_num_threads()
-    torch.set_num_threads(2)
-    monkeypatch.setattr(threads, "free_cores", lambda: 2)
-    try:
-        def piece(index: int) -> tuple[int, str, int]:
-            return index, threading.current_thread().name, torch.get_num_threads()
-
-        with threads.threads_on_free_cores():
-            assert torch.get_num_threads() == 2  # this thread keeps torch's threads on the free cores
-            ran = list(threads.in_pieces(piece, range(8)))
-            with threads.threads_on_free_cores():  # a block inside: the same pool, still running after it
-                list(threads.in_pieces(piece, range(2)))
-            assert list(threads.in_pieces(piece, range(2)))[1][1].startswith("paak-piece")
-        assert [index for index, _, _ in ran] == list(range(8))
-        assert all(name.startswith("paak-piece") and count == 1 for _, name, count in ran)
-        outside = list(threads.in_pieces(piece, range(2)))  # outside a block: here, in order
-        assert [name for _, name, _ in outside] == [threading.current_thread().name] * 2
-    finally:
-        torch.set_num_threads(previous)
-
-
-def test_a_piece_that_raises_raises_in_the_caller(monkeypatch) -> None:
-    monkeypatch.setattr(threads, "free_cores", lambda: 1)
-
-    def piece(index: int) -> int:
-        if index == 3:
-            raise ValueError("piece 3")
-        return index
-
-    with threads.threads_on_free_cores(), pytest.raises(ValueError, match="piece 3"):
-        list(threads.in_pieces(piece, range(6)))

@@ -11,7 +11,6 @@ import torch
 
 from paak.placement.obstacles import SPHERE_SPACING, TOUCH_GAP, BodySpheres, ObstacleField
 from paak.scene import Scene
-from paak.threads import in_pieces
 from paak.trilinear import blend, corners, inside_grid
 
 # Per-point costs in metres: a contact 1 cm off its surface costs 0.1, 3 cm 0.83, saturating towards
@@ -339,17 +338,12 @@ def energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, 
 
 def exact_energy(field: SceneField, terms: ObjectiveTerms, translation: torch.Tensor, yaw: torch.Tensor,
                  frames_per_piece: int = 32) -> torch.Tensor:
-    """E over all frames and points [B], in pieces of frames (a long clip's temporaries would not fit) on the
-    threads (``paak.threads``)."""
+    """E over all frames and points [B], in pieces of frames (a long clip's temporaries would not fit)."""
     total = len(terms.vertices)
-
-    @torch.no_grad()
-    def piece_energy(start: int) -> torch.Tensor:
-        return energy(field, terms.frame_range(start, min(start + frames_per_piece, total)), translation, yaw)
-
     result = torch.zeros(len(yaw))
-    for piece in in_pieces(piece_energy, range(0, total, frames_per_piece)):  # added in order: the same sum
-        result += piece
+    with torch.no_grad():
+        for start in range(0, total, frames_per_piece):
+            result += energy(field, terms.frame_range(start, min(start + frames_per_piece, total)), translation, yaw)
     return result
 
 

@@ -32,7 +32,6 @@ from paak.placement.objective import (
 from paak.placement.obstacles import obstacle_field
 from paak.placement.records import Cancelled, Candidate, Progress, SearchResult, SearchSettings
 from paak.scene import Scene
-from paak.threads import in_pieces
 
 CHUNK_POINTS = 250_000  # points scored per chunk: cache-sized temporaries (2 M ran twice as slowly), quick cancel
 FURNITURE_REACH = 1.2  # metres from free floor that a candidate may lie (a bed is 2 m across)
@@ -335,27 +334,23 @@ def _score(
     distinct_yaws, yaw_index = np.unique(yaws, return_inverse=True)
     body = lattice_body(field_, terms, torch.as_tensor(distinct_yaws, dtype=torch.float32))
     columns_t, yaw_index_t = torch.as_tensor(columns, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
+    energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
     # The first chunk is small: its best is the first candidate the application can show.
     bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
-    parts = [slice(start, stop) for start, stop in zip(bounds[:-1], bounds[1:], strict=True)]
-
-    @torch.no_grad()
-    def score_chunk(part: slice) -> np.ndarray:
-        if cancelled():
-            raise Cancelled
-        rotation = rotation_z(torch.as_tensor(yaws[part], dtype=torch.float32))
-        shift = torch.as_tensor(on_lattice[part], dtype=torch.float32)
-        return energy_on_lattice(field_, terms, body, yaw_index_t[part], columns_t[part], rotation, shift).numpy()
-
-    energies = np.empty(len(yaws))
-    for part, chunk_energies in zip(parts, in_pieces(score_chunk, parts), strict=True):
-        energies[part] = chunk_energies
-        best_index = int(np.argmin(energies[:part.stop]))
-        best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
-                         float(energies[best_index]))
-        report(Progress("score", scored_before + part.stop, expected_total, -1, 0, best))
+    with torch.no_grad():
+        for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
+            if cancelled():
+                raise Cancelled
+            rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
+            shift = torch.as_tensor(on_lattice[start:stop], dtype=torch.float32)
+            energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop],
+                                                     columns_t[start:stop], rotation, shift).numpy()
+            best_index = int(np.argmin(energies[:stop]))
+            best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
+                             float(energies[best_index]))
+            report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
     return energies
 
 

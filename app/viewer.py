@@ -303,6 +303,7 @@ class ViewWidget(QWidget):
         self._live.start()
 
     def _live_due(self) -> None:
+        """The interval after a live frame ended: the seed that waited for it, if one did."""
         if self._live_waiting:
             self._live_waiting = False
             self.request()

@@ -11,9 +11,11 @@ from dataclasses import replace
 import numpy as np
 
 from paak.body import BodySequence
+from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
 from paak.errors import InputError
 from paak.interaction import Interactions
-from paak.placement.obstacles import Obstacle, obstacle
+from paak.placement.anchors import contact_targets
+from paak.placement.obstacles import Obstacle, body_spheres, held_poses, obstacle, obstacle_spheres
 from paak.placement.records import (
     Cancelled,
     Candidate,
@@ -48,11 +50,8 @@ def place(
     ``weights`` [T]: one finite, non-negative keyframe weight per frame, not all zero (else ``InputError``).
     ``obstacles``: other actors already placed, which the body must not touch at any frame; the clip's frame t
     plays at scene frame ``start_frame + t``."""
-    # Imported here: the package's data and obstacles come without torch, for the application's window.
-    from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
-    from paak.placement.anchors import contact_targets
+    # Imported here, with torch: the package's data and obstacles come without it, for the application's window.
     from paak.placement.objective import make_terms
-    from paak.placement.obstacles import body_spheres, held_poses, obstacle_spheres
     from paak.placement.search import search
     from paak.threads import threads_on_free_cores
 

@@ -51,8 +51,9 @@ Result = TypeVar("Result")
 def _map(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Result]:
     """``[function(item) for item in items]`` on a thread per core.
 
-    Open3D's and libigl's queries and numpy's work on large arrays release the GIL. Many small pieces share the
-    cores that are free, with no thread waiting for another: a core taken by another program slows the
+    numpy's work on large arrays releases the GIL, so one slab's numpy work overlaps another's; Open3D's and
+    libigl's calls hold it but use every core inside (docs/architecture.md, Threads). Many small pieces share
+    the cores that are free, with no thread waiting for another: a core taken by another program slows the
     work down by its share and no more (torch's spinning threads would stall)."""
     if len(items) <= 1:
         return [function(item) for item in items]
@@ -637,10 +638,10 @@ class _WindingObjects:
         """[N] bool: inside any object, each tested only at the points within its padded box."""
         by_x = np.argsort(points[:, 0], kind="stable")  # each box's points from a slice, not a test of all points
         sorted_points = points[by_x].astype(np.float64)
+        starts = np.searchsorted(sorted_points[:, 0], [lo[0] for _, lo, _ in self.objects], "left")
+        stops = np.searchsorted(sorted_points[:, 0], [hi[0] for _, _, hi in self.objects], "right")
         pieces = []
-        for faces, lo, hi in self.objects:
-            start, stop = np.searchsorted(sorted_points[:, 0], lo[0], "left"), np.searchsorted(
-                sorted_points[:, 0], hi[0], "right")
+        for (faces, lo, hi), start, stop in zip(self.objects, starts, stops, strict=True):
             slab = sorted_points[start:stop]
             within = (slab[:, 1] >= lo[1]) & (slab[:, 1] <= hi[1]) & (slab[:, 2] >= lo[2]) & (slab[:, 2] <= hi[2])
             chosen = np.sort(by_x[start:stop][within])

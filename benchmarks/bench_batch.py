@@ -21,7 +21,7 @@ from pathlib import Path
 
 from paak.batch import BatchOptions, Job, run_batch
 from paak.pipeline import DEMO_SCENE, RESOURCES
-from paak.scene import load_scene
+from paak.scene import load_scene, wait_for_cache_writes
 
 ROOMS = (str(DEMO_SCENE), str(RESOURCES / "rooms" / "bedroom.glb"))
 CLIPS = (str(RESOURCES / "validation" / "clips" / "walk_short.npz"), str(RESOURCES / "clips" / "sit_down.npz"))
@@ -58,6 +58,7 @@ def main() -> None:
         warm = Path(scratch) / "warm"
         for room in ROOMS:
             load_scene(room, cache_dir=warm)
+        wait_for_cache_writes()
         jobs = manifest(args.jobs)
         one = timed_run(jobs, 1, True, warm)
         two = timed_run(jobs, 2, True, warm)

@@ -5,9 +5,10 @@ Run: .venv/bin/python benchmarks/bench_grids.py [--before REV] [--repeats 2]
 Rooms: the demo living room and an apartment of four of them side by side (2 x 2, 15.6 x 10.5 m). Each figure is
 measured in a fresh process (peak memory is the process's maximum resident set): ``compute_grids`` of ``--before``'s
 ``paak/grids.py`` and of this tree's, alternating ``--repeats`` times (each with its import of Open3D and libigl),
-cold grids (``build_scene`` with an empty cache, which also writes the cache file), cached grids, and a placement of
-the demo sit-down on cached grids. ``--before`` (default: the commit before the coarse-to-fine pyramid) also
-builds the demo's grids with that revision's code and compares answers node by node with Open3D's exact distance.
+cold grids (``build_scene`` with an empty cache, until the grids are ready: the cache file is written behind),
+cached grids, and a placement of the demo sit-down on cached grids. ``--before`` (default: the commit before the
+coarse-to-fine pyramid) also builds the demo's grids with that revision's code and compares answers node by node
+with Open3D's exact distance.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--before REV] [--no-app]
 
+Cold grids are timed until they are ready and again until their cache file is on disk (it is written behind).
 "Busy" is a helper process this script starts and stops itself, spinning on one core, as another program
 beside PAAK Studio would. Each placement is timed in a process of its own (grids cached, one untimed placement
 first) with the thread count ``paak.threads`` chooses, with this tree's ``paak`` and, given ``--before``, with
@@ -29,7 +30,7 @@ from pathlib import Path
 import torch
 
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, prepare_clip, run_placement, weigh
-from paak.scene import load_scene
+from paak.scene import load_scene, wait_for_cache_writes
 
 CLIPS = ("sit_down", "walk", "reach_table", "lie_back")
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,11 +132,16 @@ def main() -> None:
     for busy in (False, True):
         with Busy() if busy else nullcontext():
             with tempfile.TemporaryDirectory() as cache:
-                cold = median_seconds(lambda cache=cache: load_scene(DEMO_SCENE, cache_dir=cache), 1)
+                started = time.perf_counter()
+                load_scene(DEMO_SCENE, cache_dir=cache)
+                cold = time.perf_counter() - started
+                wait_for_cache_writes()
+                on_disk = time.perf_counter() - started
                 cached = median_seconds(lambda cache=cache: load_scene(DEMO_SCENE, cache_dir=cache), args.repeats)
-            grids.append((cold, cached))
+            grids.append((cold, on_disk, cached))
     print(f"{'':<22} {'idle':>8} {'busy':>8} {'busy/idle':>10}")
-    for label, (idle, loaded) in zip(("grids, cold", "grids, cached"), zip(*grids, strict=True), strict=True):
+    labels = ("grids, cold", "  cache file on disk", "grids, cached")
+    for label, (idle, loaded) in zip(labels, zip(*grids, strict=True), strict=True):
         print(f"{label:<22} {idle:>7.2f}s {loaded:>7.2f}s {loaded / idle:>10.2f}")
 
     with ExitStack() as stack:

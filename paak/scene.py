@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -104,7 +105,7 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
     from paak.grids import compute_grids  # Open3D and libigl (about 2 s to import) only when grids are built
 
     sdf, classes, floor = compute_grids(mesh, lo, cell, shape, report)
-    _write_cache(path, sdf, classes, floor)
+    _write_cache_behind(path, sdf, classes, floor)
     report(1.0, "grids built")
     return Scene(mesh, lo, cell, sdf, classes, floor)
 
@@ -129,12 +130,45 @@ def cache_path(mesh: SceneMesh, cell: float, padding: float, cache_dir: str | Pa
 
 def _read_cache(path: Path, shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Cached (sdf, classes, floor_height), or None if missing, unreadable or of another shape."""
+    wait_for_cache_writes(path)
     try:
         with np.load(path) as data:
             grids = data["sdf"], data["classes"], data["floor_height"]
     except (OSError, KeyError, ValueError):
         return None
     return grids if grids[0].shape == shape else None
+
+
+_writing: dict[Path, threading.Thread] = {}  # cache files being written, by path
+_writing_lock = threading.Lock()
+
+
+def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:
+    """Write the cache in a thread of its own, so the grids are ready before the disk has them.
+
+    The demo's 96 MB took 0.7 s to write into fresh page cache on this machine, a fifth of a cold load. The
+    thread is not a daemon: the interpreter waits for it at exit, and the atomic write leaves no partial file."""
+
+    def write() -> None:
+        try:
+            _write_cache(path, sdf, classes, floor)
+        finally:
+            with _writing_lock:
+                if _writing.get(path) is threading.current_thread():
+                    del _writing[path]
+
+    thread = threading.Thread(target=write, name=f"paak cache {path.stem[:8]}")
+    with _writing_lock:
+        _writing[path] = thread
+    thread.start()
+
+
+def wait_for_cache_writes(path: Path | None = None) -> None:
+    """Wait until the cache file at ``path`` (or every one this process is writing) is on disk."""
+    with _writing_lock:
+        threads = list(_writing.values()) if path is None else [_writing[path]] if path in _writing else []
+    for thread in threads:
+        thread.join()
 
 
 def _write_cache(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:

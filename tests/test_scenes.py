@@ -6,8 +6,10 @@ import json
 import os
 import subprocess
 import sys
+import threading
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import open3d as o3d
@@ -259,17 +261,47 @@ def test_cache_is_used_and_identical(tmp_path: Path, monkeypatch: pytest.MonkeyP
     trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
     mesh = load_scene_mesh(path, labels={"stool": "stool"})
     first = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("*.npz"))) == 1 and not list(tmp_path.glob("*.tmp"))
 
     def no_rebuild(*args: object) -> None:
         raise AssertionError("grids rebuilt although cached")
 
     monkeypatch.setattr(paak.grids, "compute_grids", no_rebuild)
-    second = build_scene(mesh, cell=0.04, cache_dir=tmp_path)
+    second = build_scene(mesh, cell=0.04, cache_dir=tmp_path)  # waits for the first one's cache file, if need be
+    assert [file.name for file in tmp_path.iterdir() if file.suffix == ".npz"] == [paak.scene.cache_path(
+        mesh, 0.04, 0.3, tmp_path).name]  # and no temporary file left
     for name in ("sdf", "classes", "floor_height", "origin"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
     with pytest.raises(AssertionError, match="rebuilt"):
         build_scene(mesh, cell=0.05, cache_dir=tmp_path)  # other grid parameters: another key
+
+
+def test_the_cache_is_written_behind_the_grids(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "stool.ply"
+    trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
+    mesh = load_scene_mesh(path)
+    disk_free = threading.Event()
+    write = paak.scene._write_cache
+
+    def slow_disk(*args: Any) -> None:
+        assert disk_free.wait(30)
+        write(*args)
+
+    monkeypatch.setattr(paak.scene, "_write_cache", slow_disk)
+    scene = build_scene(mesh, cell=0.04, cache_dir=tmp_path)  # returns while the disk is still busy
+    cached = paak.scene.cache_path(mesh, 0.04, 0.3, tmp_path)
+    assert scene.sdf.shape == paak.scene.grid_box(mesh, 0.04)[1] and not cached.exists()
+    disk_free.set()
+    paak.scene.wait_for_cache_writes()
+    with np.load(cached) as data:
+        np.testing.assert_array_equal(data["sdf"], scene.sdf)
+
+
+def test_a_process_that_built_grids_leaves_their_cache_file_when_it_ends(tmp_path: Path) -> None:
+    path = tmp_path / "stool.ply"
+    trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
+    build = f"from paak.scene import load_scene; load_scene({str(path)!r}, cell=0.04, cache_dir={str(tmp_path)!r})"
+    subprocess.run([sys.executable, "-c", build], check=True, timeout=120)
+    assert paak.scene.cache_path(load_scene_mesh(path), 0.04, 0.3, tmp_path).is_file()
 
 
 def test_cache_dir_from_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -44,8 +44,8 @@ def describe_progress(progress: Progress, actor: Actor) -> tuple[float, str]:
         text = f"Scoring {progress.candidates_scored} / {progress.candidates_total} candidates"
     else:
         text = f"Refining {actor.config.seeds} seeds: iteration {progress.iteration + 1} / {progress.iterations}"
-    if progress.best is not None:
-        text += f"   best E = {progress.best.energy:.2f}"
+    if progress.best is not None:  # while refining, the seed ahead now (Adam's steps may raise its energy)
+        text += f"   {'best' if progress.phase == 'score' else 'leading seed'} E = {progress.best.energy:.2f}"
     return progress.fraction, text
 
 

@@ -230,11 +230,12 @@ class _TerminalProgress:
                          bar_format="{l_bar}{bar}| {elapsed} {postfix}", leave=False)
 
     def __call__(self, progress) -> None:
-        self._bar.set_description("scoring candidates" if progress.phase == "score" else "refining seeds")
-        self._bar.n = min(100, round(100 * progress.fraction))
+        scoring = progress.phase == "score"
+        self._bar.set_description("scoring candidates" if scoring else "refining seeds", refresh=False)
         if progress.best is not None:
-            self._bar.set_postfix_str(f"best E={progress.best.energy:.3g}", refresh=False)
-        self._bar.refresh()
+            self._bar.set_postfix_str(f"{'best' if scoring else 'leading seed'} E={progress.best.energy:.3g}",
+                                      refresh=False)
+        self._bar.update(max(0, min(100, round(100 * progress.fraction)) - self._bar.n))  # redrawn at most 10/s
 
     def close(self) -> None:
         self._bar.close()

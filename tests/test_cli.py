@@ -1,10 +1,12 @@
 """The `paak` command line contract of design 5: outputs, fields and exit codes."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 
+import paak.cli
 from paak.cli import main
 from paak.pipeline import DEMO_SCENE, RESOURCES
 
@@ -56,6 +58,19 @@ def test_place_defaults_to_active_weights(capsys, tmp_path):
     record = json.loads(out_json.read_text())
     assert record["method"] == "active"
     np.testing.assert_allclose(record["weights"]["used"], record["weights"]["K_a"])
+
+
+def test_the_progress_bar_moves_forward_and_the_best_energy_only_falls_while_scoring(capsys, monkeypatch):
+    monkeypatch.setattr(paak.cli, "PROGRESS_DELAY_S", 0.0)
+    code, _, err = run(capsys, "place", DEMO_SCENE, CLIPS / "sit_down.npz")
+    assert code == 0, err
+    frame = r"(scoring candidates|refining seeds):\s*(\d+)%[^\r]*?(?:(best|leading seed) E=(\S+))?\s*(?:\r|$)"
+    frames = re.findall(frame, err)
+    percents = [int(percent) for _, percent, _, _ in frames]
+    assert len(frames) >= 3 and percents == sorted(percents), err
+    scoring = [float(energy) for phase, _, label, energy in frames if phase == "scoring candidates" and energy]
+    assert {label for phase, _, label, _ in frames if phase == "scoring candidates" and label} <= {"best"}
+    assert scoring == sorted(scoring, reverse=True), err
 
 
 def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):

@@ -222,9 +222,10 @@ def search(
     groups = (np.flatnonzero(~anchored), np.flatnonzero(anchored))
     passing = [int(np.ceil(settings.screened_share * len(group))) for group in groups]
     expected = len(first_yaws) + sum(passing) + most_local
-    rough = _score(field_, screen, first_translations, first_yaws, report, cancelled, 0, expected)
-    kept = np.sort(np.concatenate([group[np.argsort(rough[group], kind="stable")[:count]]
-                                   for group, count in zip(groups, passing, strict=True)]))
+    rough = _score(field_, screen, first_translations, first_yaws, report, cancelled, 0, expected, rough=True)
+    kept = np.concatenate([group[np.argsort(rough[group], kind="stable")[:count]]
+                           for group, count in zip(groups, passing, strict=True)])
+    kept = kept[np.argsort(rough[kept], kind="stable")]  # the screen's best first: the best shown starts near its end
     energies = np.full(len(first_yaws), np.inf)  # the candidates the screen dropped are never leaders or seeds
     energies[kept] = _score(field_, coarse, first_translations[kept], first_yaws[kept], report, cancelled,
                             len(first_yaws), expected)
@@ -241,8 +242,11 @@ def search(
     # A yaw change turns the anchor too: keep the anchor where the first pass put it.
     local_translations += _anchor_shift(anchor, np.repeat(first_yaws[leaders], len(offsets)), local_yaws)
     total = len(first_yaws) + len(kept) + len(local_yaws)
+    coarse_best = int(np.argmin(energies))
     local_energies = _score(field_, coarse, local_translations, local_yaws, report, cancelled,
-                            len(first_yaws) + len(kept), total)
+                            len(first_yaws) + len(kept), total,
+                            best_before=Candidate(first_translations[coarse_best], float(first_yaws[coarse_best]),
+                                                  float(energies[coarse_best])))
     if settings.exclude:  # a half step may move a leader into an excluded area: never a seed then
         local_energies[enters(footprint, local_translations, local_yaws, settings.exclude)] = np.inf
     all_translations = np.concatenate([first_translations, local_translations])
@@ -322,12 +326,16 @@ def _score(
     cancelled: Callable[[], bool],
     scored_before: int,
     expected_total: int,
+    best_before: Candidate | None = None,
+    rough: bool = False,
 ) -> np.ndarray:
     """Energies [C] of candidates (translation [C, 3], yaw [C]) in chunks, nearest-cell lookups, each scored
     with its x and y on the nearest whole number of grid cells from the grid's origin (at most half a cell
     off, as a nearest-cell lookup is), where a lookup is an addition.
 
-    Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``."""
+    Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``; the best reported
+    is the best so far of these and ``best_before`` (of an earlier pass of the same terms), none for a ``rough``
+    screen, whose energies are not those of the passes after it."""
     origin = field_.origin.numpy()[:2].astype(np.float64)
     columns = np.round((translations[:, :2] - origin) / field_.cell)
     on_lattice = np.concatenate([origin + columns * field_.cell, translations[:, 2:]], axis=1)
@@ -337,8 +345,9 @@ def _score(
     energies = np.empty(len(yaws))
     points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
-    # The first chunk is small: its best is the first candidate the application can show.
+    # The first chunk is small, so that the application has a candidate to show soon.
     bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
+    best = best_before
     with torch.no_grad():
         for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
             if cancelled():
@@ -347,9 +356,10 @@ def _score(
             shift = torch.as_tensor(on_lattice[start:stop], dtype=torch.float32)
             energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop],
                                                      columns_t[start:stop], rotation, shift).numpy()
-            best_index = int(np.argmin(energies[:stop]))
-            best = Candidate(translations[best_index].astype(np.float64), float(yaws[best_index]),
-                             float(energies[best_index]))
+            chunk_best = start + int(np.argmin(energies[start:stop]))
+            if not rough and (best is None or energies[chunk_best] < best.energy):
+                best = Candidate(translations[chunk_best].astype(np.float64), float(yaws[chunk_best]),
+                                 float(energies[chunk_best]))
             report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
     return energies
 

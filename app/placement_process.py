@@ -56,6 +56,11 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
     # bench_app pairs, 2.21 s against 2.40 s on average (the machine's noise is as large).
     torch.set_num_threads(os.cpu_count() or 1)
     import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
+    # place() imports the search where it is used (the GUI process reads paak.placement without torch); here it
+    # is imported now, or the first Run would wait for it (0.2-0.3 s), and the obstacles' KD-tree (Place all).
+    import scipy.spatial  # noqa: F401
+
+    import paak.placement.search  # noqa: F401
 
     scene, clips = None, {}
     for message in messages(connection):

@@ -146,8 +146,9 @@ _writing_lock = threading.Lock()
 def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:
     """Write the cache in a thread of its own, so the grids are ready before the disk has them.
 
-    The demo's 96 MB took 0.7 s to write into fresh page cache on this machine, a fifth of a cold load. The
-    thread is not a daemon: the interpreter waits for it at exit, and the atomic write leaves no partial file."""
+    The demo's 96 MB took 0.1-1.2 s to write into fresh page cache on this machine, up to a fifth of a cold
+    load. The thread is not a daemon: the interpreter waits for it at exit, and the atomic write leaves no
+    partial file."""
 
     def write() -> None:
         try:
@@ -166,7 +167,7 @@ def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor:
 def wait_for_cache_writes(path: Path | None = None) -> None:
     """Wait until the cache file at ``path`` (or every one this process is writing) is on disk."""
     with _writing_lock:
-        threads = list(_writing.values()) if path is None else [_writing[path]] if path in _writing else []
+        threads = [thread for written, thread in _writing.items() if path in (None, written)]
     for thread in threads:
         thread.join()
 

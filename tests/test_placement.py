@@ -205,7 +205,11 @@ def test_progress_reports_scoring_then_refinement(scene):
     scoring = [event for event in events if event.phase == "score"]
     scored = [event.candidates_scored for event in scoring]
     assert scored == sorted(scored) and scored[-1] == scoring[-1].candidates_total
-    assert all(event.best is not None and np.isfinite(event.best.energy) for event in events)
+    assert scoring[0].best is None  # the screen's rough energies are not the best's
+    shown = next(i for i, event in enumerate(events) if event.best is not None)
+    assert all(event.best is not None and np.isfinite(event.best.energy) for event in events[shown:])
+    best_scored = [event.best.energy for event in scoring if event.best is not None]
+    assert len(best_scored) > 1 and best_scored == sorted(best_scored, reverse=True)  # never worse while scoring
     fractions = [event.fraction for event in events]  # what the progress bars show: never backwards
     assert fractions == sorted(fractions) and fractions[-1] == 1.0 and 0.4 < scoring[-1].fraction <= 0.5
 

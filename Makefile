@@ -7,7 +7,7 @@ STAMP := $(VENV)/.setup-done
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml scripts/setup.sh tools/gltf/package-lock.json
+$(STAMP): pyproject.toml requirements-lock.txt scripts/setup.sh tools/gltf/package-lock.json
 	bash scripts/setup.sh
 	touch $(STAMP)
 
@@ -53,7 +53,7 @@ BUNDLE_TARBALL := dist/paak-studio-$(BUNDLE_VERSION)-linux-x86_64.tar.gz
 .PHONY: bundle bundle-test
 
 bundle: setup
-	$(VENV)/bin/python -m pip install --quiet -e ".[bundle]"
+	$(VENV)/bin/python -m pip install --quiet -c requirements-lock.txt -e ".[bundle]"
 	rm -rf dist/paak-studio $(BUNDLE_TARBALL)
 	$(VENV)/bin/pyinstaller --noconfirm --clean --log-level WARN --distpath dist --workpath build/pyinstaller \
 		packaging/paak-studio.spec

@@ -25,10 +25,12 @@ fi
 
 PYTHON=${PYTHON:-python3}
 [[ -x .venv/bin/python ]] || "$PYTHON" -m venv .venv
-.venv/bin/python -m pip install --quiet --upgrade pip
+# Every package at the version of requirements-lock.txt (pip's constraints): a fresh clone installs what passed.
+LOCK=(-c requirements-lock.txt)
+.venv/bin/python -m pip install --quiet "${LOCK[@]}" pip setuptools
 # torch first and pinned: an unpinned resolve would pull a multi-gigabyte CUDA build.
-.venv/bin/python -m pip install --quiet "torch==2.13.0"
-.venv/bin/python -m pip install --quiet -e ".[app,dev,batch]"  # batch: Ray, for paak batch and its tests
+.venv/bin/python -m pip install --quiet "${LOCK[@]}" torch
+.venv/bin/python -m pip install --quiet "${LOCK[@]}" -e ".[app,dev,batch]"  # batch: Ray, for paak batch and its tests
 # The Khronos glTF validator the export tests run, pinned by tools/gltf/package-lock.json.
 if command -v npm >/dev/null; then
     (cd tools/gltf && npm ci --no-audit --no-fund --silent)

@@ -282,7 +282,7 @@ def _accessor(path: Path, gltf: _Gltf, buffers: dict[int, bytes], index: int) ->
                                            (stride, 1))
     values = np.ascontiguousarray(rows).view(dtype).reshape(count, width)
     if acc.get("normalized") and dtype.kind in "iu":
-        return values.astype(np.float32) / np.iinfo(dtype.type).max
+        return values.astype(np.float32) / np.iinfo(dtype.str).max
     return values
 
 

@@ -23,7 +23,7 @@ test: setup
 # Everything, as CI runs it (.ci/run): then the application's tests once more on a real X server (Xvfb, Qt's
 # xcb platform), as a designer runs it; `make setup` installs Xvfb when run as root.
 test-all: setup
-	$(VENV)/bin/pytest -q
+	$(VENV)/bin/pytest -q --hypothesis-profile=thorough
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 	$(MAKE) test-x11

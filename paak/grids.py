@@ -34,6 +34,9 @@ EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
 SIGN_BAND_CELLS = 1.75  # beyond this many cells (> sqrt 3) no surface lies between a cell and its parent node
 CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distance to the surface needs no ray
+# metres: a node this near a surface has no sign to give (its winding number is about a half, and a ray to it may
+# or may not hit the surface it lies on, by rounding): far above float32 rounding of room coordinates (1e-6 m)
+SURFACE_TOLERANCE = 1e-4
 FARTHER_MARGIN = 1e-3  # metres: a group's bound must beat the nearest so far by this to skip its query (Open3D: 8e-5 m)
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
@@ -593,8 +596,12 @@ def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, r
         step = np.where(after, 1, -1) * odd
         outside = np.any(index[after] == np.array(grid.shape)[after, None] - 1, axis=0)  # after the grid's last node
         end = np.where(outside, near, near + _strides(grid.shape) @ step)
-        clear = np.maximum(here, np.where(outside, 0.0, udf.reshape(-1)[end])) > length + CLEAR_MARGIN
-        unsure = np.flatnonzero(~clear)
+        source = np.where(outside, 0.0, udf.reshape(-1)[end])  # the node above's distance to the surface
+        clear = np.maximum(here, source) > length + CLEAR_MARGIN
+        # A node above on a surface (a floor's top on a node: round heights and thicknesses) must not give its sign:
+        # whichever it has, the ray to it may end on that surface and be taken as clear (issue 24).
+        clear &= source > SURFACE_TOLERANCE
+        unsure = np.flatnonzero(~clear & (source > SURFACE_TOLERANCE))
         clear[unsure] = _rays_clear(raycaster, grid, near[unsure], step, length)
         if any(side):  # the nodes before: inside holds their signs already
             inside.reshape(-1)[near[clear]] = above.reshape(-1)[coarse[clear] + _strides(above.shape) @ after]
@@ -617,7 +624,7 @@ def _rays_clear(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np
         chosen = near[part]
         rays = np.empty((len(chosen), 6), np.float32)
         rays[:, :3], rays[:, 3:] = grid.centres(chosen), direction
-        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length
+        return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length + SURFACE_TOLERANCE
 
     return np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(near)))])
 

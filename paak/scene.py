@@ -17,7 +17,7 @@ from paak.io.scenes import SceneMesh, load_scene_mesh
 from paak.trilinear import interpolate_growing
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
-GRID_VERSION = 4  # bump whenever the grid computation changes: it is part of the cache key
+GRID_VERSION = 5  # bump whenever the grid computation changes: it is part of the cache key
 
 ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
 

@@ -9,26 +9,23 @@ queries follow the surfaces, not the volume, so empty space costs little (docs/a
 
 from __future__ import annotations
 
-import os
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
-from typing import TypeVar
 
-import igl
 import numpy as np
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.scenes import SceneMesh
 from paak.open3d_import import import_open3d
+from paak.parallel import chunks, map_on_threads
 from paak.scene import ReportLoading
+from paak.winding import WindingObjects
 
 import_open3d()  # without its machine-learning package and Plotly viewer (paak.open3d_import)
 import open3d as o3d  # noqa: E402 (after import_open3d)
 
-CHUNK = 65_536  # query points per Open3D or libigl call: bounded temporaries, work for every core
 SLAB_CELLS = 1_000_000  # cells of a level searched for band nodes at a time: index arrays stay small
 EXACT_BAND_CELLS = 4.0  # fine cells this many cells or less from a surface have their exact distance
 COARSE_LEVELS = 2  # the coarsest grid's cells are 2**COARSE_LEVELS fine cells: exact distance everywhere
@@ -38,35 +35,12 @@ CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distanc
 # or may not hit the surface it lies on, by rounding): far above float32 rounding of room coordinates (1e-6 m)
 SURFACE_TOLERANCE = 1e-4
 FARTHER_MARGIN = 1e-3  # metres: a group's bound must beat the nearest so far by this to skip its query (Open3D: 8e-5 m)
-WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
 COARSEST_REACH = 2.0  # metres: the coarsest level's planar tables reach this far, Open3D answers beyond (demo: 0.2 %)
 PLANE_TOLERANCE = 1e-6  # metres: a triangle whose corners differ no more along an axis lies in a plane across it
-
-
-Item = TypeVar("Item")
-Result = TypeVar("Result")
-
-
-def _map(function: Callable[[Item], Result], items: Sequence[Item]) -> list[Result]:
-    """``[function(item) for item in items]`` on a thread per core.
-
-    numpy's work on large arrays releases the GIL, so one slab's numpy work overlaps another's; Open3D's and
-    libigl's calls hold it but use every core inside (docs/architecture.md, Threads). Many small pieces share
-    the cores that are free, with no thread waiting for another: a core taken by another program slows the
-    work down by its share and no more (torch's spinning threads would stall)."""
-    if len(items) <= 1:
-        return [function(item) for item in items]
-    with ThreadPoolExecutor(max_workers=min(len(items), os.cpu_count() or 1)) as pool:
-        return list(pool.map(function, items))
-
-
-def _chunks(count: int) -> list[slice]:
-    """Consecutive slices of at most CHUNK of range(count)."""
-    return [slice(s, min(s + CHUNK, count)) for s in range(0, count, CHUNK)]
 
 
 def _slabs(shape: tuple[int, ...]) -> list[slice]:
@@ -110,8 +84,12 @@ class _Grid:
 
 
 def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[int, int, int],
-                  report: ReportLoading) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(sdf, classes, floor_height) of a mesh on a grid; see docs/architecture.md, section Scene."""
+                  report: ReportLoading, exact_signs: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(sdf, classes, floor_height, floor_top) of a mesh on a grid; see docs/architecture.md, section Scene.
+
+    ``exact_signs``: every node near a surface gets its own winding number instead of a sign copied from the
+    level above (slower: the path taken when the grids fail their self-check, ``paak.grid_check``)."""
     start = time.perf_counter()
     raycaster = _raycaster(mesh.vertices, mesh.faces)  # for the signs' rays
     pyramid = [_Grid(np.asarray(origin, np.float64), cell, shape)]
@@ -122,7 +100,7 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     report(0.05, "distances")
     distances, classes = _unsigned_distances(_triangle_groups(mesh), pyramid, below_floor, report)
     report(0.6, "inside/outside by winding number")
-    inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor)
+    inside = _inside_objects(mesh, raycaster, pyramid, distances, below_floor, exact_signs)
     sdf = distances[0]
     del distances
     _negate_inside(sdf, inside)
@@ -131,12 +109,12 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     below_floor.apply(sdf)
     floor = _walkable(sdf, floor_top, origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
-    return sdf, classes, floor
+    return sdf, classes, floor, floor_top
 
 
 def _negate_inside(sdf: np.ndarray, inside: np.ndarray) -> None:
     """sdf = -sdf where ``inside``, in place, slab by slab on the threads."""
-    _map(lambda rows: np.negative(sdf[rows], out=sdf[rows], where=inside[rows]), _slabs(sdf.shape))
+    map_on_threads(lambda rows: np.negative(sdf[rows], out=sdf[rows], where=inside[rows]), _slabs(sdf.shape))
 
 
 def _raycaster(vertices: np.ndarray, faces: np.ndarray) -> o3d.t.geometry.RaycastingScene:
@@ -189,7 +167,7 @@ def _closest(triangles: _Triangles, grid: _Grid, flat: np.ndarray) -> tuple[np.n
         distance = np.linalg.norm(result["points"].numpy() - points, axis=1)
         return distance, triangles.face_class[result["primitive_ids"].numpy()]
 
-    results = _map(query, _chunks(len(flat)))
+    results = map_on_threads(query, chunks(len(flat)))
     return (np.concatenate([np.zeros(0, np.float32), *(r[0] for r in results)]),
             np.concatenate([np.zeros(0, np.uint8), *(r[1] for r in results)]))
 
@@ -492,7 +470,7 @@ def _refine_level(grid: _Grid, exact: list[ExactDistance], coarse: np.ndarray, f
             least[nearer], least_class[nearer] = estimate[nearer], group_class[nearer]
         slab_udf[near], slab_classes[near] = least, least_class
 
-    _map(refine, _slabs(grid.shape))  # each slab writes rows of its own
+    map_on_threads(refine, _slabs(grid.shape))  # each slab writes rows of its own
     return refined
 
 
@@ -507,7 +485,7 @@ def _repeat2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
             start = rows.start // 2  # slabs start on even rows
             target[...] = coarse[start:start + target.shape[0], :target.shape[1], :target.shape[2]]
 
-    _map(fill, _slabs(shape))
+    map_on_threads(fill, _slabs(shape))
     return fine
 
 
@@ -533,7 +511,7 @@ def _upsample2(coarse: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:
 
 
 def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, pyramid: list[_Grid],
-                    distances: list[np.ndarray], below_floor: _BelowFloor) -> np.ndarray:
+                    distances: list[np.ndarray], below_floor: _BelowFloor, exact_signs: bool) -> np.ndarray:
     """Fine cells inside any object: |generalized winding number| > 0.5 of that object's own triangles.
 
     The winding number is evaluated on every node of the coarsest level. A node of a finer level lies
@@ -543,37 +521,42 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
     gets its own winding number. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule
     sets their sdf).
     """
-    objects = _WindingObjects(mesh)
+    objects = WindingObjects(mesh)
     coarsest = pyramid[-1]
     inside = objects.inside(coarsest.centres(np.arange(np.prod(coarsest.shape)))).reshape(coarsest.shape)
     for level in reversed(range(len(pyramid) - 1)):
         grid, udf = pyramid[level], distances[level]
         above = inside
         inside = _repeat2(above, grid.shape)
-        _copy_level_signs(raycaster, grid, udf, above, inside, objects, None if level else below_floor)
+        _copy_level_signs(raycaster, grid, udf, above, inside, objects, None if level else below_floor, exact_signs)
     return inside
 
 
 def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
-                      inside: np.ndarray, objects: _WindingObjects, below_floor: _BelowFloor | None) -> None:
+                      inside: np.ndarray, objects: WindingObjects, below_floor: _BelowFloor | None,
+                      exact_signs: bool) -> None:
     """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``inside``: ``above`` repeated), slab by
     slab on the threads; the nodes walled off from every node above get their own winding number, all at once
-    (libigl holds the GIL and runs on one core for fewer than about 2,000 points)."""
+    (libigl holds the GIL and runs on one core for fewer than about 2,000 points). With ``exact_signs`` every node
+    near a surface is taken as walled off."""
 
     def copy_signs(rows: slice) -> np.ndarray:
         deep = None if below_floor is None else below_floor.deep(rows)
-        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep)
+        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep,
+                                                  not exact_signs)
                                for parity in np.ndindex(2, 2, 2) if any(parity)])
 
-    walled = np.concatenate(_map(copy_signs, _slabs(grid.shape)))  # each slab writes rows of its own
+    walled = np.concatenate(map_on_threads(copy_signs, _slabs(grid.shape)))  # each slab writes rows of its own
     inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
 
 
 def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, rows: slice, parity: tuple[int, ...],
-                       udf: np.ndarray, above: np.ndarray, inside: np.ndarray, deep: np.ndarray | None) -> np.ndarray:
+                       udf: np.ndarray, above: np.ndarray, inside: np.ndarray, deep: np.ndarray | None,
+                       copy: bool = True) -> np.ndarray:
     """The signs of the nodes near a surface in slab ``rows`` (starting on an even row, ``deep`` [rows, Y, Z] left
     out) whose index has ``parity`` (odd along some axis): each from its first clear node ``above`` (one step
-    before or after along each odd axis). Returns the flat indices of the nodes walled off from all of them.
+    before or after along each odd axis). Returns the flat indices of the nodes walled off from all of them (with
+    ``copy`` False: of all the nodes near a surface, none copied).
 
     A segment shorter than the distance to the surface (``udf``, exact there) at either end lies in a ball free of
     triangles: clear without a ray (the margin keeps float rounding on the ray's side). A node farther from the
@@ -589,6 +572,8 @@ def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, r
     half = np.nonzero(chosen)  # the index halved, in the slab
     index = np.stack([2 * h + p for h, p in zip(half, parity, strict=True)]) + np.array([[rows.start], [0], [0]])
     near, coarse, here = _strides(grid.shape) @ index, _strides(above.shape) @ (index >> 1), slab[half]
+    if not copy:
+        return near
     for side in np.ndindex(2, 2, 2):
         after = np.array(side, bool)  # along each axis, True: the node after, False: the node before
         if np.any(after & ~odd):  # the node after along an even axis is the node before
@@ -626,42 +611,7 @@ def _rays_clear(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, near: np
         rays[:, :3], rays[:, 3:] = grid.centres(chosen), direction
         return raycaster.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy() > length + SURFACE_TOLERANCE
 
-    return np.concatenate([np.zeros(0, bool), *_map(cast, _chunks(len(near)))])
-
-
-class _WindingObjects:
-    """Each object's own triangles with its padded bounding box, for inside tests at points."""
-
-    def __init__(self, mesh: SceneMesh) -> None:
-        self.vertices = mesh.vertices.astype(np.float64)
-        self.objects: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        for o in range(len(mesh.object_names)):
-            faces = mesh.object_faces(o)
-            if len(faces):
-                used = self.vertices[np.unique(faces)]
-                self.objects.append((faces, used.min(axis=0) - WINDING_PAD, used.max(axis=0) + WINDING_PAD))
-
-    def inside(self, points: np.ndarray) -> np.ndarray:
-        """[N] bool: inside any object, each tested only at the points within its padded box."""
-        by_x = np.argsort(points[:, 0], kind="stable")  # each box's points from a slice, not a test of all points
-        sorted_points = points[by_x].astype(np.float64)
-        starts = np.searchsorted(sorted_points[:, 0], [lo[0] for _, lo, _ in self.objects], "left")
-        stops = np.searchsorted(sorted_points[:, 0], [hi[0] for _, _, hi in self.objects], "right")
-        pieces = []
-        for (faces, lo, hi), start, stop in zip(self.objects, starts, stops, strict=True):
-            slab = sorted_points[start:stop]
-            within = (slab[:, 1] >= lo[1]) & (slab[:, 1] <= hi[1]) & (slab[:, 2] >= lo[2]) & (slab[:, 2] <= hi[2])
-            chosen = np.sort(by_x[start:stop][within])
-            pieces += [(faces, chosen[part]) for part in _chunks(len(chosen))]
-
-        def winding(piece: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-            faces, chosen = piece
-            return np.abs(igl.fast_winding_number(self.vertices, faces, points[chosen].astype(np.float64))) > 0.5
-
-        inside = np.zeros(len(points), bool)
-        for (_, chosen), inside_object in zip(pieces, _map(winding, pieces), strict=True):
-            inside[chosen] |= inside_object
-        return inside
+    return np.concatenate([np.zeros(0, bool), *map_on_threads(cast, chunks(len(near)))])
 
 
 def _floor_top(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[int, int, int]) -> np.ndarray:
@@ -711,7 +661,7 @@ class _BelowFloor:
             below = depth > 0
             sdf[:, :, k][below] = -depth[below]
 
-        _map(apply_layer, range(layers))
+        map_on_threads(apply_layer, range(layers))
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

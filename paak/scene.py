@@ -6,6 +6,7 @@ import contextlib
 import hashlib
 import os
 import threading
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,20 +95,45 @@ def grid_box(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3) -> tuple
 
 def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
                 cache_dir: str | Path | None = None, progress: ReportLoading | None = None) -> Scene:
-    """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk."""
+    """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk.
+
+    Whether built or read from the cache, the grids are checked against exact queries near the surfaces
+    (``paak.grid_check``). A cache file that fails is reported (in ``mesh.warnings`` and the progress), removed
+    and rebuilt; grids built here that fail are rebuilt with every sign near a surface its own (slower), and a
+    failure after that is reported, not hidden."""
+    from paak.grid_check import check_grids  # libigl (0.2 s to import), which a cold build imports anyway
+
     report = progress or (lambda fraction, message: None)
     lo, shape = grid_box(mesh, cell, padding)
     path = cache_path(mesh, cell, padding, cache_dir)
-    cached = _read_cache(path, shape)
-    if cached is not None:
-        report(1.0, "loaded grids from cache")
-        return Scene(mesh, lo, cell, *cached)
+    grids = _read_cache(path, shape)
+    if grids is not None:
+        check = check_grids(mesh, lo, cell, grids[0], grids[3])
+        if check.passed:
+            report(1.0, "loaded grids from cache")
+            return Scene(mesh, lo, cell, *grids[:3])
+        _say(mesh, report, f"the cached grids {path} failed their check ({check}): removed and rebuilt")
+        path.unlink(missing_ok=True)
     from paak.grids import compute_grids  # Open3D and libigl (about 2 s to import) only when grids are built
 
-    sdf, classes, floor = compute_grids(mesh, lo, cell, shape, report)
-    _write_cache_behind(path, sdf, classes, floor)
+    grids = compute_grids(mesh, lo, cell, shape, report)
+    check = check_grids(mesh, lo, cell, grids[0], grids[3])
+    if not check.passed:
+        _say(mesh, report, f"the grids failed their check ({check}): rebuilt with exact signs")
+        grids = compute_grids(mesh, lo, cell, shape, report, exact_signs=True)
+        check = check_grids(mesh, lo, cell, grids[0], grids[3])
+        if not check.passed:
+            _say(mesh, report, f"the grids rebuilt with exact signs still fail their check ({check}): "
+                               "placements in this scene may be wrong")
+    _write_cache_behind(path, *grids)
     report(1.0, "grids built")
-    return Scene(mesh, lo, cell, sdf, classes, floor)
+    return Scene(mesh, lo, cell, *grids[:3])
+
+
+def _say(mesh: SceneMesh, report: ReportLoading, message: str) -> None:
+    """A problem with the grids, where the command line, the application and the batch log show it."""
+    mesh.warnings.append(message)
+    report(0.0, message)
 
 
 # ---------------------------------------------------------------- cache
@@ -128,22 +154,31 @@ def cache_path(mesh: SceneMesh, cell: float, padding: float, cache_dir: str | Pa
     return root / f"{key.hexdigest()}.npz"
 
 
-def _read_cache(path: Path, shape: tuple[int, int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """Cached (sdf, classes, floor_height), or None if missing, unreadable or of another shape."""
+Grids = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sdf, classes, floor_height, floor_top
+GRID_KEYS = ("sdf", "classes", "floor_height", "floor_top")
+
+
+def _read_cache(path: Path, shape: tuple[int, int, int]) -> Grids | None:
+    """Cached grids (``GRID_KEYS``), or None if missing, unreadable (damaged: then removed) or of another shape."""
     wait_for_cache_writes(path)
     try:
         with np.load(path) as data:
-            grids = data["sdf"], data["classes"], data["floor_height"]
-    except (OSError, KeyError, ValueError):
+            grids = tuple(data[key] for key in GRID_KEYS)
+    except FileNotFoundError:
         return None
-    return grids if grids[0].shape == shape else None
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):  # damaged on disk: a copy, rebuilt
+        path.unlink(missing_ok=True)
+        return None
+    sdf, classes, floor_height, floor_top = grids
+    return (sdf, classes, floor_height, floor_top) if sdf.shape == shape else None
 
 
 _writing: dict[Path, threading.Thread] = {}  # cache files being written, by path
 _writing_lock = threading.Lock()
 
 
-def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:
+def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray,
+                        floor_top: np.ndarray) -> None:
     """Write the cache in a thread of its own, so the grids are ready before the disk has them.
 
     The demo's 96 MB took 0.1-1.2 s to write into fresh page cache on this machine, up to a fifth of a cold
@@ -152,7 +187,7 @@ def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor:
 
     def write() -> None:
         try:
-            _write_cache(path, sdf, classes, floor)
+            _write_cache(path, sdf, classes, floor, floor_top)
         finally:
             with _writing_lock:
                 if _writing.get(path) is threading.current_thread():
@@ -172,7 +207,7 @@ def wait_for_cache_writes(path: Path | None = None) -> None:
         thread.join()
 
 
-def _write_cache(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray) -> None:
+def _write_cache(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray, floor_top: np.ndarray) -> None:
     """Write the grids atomically; an unwritable cache only costs a rebuild next time."""
     with contextlib.suppress(OSError):
-        write_npz(path, sdf=sdf, classes=classes, floor_height=floor)
+        write_npz(path, sdf=sdf, classes=classes, floor_height=floor, floor_top=floor_top)

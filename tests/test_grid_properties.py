@@ -24,6 +24,7 @@ import trimesh
 from hypothesis import given
 from hypothesis import strategies as st
 
+import paak.grids
 from paak.classes import CLASS_INDEX
 from paak.open3d_import import import_open3d
 from paak.scene import Scene, load_scene, wait_for_cache_writes
@@ -197,10 +198,12 @@ def _grid_nodes_near_surfaces(scene: Scene, rng: np.random.Generator, count: int
 
 
 def _load(room: Room, unit: float, mirror: bool, folder: Path) -> tuple[Room, Scene]:
+    """The room written and loaded as a user's file; the grids' self-check must not have found a fault."""
     path = folder / "room.obj"
     room.write_obj(path, unit, mirror)
     scene = load_scene(path, scale=unit, cell=CELL, padding=PADDING, cache_dir=folder / "cache")
     wait_for_cache_writes()
+    assert not [w for w in scene.mesh.warnings if "check" in w], scene.mesh.warnings
     return room.mirrored(mirror), scene
 
 
@@ -269,10 +272,8 @@ def test_the_classes_the_generated_rooms_use_are_known() -> None:
     assert {"floor", "wall", "table", "cabinet", "sofa"} <= set(CLASS_INDEX)
 
 
-@pytest.mark.parametrize("thickness", [0.1, 0.02, 0.05, 0.2])
-def test_a_room_with_a_floor_slab_reads_the_height_above_it(thickness: float, tmp_path: Path) -> None:
-    """Issue 24's room: a 5.2 x 6.2 m floor slab with its top at z = 0 and four walls reads 1, 2, 4, 6, 8 cm at
-    those heights above the floor (it read -0.01 to -0.06 with a 10 cm slab)."""
+def _slab_room(thickness: float) -> Room:
+    """Issue 24's room: a 5.2 x 6.2 m floor slab with its top at z = 0 and four walls 10 cm thick."""
     room = Room(0.0, (-2.6, -3.1, 2.6, 3.1))
     room.add_box("floor", np.array([0.0, 0.0, -thickness / 2]), np.array([5.2, 6.2, thickness]))
     for axis in (0, 1):
@@ -281,8 +282,60 @@ def test_a_room_with_a_floor_slab_reads_the_height_above_it(thickness: float, tm
             centre[1 - axis] = sign * (size[1 - axis] / 2 - 0.05)
             centre[2], size[1 - axis] = 1.25, 0.1
             room.add_box("wall", centre, size)
-    _, scene = _load(room, 1.0, False, tmp_path)
+    return room
+
+
+def _assert_heights_above_the_floor(scene: Scene) -> None:
     rng = np.random.default_rng(0)
     for height in (0.01, 0.02, 0.04, 0.06, 0.08):
         points = np.column_stack([rng.uniform(-2.4, 2.4, 500), rng.uniform(-2.9, 2.9, 500), np.full(500, height)])
         np.testing.assert_allclose(scene.sdf_at(points), height, atol=1e-4, err_msg=f"{height} m above the floor")
+
+
+@pytest.mark.parametrize("thickness", [0.1, 0.02, 0.05, 0.2])
+def test_a_room_with_a_floor_slab_reads_the_height_above_it(thickness: float, tmp_path: Path) -> None:
+    """The room reads 1, 2, 4, 6, 8 cm at those heights above the floor (it read -0.01 to -0.06, 10 cm slab)."""
+    _, scene = _load(_slab_room(thickness), 1.0, False, tmp_path)
+    _assert_heights_above_the_floor(scene)
+
+
+def test_a_cache_file_with_wrong_grids_is_reported_removed_and_rebuilt(tmp_path: Path) -> None:
+    """A cache file of readable but wrong grids (the fault of issue 24 written into it: inside from 2 to 6 cm above
+    the floor) fails the self-check at load: the load says so, and builds and caches right grids."""
+    _, scene = _load(_slab_room(0.1), 1.0, False, tmp_path)
+    (cached,) = (tmp_path / "cache").glob("*.npz")
+    with np.load(cached) as data:
+        grids = {key: data[key] for key in data.files}
+    floor = int(round(-scene.origin[2] / scene.cell))
+    grids["sdf"][:, :, floor + 1:floor + 4] *= -1
+    np.savez(cached, **grids)
+    again = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
+    wait_for_cache_writes()
+    assert any("cached grids" in w and "failed their check" in w for w in again.mesh.warnings), again.mesh.warnings
+    _assert_heights_above_the_floor(again)
+    third = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
+    assert not third.mesh.warnings and np.array_equal(third.sdf, scene.sdf)  # the rebuilt file is right
+
+
+def test_a_damaged_cache_file_is_rebuilt(tmp_path: Path) -> None:
+    """4 KB zeroed in the middle of the cache file (a bad sector, an interrupted copy): a rebuild, no traceback."""
+    _, scene = _load(_slab_room(0.1), 1.0, False, tmp_path)
+    (cached,) = (tmp_path / "cache").glob("*.npz")
+    with cached.open("r+b") as stream:
+        stream.seek(cached.stat().st_size // 2)
+        stream.write(bytes(4096))
+    again = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
+    assert np.array_equal(again.sdf, scene.sdf)
+
+
+def test_grids_that_fail_their_check_are_rebuilt_with_exact_signs(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """With the surface tolerance at 0 the sign rule is the one before issue 24's fix: the built grids fail their
+    check, the load says so and rebuilds with every sign near a surface its own, and the floor reads right."""
+    monkeypatch.setattr(paak.grids, "SURFACE_TOLERANCE", 0.0)
+    path = tmp_path / "room.obj"
+    _slab_room(0.1).write_obj(path, 1.0, False)
+    scene = load_scene(path, cache_dir=tmp_path / "cache")
+    assert any("rebuilt with exact signs" in w for w in scene.mesh.warnings), scene.mesh.warnings
+    assert not any("still fail" in w for w in scene.mesh.warnings)
+    _assert_heights_above_the_floor(scene)

@@ -142,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
 def _load_scene(path: str, scale: float = 1.0):
     from paak.scene import load_scene
 
-    return load_scene(path, scale=scale)
+    scene = load_scene(path, scale=scale)
+    for warning in scene.grid_warnings:
+        sys.stderr.write(f"paak: warning: {path}: {warning}\n")
+    return scene
 
 
 def _info(args: argparse.Namespace) -> int:

@@ -33,6 +33,7 @@ class Scene:
     sdf: np.ndarray  # [X, Y, Z] float32, metres, negative inside solids and below floors
     classes: np.ndarray  # [X, Y, Z] uint8, class of the nearest surface
     floor_height: np.ndarray  # [X, Y] float32, walkable floor top per column, NaN where none
+    grid_warnings: tuple[str, ...] = ()  # what the grids' self-check found at load (paak.grid_check)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -98,42 +99,42 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
     """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk.
 
     Whether built or read from the cache, the grids are checked against exact queries near the surfaces
-    (``paak.grid_check``). A cache file that fails is reported (in ``mesh.warnings`` and the progress), removed
-    and rebuilt; grids built here that fail are rebuilt with every sign near a surface its own (slower), and a
-    failure after that is reported, not hidden."""
+    (``paak.grid_check``). A cache file that fails is reported (in ``Scene.grid_warnings`` and the progress),
+    removed and rebuilt; grids built here that fail are rebuilt with every sign near a surface its own (slower),
+    and a failure after that is reported, not hidden."""
     from paak.grid_check import check_grids  # libigl (0.2 s to import), which a cold build imports anyway
 
     report = progress or (lambda fraction, message: None)
     lo, shape = grid_box(mesh, cell, padding)
     path = cache_path(mesh, cell, padding, cache_dir)
     grids = _read_cache(path, shape)
+    said: list[str] = []
+
+    def say(message: str) -> None:
+        said.append(message)
+        report(0.0, message)
+
     if grids is not None:
         check = check_grids(mesh, lo, cell, grids[0], grids[3])
         if check.passed:
             report(1.0, "loaded grids from cache")
             return Scene(mesh, lo, cell, *grids[:3])
-        _say(mesh, report, f"the cached grids {path} failed their check ({check}): removed and rebuilt")
+        say(f"the cached grids {path} failed their check ({check}): removed and rebuilt")
         path.unlink(missing_ok=True)
     from paak.grids import compute_grids  # Open3D and libigl (about 2 s to import) only when grids are built
 
     grids = compute_grids(mesh, lo, cell, shape, report)
     check = check_grids(mesh, lo, cell, grids[0], grids[3])
     if not check.passed:
-        _say(mesh, report, f"the grids failed their check ({check}): rebuilt with exact signs")
+        say(f"the grids failed their check ({check}): rebuilt with exact signs")
         grids = compute_grids(mesh, lo, cell, shape, report, exact_signs=True)
         check = check_grids(mesh, lo, cell, grids[0], grids[3])
         if not check.passed:
-            _say(mesh, report, f"the grids rebuilt with exact signs still fail their check ({check}): "
-                               "placements in this scene may be wrong")
+            say(f"the grids rebuilt with exact signs still fail their check ({check}): "
+                "placements in this scene may be wrong")
     _write_cache_behind(path, *grids)
     report(1.0, "grids built")
-    return Scene(mesh, lo, cell, *grids[:3])
-
-
-def _say(mesh: SceneMesh, report: ReportLoading, message: str) -> None:
-    """A problem with the grids, where the command line, the application and the batch log show it."""
-    mesh.warnings.append(message)
-    report(0.0, message)
+    return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
 
 
 # ---------------------------------------------------------------- cache

@@ -203,7 +203,7 @@ def _load(room: Room, unit: float, mirror: bool, folder: Path) -> tuple[Room, Sc
     room.write_obj(path, unit, mirror)
     scene = load_scene(path, scale=unit, cell=CELL, padding=PADDING, cache_dir=folder / "cache")
     wait_for_cache_writes()
-    assert not [w for w in scene.mesh.warnings if "check" in w], scene.mesh.warnings
+    assert not scene.grid_warnings
     return room.mirrored(mirror), scene
 
 
@@ -311,10 +311,10 @@ def test_a_cache_file_with_wrong_grids_is_reported_removed_and_rebuilt(tmp_path:
     np.savez(cached, **grids)
     again = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
     wait_for_cache_writes()
-    assert any("cached grids" in w and "failed their check" in w for w in again.mesh.warnings), again.mesh.warnings
+    assert any("cached grids" in w and "failed their check" in w for w in again.grid_warnings), again.grid_warnings
     _assert_heights_above_the_floor(again)
     third = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
-    assert not third.mesh.warnings and np.array_equal(third.sdf, scene.sdf)  # the rebuilt file is right
+    assert not third.grid_warnings and np.array_equal(third.sdf, scene.sdf)  # the rebuilt file is right
 
 
 def test_a_damaged_cache_file_is_rebuilt(tmp_path: Path) -> None:
@@ -336,6 +336,6 @@ def test_grids_that_fail_their_check_are_rebuilt_with_exact_signs(tmp_path: Path
     path = tmp_path / "room.obj"
     _slab_room(0.1).write_obj(path, 1.0, False)
     scene = load_scene(path, cache_dir=tmp_path / "cache")
-    assert any("rebuilt with exact signs" in w for w in scene.mesh.warnings), scene.mesh.warnings
-    assert not any("still fail" in w for w in scene.mesh.warnings)
+    assert any("rebuilt with exact signs" in w for w in scene.grid_warnings), scene.grid_warnings
+    assert not any("still fail" in w for w in scene.grid_warnings)
     _assert_heights_above_the_floor(scene)

@@ -3,6 +3,8 @@ that holds for open, overlapping, non-watertight assets (docs/architecture.md, S
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import igl
 import numpy as np
 
@@ -15,10 +17,11 @@ WINDING_PAD = 0.05  # metres around each object's bounding box where its winding
 class WindingObjects:
     """Each object's own triangles with its padded bounding box, for inside tests at points."""
 
-    def __init__(self, mesh: SceneMesh) -> None:
+    def __init__(self, mesh: SceneMesh, objects: Iterable[int] | None = None) -> None:
+        """Every object of the mesh, or those of index in ``objects``."""
         self.vertices = mesh.vertices.astype(np.float64)
         self.objects: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-        for o in range(len(mesh.object_names)):
+        for o in range(len(mesh.object_names)) if objects is None else objects:
             faces = mesh.object_faces(o)
             if len(faces):
                 used = self.vertices[np.unique(faces)]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import igl
@@ -23,6 +23,7 @@ import pytest
 import trimesh
 from hypothesis import given
 from hypothesis import strategies as st
+from rooms import Room, slab_room
 
 import paak.grids
 from paak.classes import CLASS_INDEX
@@ -39,53 +40,6 @@ BAND = 0.08  # within this of a surface every node's distance is exact (docs/arc
 DISTANCE_TOLERANCE = 1e-4  # metres, at nodes within the band (float32 coordinates of a room a few metres wide)
 SURE = 2e-3  # metres: a node nearer than this to a surface may have either sign
 OFF_NODE_SURE = CELL / 2  # metres: between nodes, trilinear interpolation may move the zero up to this far
-
-
-@dataclass
-class Room:
-    """A generated room: named boxes and shells in metres, with what the exact answers need."""
-
-    floor_top: float
-    floor_extent: tuple[float, float, float, float]  # x0, y0, x1, y1 of the slab
-    parts: list[tuple[str, trimesh.Trimesh]] = field(default_factory=list)
-    solids: list[tuple[np.ndarray, np.ndarray, float]] = field(default_factory=list)  # centre, half extents, yaw
-    shells: list[trimesh.Trimesh] = field(default_factory=list)
-
-    def add_box(self, name: str, centre: np.ndarray, size: np.ndarray, yaw: float = 0.0, open_bottom: bool = False
-                ) -> None:
-        box = trimesh.creation.box(extents=size)
-        if open_bottom:  # the two triangles facing down
-            box.update_faces(box.face_normals[:, 2] > -0.5)
-        box.apply_transform(trimesh.transformations.rotation_matrix(yaw, [0, 0, 1]))
-        box.apply_translation(centre)
-        self.parts.append((name, box))
-        if open_bottom:
-            self.shells.append(box)
-        else:
-            self.solids.append((np.asarray(centre, np.float64), np.asarray(size, np.float64) / 2, yaw))
-
-    def write_obj(self, path: Path, unit: float, mirror: bool) -> None:
-        """The room as an OBJ in units of ``unit`` metres, mirrored in x if asked (the winding turned over)."""
-        lines, offset = [], 1
-        for index, (name, mesh) in enumerate(self.parts):
-            vertices = mesh.vertices * np.array([-1.0 if mirror else 1.0, 1.0, 1.0]) / unit
-            lines.append(f"o {name}_{index}")
-            lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in vertices.tolist()]
-            lines += [f"f {a + offset} {b + offset} {c + offset}" for a, b, c in mesh.faces]
-            offset += len(vertices)
-        path.write_text("\n".join(lines) + "\n")
-
-    def mirrored(self, mirror: bool) -> Room:
-        """The same room mirrored in x (for the exact answers)."""
-        if not mirror:
-            return self
-        flip = np.array([-1.0, 1.0, 1.0])
-        x0, y0, x1, y1 = self.floor_extent
-        room = Room(self.floor_top, (-x1, y0, -x0, y1))
-        room.solids = [(centre * flip, half, -yaw) for centre, half, yaw in self.solids]
-        room.shells = [trimesh.Trimesh(shell.vertices * flip, shell.faces[:, ::-1]) for shell in self.shells]
-        room.parts = [(name, trimesh.Trimesh(mesh.vertices * flip, mesh.faces[:, ::-1])) for name, mesh in self.parts]
-        return room
 
 
 def _thickness() -> st.SearchStrategy[float]:
@@ -272,19 +226,6 @@ def test_the_classes_the_generated_rooms_use_are_known() -> None:
     assert {"floor", "wall", "table", "cabinet", "sofa"} <= set(CLASS_INDEX)
 
 
-def _slab_room(thickness: float) -> Room:
-    """Issue 24's room: a 5.2 x 6.2 m floor slab with its top at z = 0 and four walls 10 cm thick."""
-    room = Room(0.0, (-2.6, -3.1, 2.6, 3.1))
-    room.add_box("floor", np.array([0.0, 0.0, -thickness / 2]), np.array([5.2, 6.2, thickness]))
-    for axis in (0, 1):
-        for sign in (-1, 1):
-            centre, size = np.zeros(3), np.array([5.2, 6.2, 2.5])
-            centre[1 - axis] = sign * (size[1 - axis] / 2 - 0.05)
-            centre[2], size[1 - axis] = 1.25, 0.1
-            room.add_box("wall", centre, size)
-    return room
-
-
 def _assert_heights_above_the_floor(scene: Scene) -> None:
     rng = np.random.default_rng(0)
     for height in (0.01, 0.02, 0.04, 0.06, 0.08):
@@ -295,14 +236,14 @@ def _assert_heights_above_the_floor(scene: Scene) -> None:
 @pytest.mark.parametrize("thickness", [0.1, 0.02, 0.05, 0.2])
 def test_a_room_with_a_floor_slab_reads_the_height_above_it(thickness: float, tmp_path: Path) -> None:
     """The room reads 1, 2, 4, 6, 8 cm at those heights above the floor (it read -0.01 to -0.06, 10 cm slab)."""
-    _, scene = _load(_slab_room(thickness), 1.0, False, tmp_path)
+    _, scene = _load(slab_room(thickness), 1.0, False, tmp_path)
     _assert_heights_above_the_floor(scene)
 
 
 def test_a_cache_file_with_wrong_grids_is_reported_removed_and_rebuilt(tmp_path: Path) -> None:
     """A cache file of readable but wrong grids (the fault of issue 24 written into it: inside from 2 to 6 cm above
     the floor) fails the self-check at load: the load says so, and builds and caches right grids."""
-    _, scene = _load(_slab_room(0.1), 1.0, False, tmp_path)
+    _, scene = _load(slab_room(0.1), 1.0, False, tmp_path)
     (cached,) = (tmp_path / "cache").glob("*.npz")
     with np.load(cached) as data:
         grids = {key: data[key] for key in data.files}
@@ -319,7 +260,7 @@ def test_a_cache_file_with_wrong_grids_is_reported_removed_and_rebuilt(tmp_path:
 
 def test_a_damaged_cache_file_is_rebuilt(tmp_path: Path) -> None:
     """4 KB zeroed in the middle of the cache file (a bad sector, an interrupted copy): a rebuild, no traceback."""
-    _, scene = _load(_slab_room(0.1), 1.0, False, tmp_path)
+    _, scene = _load(slab_room(0.1), 1.0, False, tmp_path)
     (cached,) = (tmp_path / "cache").glob("*.npz")
     with cached.open("r+b") as stream:
         stream.seek(cached.stat().st_size // 2)
@@ -334,7 +275,7 @@ def test_grids_that_fail_their_check_are_rebuilt_with_exact_signs(tmp_path: Path
     check, the load says so and rebuilds with every sign near a surface its own, and the floor reads right."""
     monkeypatch.setattr(paak.grids, "SURFACE_TOLERANCE", 0.0)
     path = tmp_path / "room.obj"
-    _slab_room(0.1).write_obj(path, 1.0, False)
+    slab_room(0.1).write_obj(path, 1.0, False)
     scene = load_scene(path, cache_dir=tmp_path / "cache")
     assert any("rebuilt with exact signs" in w for w in scene.grid_warnings), scene.grid_warnings
     assert not any("still fail" in w for w in scene.grid_warnings)

@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 
-from paak.body.parts import PART_NAMES
+from paak.body.parts import PART_INDEX, PART_NAMES
 from paak.classes import CLASS_INDEX
 from paak.errors import InputError
 from paak.interaction import LIE_DISTRIBUTION, POSTURE_INDEX, SEAT_DISTRIBUTION
@@ -74,6 +74,27 @@ def test_walk_stays_clear_with_feet_on_the_floor(scene):
     outcome = run_placement(scene, prepared, weigh(prepared, "geometric"))
     assert outcome.metrics.non_collision >= 0.98
     assert outcome.metrics.foot_floor >= 0.95
+
+
+@pytest.mark.parametrize("method", ["active", "geometric"])
+def test_a_walk_in_a_room_with_a_10_cm_floor_slab_keeps_its_feet_on_the_floor(method, tmp_path):
+    """Issue 24: with the floor slab's top on a grid node the grids read inside up to 6 cm above it, and the walk
+    was placed 6 cm up with its feet off the floor in every frame. Its lowest sole within 1 cm of the floor in
+    every frame whose feet the clip plants, and no bone through the walls."""
+    from rooms import slab_room
+
+    path = tmp_path / "room.obj"
+    slab_room(0.1).write_obj(path, 1.0, False)
+    room = load_scene(path, cache_dir=tmp_path)
+    prepared = clip("walk")
+    outcome = run_placement(room, prepared, weigh(prepared, method))
+    body, interactions = prepared.body, prepared.interactions
+    feet = np.isin(body.parts, [PART_INDEX[name] for name in PART_NAMES if name.startswith("foot")])
+    planted = (interactions.contact[:, feet[body.sample]] > 0.5).any(axis=1)
+    soles = transform_points(body.vertices[planted][:, feet], outcome.transform)
+    assert planted.mean() > 0.5
+    np.testing.assert_allclose(soles[..., 2].min(axis=1), 0.0, atol=0.01)
+    assert outcome.metrics.foot_floor == 1.0 and outcome.metrics.pass_through == 0.0
 
 
 def test_lie_back_lands_on_the_bed(scene):

@@ -34,6 +34,9 @@ CLEAR_MARGIN = 1e-5  # metres: a segment this much shorter than an end's distanc
 # metres: a node this near a surface has no sign to give (its winding number is about a half, and a ray to it may
 # or may not hit the surface it lies on, by rounding): far above float32 rounding of room coordinates (1e-6 m)
 SURFACE_TOLERANCE = 1e-4
+# |winding number| this near a half: the node lies on a surface or in the opening of an open shell (a box without its
+# bottom, its rim on a node), and gives no sign to its neighbours either
+DOUBTFUL_WINDING = 0.05
 FARTHER_MARGIN = 1e-3  # metres: a group's bound must beat the nearest so far by this to skip its query (Open3D: 8e-5 m)
 ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam")  # a group of their own for distances
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
@@ -518,60 +521,75 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
     among up to eight nodes of the level above (one per odd index: the node before or after it); it takes
     the sign of the first of them with no triangle in between (tested by a ray, and only needed within
     sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
-    gets its own winding number. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule
-    sets their sdf).
+    gets its own winding number. A node whose own winding number is within DOUBTFUL_WINDING of a half gives no
+    sign (it is doubtful: the opening of an open shell); a node that copied its sign inherits the doubt of the
+    node before it. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule sets their sdf).
     """
     objects = WindingObjects(mesh)
     coarsest = pyramid[-1]
-    inside = objects.inside(coarsest.centres(np.arange(np.prod(coarsest.shape)))).reshape(coarsest.shape)
+    winding = objects.winding(coarsest.centres(np.arange(np.prod(coarsest.shape)))).reshape(coarsest.shape)
+    inside, doubtful = winding > 0.5, np.abs(winding - 0.5) < DOUBTFUL_WINDING
+    del winding
     for level in reversed(range(len(pyramid) - 1)):
         grid, udf = pyramid[level], distances[level]
-        above = inside
-        inside = _repeat2(above, grid.shape)
-        _copy_level_signs(raycaster, grid, udf, above, inside, objects, None if level else below_floor, exact_signs)
+        above, above_doubtful = inside, doubtful
+        inside, doubtful = _repeat2(above, grid.shape), _repeat2(above_doubtful, grid.shape)
+        _copy_level_signs(raycaster, grid, udf, (above, above_doubtful), (inside, doubtful), objects,
+                          None if level else below_floor, exact_signs)
     return inside
 
 
-def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: np.ndarray,
-                      inside: np.ndarray, objects: WindingObjects, below_floor: _BelowFloor | None,
+Signs = tuple[np.ndarray, np.ndarray]  # a level's (inside, doubtful) [X, Y, Z] bool, see _inside_objects
+
+
+def _copy_level_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, udf: np.ndarray, above: Signs,
+                      signs: Signs, objects: WindingObjects, below_floor: _BelowFloor | None,
                       exact_signs: bool) -> None:
-    """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``inside``: ``above`` repeated), slab by
+    """The signs of a level's nodes near a surface (``_copy_parity_signs``, ``signs``: ``above`` repeated), slab by
     slab on the threads; the nodes walled off from every node above get their own winding number, all at once
     (libigl holds the GIL and runs on one core for fewer than about 2,000 points). With ``exact_signs`` every node
     near a surface is taken as walled off."""
 
     def copy_signs(rows: slice) -> np.ndarray:
         deep = None if below_floor is None else below_floor.deep(rows)
-        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, inside, deep,
+        return np.concatenate([_copy_parity_signs(raycaster, grid, rows, parity, udf, above, signs, deep,
                                                   not exact_signs)
                                for parity in np.ndindex(2, 2, 2) if any(parity)])
 
     walled = np.concatenate(map_on_threads(copy_signs, _slabs(grid.shape)))  # each slab writes rows of its own
-    inside.reshape(-1)[walled] = objects.inside(grid.centres(walled))
+    winding = objects.winding(grid.centres(walled))
+    signs[0].reshape(-1)[walled] = winding > 0.5
+    signs[1].reshape(-1)[walled] = np.abs(winding - 0.5) < DOUBTFUL_WINDING
 
 
 def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, rows: slice, parity: tuple[int, ...],
-                       udf: np.ndarray, above: np.ndarray, inside: np.ndarray, deep: np.ndarray | None,
+                       udf: np.ndarray, above: Signs, signs: Signs, deep: np.ndarray | None,
                        copy: bool = True) -> np.ndarray:
     """The signs of the nodes near a surface in slab ``rows`` (starting on an even row, ``deep`` [rows, Y, Z] left
     out) whose index has ``parity`` (odd along some axis): each from its first clear node ``above`` (one step
-    before or after along each odd axis). Returns the flat indices of the nodes walled off from all of them (with
-    ``copy`` False: of all the nodes near a surface, none copied).
+    before or after along each odd axis) that is not doubtful. Returns the flat indices of the nodes walled off
+    from all of them (with ``copy`` False: of all the nodes near a surface, none copied).
 
     A segment shorter than the distance to the surface (``udf``, exact there) at either end lies in a ball free of
     triangles: clear without a ray (the margin keeps float rounding on the ray's side). A node farther from the
     surface than its segments are long is clear to the node before it in each odd axis, whose sign ``inside``
-    holds already (``_repeat2``): it needs nothing."""
+    holds already (``_repeat2``): it needs nothing, unless that node is doubtful."""
     odd = np.array(parity, bool)
     length = grid.cell * np.sqrt(odd.sum())
     of_parity = tuple(slice(p, None, 2) for p in parity)
     slab = udf[rows][of_parity]
     chosen = (slab < np.float64(SIGN_BAND_CELLS * grid.cell)) & (slab <= length + CLEAR_MARGIN)
+    # Far from every surface too, a node whose node before is doubtful (in an open shell's opening) must not keep its
+    # sign: an open shell's winding number changes away from its triangles.
+    chosen |= signs[1][rows][of_parity]
     if deep is not None:
         chosen &= ~deep[of_parity]
     half = np.nonzero(chosen)  # the index halved, in the slab
     index = np.stack([2 * h + p for h, p in zip(half, parity, strict=True)]) + np.array([[rows.start], [0], [0]])
-    near, coarse, here = _strides(grid.shape) @ index, _strides(above.shape) @ (index >> 1), slab[half]
+    above_inside, above_doubtful = (a.reshape(-1) for a in above)
+    inside, doubtful = (a.reshape(-1) for a in signs)
+    above_strides = _strides(above[0].shape)
+    near, coarse, here = _strides(grid.shape) @ index, above_strides @ (index >> 1), slab[half]
     if not copy:
         return near
     for side in np.ndindex(2, 2, 2):
@@ -582,14 +600,17 @@ def _copy_parity_signs(raycaster: o3d.t.geometry.RaycastingScene, grid: _Grid, r
         outside = np.any(index[after] == np.array(grid.shape)[after, None] - 1, axis=0)  # after the grid's last node
         end = np.where(outside, near, near + _strides(grid.shape) @ step)
         source = np.where(outside, 0.0, udf.reshape(-1)[end])  # the node above's distance to the surface
-        clear = np.maximum(here, source) > length + CLEAR_MARGIN
+        above_node = np.where(outside, coarse, coarse + above_strides @ after)
         # A node above on a surface (a floor's top on a node: round heights and thicknesses) must not give its sign:
-        # whichever it has, the ray to it may end on that surface and be taken as clear (issue 24).
-        clear &= source > SURFACE_TOLERANCE
-        unsure = np.flatnonzero(~clear & (source > SURFACE_TOLERANCE))
+        # whichever it has, the ray to it may end on that surface and be taken as clear (issue 24). Nor must one in
+        # the opening of an open shell, whose winding number is a half there.
+        gives = (source > SURFACE_TOLERANCE) & ~above_doubtful[above_node]
+        clear = gives & (np.maximum(here, source) > length + CLEAR_MARGIN)
+        unsure = np.flatnonzero(~clear & gives)
         clear[unsure] = _rays_clear(raycaster, grid, near[unsure], step, length)
         if any(side):  # the nodes before: inside holds their signs already
-            inside.reshape(-1)[near[clear]] = above.reshape(-1)[coarse[clear] + _strides(above.shape) @ after]
+            inside[near[clear]] = above_inside[above_node[clear]]
+            doubtful[near[clear]] = False
         near, coarse, here, index = near[~clear], coarse[~clear], here[~clear], index[:, ~clear]
     return near
 

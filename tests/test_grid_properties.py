@@ -39,6 +39,9 @@ PADDING = 0.3  # the grid's padding around the scene: the floor's bottom + PADDI
 BAND = 0.08  # within this of a surface every node's distance is exact (docs/architecture.md, Scene)
 DISTANCE_TOLERANCE = 1e-4  # metres, at nodes within the band (float32 coordinates of a room a few metres wide)
 SURE = 2e-3  # metres: a node nearer than this to a surface may have either sign
+# Beyond the band a node's distance is the trilinear interpolation of exact coarser nodes, and the distance is
+# 1-Lipschitz: it is off by at most the distance from a coarsest cell's centre to its corners.
+BEYOND_BAND_BOUND = math.sqrt(3) / 2 * COARSEST_CELL
 OFF_NODE_SURE = CELL / 2  # metres: between nodes, trilinear interpolation may move the zero up to this far
 
 
@@ -65,6 +68,7 @@ def rooms(draw: st.DrawFn) -> Room:
     width, depth = draw(st.floats(1.2, 2.4)), draw(st.floats(1.2, 2.4))
     room = Room(top, (-width / 2, -depth / 2, width / 2, depth / 2))
     room.add_box("floor", np.array([0.0, 0.0, top - thickness / 2]), np.array([width, depth, thickness]))
+    wall = 0.0
     if draw(st.booleans()):
         wall, height = draw(_thickness()), draw(st.sampled_from([1.0, 1.4]))
         for sign in (-1, 1):
@@ -73,8 +77,15 @@ def rooms(draw: st.DrawFn) -> Room:
     for index in range(draw(st.integers(0, 3))):
         kind = draw(st.sampled_from(["box", "slab", "shell"]))
         size_xy = np.array([draw(st.floats(0.3, 0.9)), draw(st.floats(0.3, 0.9))])
-        centre_xy = np.array([draw(st.floats(-0.3, 0.3)), draw(st.floats(-0.3, 0.3))]) * [width, depth]
         yaw = draw(st.sampled_from([0.0, math.pi / 2, draw(st.floats(0.0, math.pi))]))
+        # Inside the room, clear of its walls, as furniture stands: an open shell's opening then lies on the floor.
+        # (An opening in the air or through a wall is the case the self-check's exact signs are for: docs.)
+        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+        footprint = np.array([c * size_xy[0] + s * size_xy[1], s * size_xy[0] + c * size_xy[1]]) / 2
+        room_half = np.array([width / 2 - wall, depth / 2]) - 0.02
+        size_xy *= min(1.0, float(np.min(room_half / footprint)))
+        footprint *= min(1.0, float(np.min(room_half / footprint)))
+        centre_xy = np.array([draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0))]) * (room_half - footprint)
         if kind == "slab":  # a table top or a shelf, in the air
             height, z = draw(_thickness()) / 3, top + draw(st.sampled_from([0.4, 0.72, draw(st.floats(0.2, 0.9))]))
         else:  # standing on the floor
@@ -164,7 +175,7 @@ def _load(room: Room, unit: float, mirror: bool, folder: Path) -> tuple[Room, Sc
 @given(room=rooms(), unit=st.sampled_from([1.0, 0.01]), mirror=st.booleans(), seed=st.integers(0, 2**16))
 def test_grid_nodes_have_the_exact_sign_distance_and_class(room: Room, unit: float, mirror: bool, seed: int) -> None:
     """At nodes near the surfaces: the sign right wherever a node is more than 2 mm from a surface, the distance
-    exact within the band, within the documented bounds beyond it, the class of the nearest triangle."""
+    exact within the band, within the interpolation's bound beyond it, the class of the nearest triangle."""
     with tempfile.TemporaryDirectory() as folder:
         room, scene = _load(room, unit, mirror, Path(folder))
     rng = np.random.default_rng(seed)
@@ -177,7 +188,7 @@ def test_grid_nodes_have_the_exact_sign_distance_and_class(room: Room, unit: flo
     assert not wrong_sign.any(), _describe("sign", points, sdf, truth, wrong_sign, room)
     in_band = truth.distance < BAND
     off = np.abs(sdf - truth.signed)
-    bound = np.where(in_band, DISTANCE_TOLERANCE, np.where(truth.distance < 2 * BAND, 0.02, 0.04))
+    bound = np.where(in_band, DISTANCE_TOLERANCE, BEYOND_BAND_BOUND)
     bound = np.where(truth.signed < np.minimum(-truth.distance, -SURE), np.inf, bound)  # inside: |sdf| of the depth
     wrong_distance = ~truth.sign_unsure & (off > bound)
     assert not wrong_distance.any(), _describe("distance", points, sdf, truth, wrong_distance, room)

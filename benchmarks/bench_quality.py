@@ -38,12 +38,12 @@ def main() -> None:
     args = parser.parse_args()
     cases = [case for case in load_cases() if fnmatch.fnmatch(case.name, args.cases)]
     scenes, judges, clips, rows = {}, {}, {}, []
-    print(f"{'case':<28} {'method':<10} {'success':>7} {'non-coll':>8} {'pass-thr':>8} {'touch':>6} "
+    print(f"{'case':<40} {'method':<10} {'success':>7} {'non-coll':>8} {'foot-fl':>7} {'pass-thr':>8} {'touch':>6} "
           f"{'coll-free':>9} {'time':>6}  failed")
     for case in cases:
         if case.room not in scenes:
-            scenes[case.room] = load_scene(case.room)
-            judges[case.room] = MeshJudge(load_scene_mesh(case.room))
+            scenes[case.room] = load_scene(case.room, scale=case.scale)
+            judges[case.room] = MeshJudge(load_scene_mesh(case.room, scale=case.scale))
         if case.clip not in clips:
             clips[case.clip] = prepare_clip(case.clip)
         scene, prepared = scenes[case.room], clips[case.clip]
@@ -55,22 +55,24 @@ def main() -> None:
             verdict = judge(judges[case.room], prepared.body, outcome.transform, postures, case.rule)
             m = outcome.metrics
             row = {"case": case.name, "method": method, "success": verdict.success,
-                   "non_collision": m.non_collision, "pass_through": m.pass_through, "touch": verdict.touch,
+                   "non_collision": m.non_collision, "foot_floor": m.foot_floor, "pass_through": m.pass_through,
+                   "touch": verdict.touch, "feet_on_floor": verdict.feet_on_floor,
                    "collision_free": verdict.collision_free, "judge_pass_through_frames": verdict.pass_through_frames,
                    "worst_depth_m": verdict.worst_depth, "time_s": seconds, "failed": list(verdict.reasons),
                    "transform": outcome.transform.tolist()}
             rows.append(row)
-            print(f"{case.name:<28} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
-                  f"{m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} {seconds:>6.2f}  "
+            print(f"{case.name:<40} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
+                  f"{m.foot_floor:>7.3f} {m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} "
+                  f"{seconds:>6.2f}  "
                   f"{'; '.join(verdict.reasons)}", flush=True)
     print()
-    print(f"{'method':<10} {'success':>9} {'non-coll':>8} {'pass-thr':>8} {'touch':>6} {'coll-free':>9} "
+    print(f"{'method':<10} {'success':>9} {'non-coll':>8} {'foot-fl':>7} {'pass-thr':>8} {'touch':>6} {'coll-free':>9} "
           f"{'time':>6}  pass-through on successes")
     for method in args.methods:
         mine = [row for row in rows if row["method"] == method]
         won = [row for row in mine if row["success"]]
         print(f"{method:<10} {len(won):>3}/{len(mine):<3} {np.mean([r['non_collision'] for r in mine]):>10.3f} "
-              f"{np.mean([r['pass_through'] for r in mine]):>8.3f} {np.mean([r['touch'] for r in mine]):>6.2f} "
+              f"{np.mean([r['foot_floor'] for r in mine]):>7.3f} {np.mean([r['pass_through'] for r in mine]):>8.3f} {np.mean([r['touch'] for r in mine]):>6.2f} "
               f"{np.mean([r['collision_free'] for r in mine]):>9.2f} {np.mean([r['time_s'] for r in mine]):>6.2f}  "
               f"{max([r['pass_through'] for r in won], default=0.0):.3f}")
     table = np.zeros((len(POSTURES), len(POSTURES)), np.int64)

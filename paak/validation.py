@@ -71,6 +71,7 @@ class Case:
     clip: Path
     rule_name: str
     rule: Rule
+    scale: float = 1.0  # the room file's units in metres (a room in centimetres: 0.01)
 
     @property
     def name(self) -> str:
@@ -95,7 +96,9 @@ ROOMS = resource("rooms")
 
 
 def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
-    """The validation set: cases of ``cases.json`` with rooms in ``paak/resources/rooms`` and clips beside it."""
+    """The validation set: cases of ``cases.json`` with rooms in ``paak/resources/rooms`` and clips beside it.
+
+    A case is [room, clip, rule] or [room, clip, rule, {"scale": s}]; a room named without a suffix is a GLB."""
     data = read_json(path)
     rules = {}
     for name, spec in data["rules"].items():
@@ -104,7 +107,11 @@ def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
         feet = tuple(spec["feet_on_floor"]) if "feet_on_floor" in spec else Rule.feet_on_floor
         rules[name] = Rule(touches=touches, feet_on_floor=feet)
     clips = Path(path).parent / "clips"
-    return [Case(ROOMS / f"{room}.glb", clips / f"{clip}.npz", rule, rules[rule]) for room, clip, rule in data["cases"]]
+    cases = []
+    for room, clip, rule, *options in data["cases"]:
+        path = ROOMS / (room if Path(room).suffix else f"{room}.glb")
+        cases.append(Case(path, clips / f"{clip}.npz", rule, rules[rule], **(options[0] if options else {})))
+    return cases
 
 
 def authored_postures(path: str | Path, source_frames: np.ndarray) -> np.ndarray:

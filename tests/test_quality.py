@@ -33,8 +33,8 @@ def placed_case(name: str, method: str = "active"):
     """(case, prepared clip, outcome, verdict) of a validation case placed with a method."""
     c = case(name)
     prepared = prepare_clip(c.clip)
-    outcome = run_placement(load_scene(c.room), prepared, weigh(prepared, method))
-    verdict = judge(MeshJudge(load_scene_mesh(c.room)), prepared.body, outcome.transform,
+    outcome = run_placement(load_scene(c.room, scale=c.scale), prepared, weigh(prepared, method))
+    verdict = judge(MeshJudge(load_scene_mesh(c.room, scale=c.scale)), prepared.body, outcome.transform,
                     authored_postures(c.clip, prepared.clip.source_frames), c.rule)
     return c, prepared, outcome, verdict
 

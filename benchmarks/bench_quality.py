@@ -72,7 +72,8 @@ def main() -> None:
         mine = [row for row in rows if row["method"] == method]
         won = [row for row in mine if row["success"]]
         print(f"{method:<10} {len(won):>3}/{len(mine):<3} {np.mean([r['non_collision'] for r in mine]):>10.3f} "
-              f"{np.mean([r['foot_floor'] for r in mine]):>7.3f} {np.mean([r['pass_through'] for r in mine]):>8.3f} {np.mean([r['touch'] for r in mine]):>6.2f} "
+              f"{np.mean([r['foot_floor'] for r in mine]):>7.3f} {np.mean([r['pass_through'] for r in mine]):>8.3f} "
+              f"{np.mean([r['touch'] for r in mine]):>6.2f} "
               f"{np.mean([r['collision_free'] for r in mine]):>9.2f} {np.mean([r['time_s'] for r in mine]):>6.2f}  "
               f"{max([r['pass_through'] for r in won], default=0.0):.3f}")
     table = np.zeros((len(POSTURES), len(POSTURES)), np.int64)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
-import trimesh
+from rooms import Room
 
 from paak.io.scenes import load_scene_mesh
 from paak.passthrough import pass_through_frames
@@ -24,13 +22,12 @@ def walk_joints() -> np.ndarray:
 @pytest.fixture(scope="module")
 def thick_wall_room(tmp_path_factory: pytest.TempPathFactory):
     """A floor and a wall block 1.2 m thick (a corner where walls meet, a chimney breast), 2.5 m high."""
-    floor = trimesh.creation.box((8.0, 8.0, 0.1))
-    floor.apply_translation((0, 0, -0.05))
-    wall = trimesh.creation.box((1.2, 6.0, 2.5))
-    wall.apply_translation((0, 0, 1.25))
+    room = Room(0.0, (-4.0, -4.0, 4.0, 4.0))
+    room.add_box("floor", np.array([0.0, 0.0, -0.05]), np.array([8.0, 8.0, 0.1]))
+    room.add_box("wall", np.array([0.0, 0.0, 1.25]), np.array([1.2, 6.0, 2.5]))
     path = tmp_path_factory.mktemp("wall") / "room.obj"
-    trimesh.Scene({"floor": floor, "wall": wall}).export(path)
-    return load_scene_mesh(Path(path))
+    room.write_obj(path, 1.0, False)
+    return load_scene_mesh(path)
 
 
 def test_a_body_inside_a_wall_passes_through_it_in_every_frame(walk_joints, thick_wall_room) -> None:

@@ -239,14 +239,17 @@ def test_the_classes_the_generated_rooms_use_are_known() -> None:
 
 def _assert_heights_above_the_floor(scene: Scene) -> None:
     rng = np.random.default_rng(0)
-    for height in (0.01, 0.02, 0.04, 0.06, 0.08):
-        points = np.column_stack([rng.uniform(-2.4, 2.4, 500), rng.uniform(-2.9, 2.9, 500), np.full(500, height)])
+    # 0.5 cm to 30 cm, the walls 80 cm off: the floor is the nearest surface at the point and at every node that
+    # interpolates it, up to the coarsest cells' (a linear field: trilinear interpolation is exact).
+    for height in np.arange(1, 61) * 0.005:
+        points = np.column_stack([rng.uniform(-1.7, 1.7, 500), rng.uniform(-2.2, 2.2, 500), np.full(500, height)])
         np.testing.assert_allclose(scene.sdf_at(points), height, atol=1e-4, err_msg=f"{height} m above the floor")
 
 
 @pytest.mark.parametrize("thickness", [0.1, 0.02, 0.05, 0.2])
 def test_a_room_with_a_floor_slab_reads_the_height_above_it(thickness: float, tmp_path: Path) -> None:
-    """The room reads 1, 2, 4, 6, 8 cm at those heights above the floor (it read -0.01 to -0.06, 10 cm slab)."""
+    """The room reads every height above the floor from 0.5 to 30 cm (it read -0.01 to -0.06 from 1 to 6 cm above a
+    10 cm slab)."""
     _, scene = _load(slab_room(thickness), 1.0, False, tmp_path)
     _assert_heights_above_the_floor(scene)
 

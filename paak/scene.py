@@ -120,7 +120,7 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
             report(1.0, "loaded grids from cache")
             return Scene(mesh, lo, cell, *grids[:3])
         say(f"the cached grids {path} failed their check ({check}): removed and rebuilt")
-        path.unlink(missing_ok=True)
+        _remove_cache(path)
     from paak.grids import compute_grids  # Open3D and libigl (about 2 s to import) only when grids are built
 
     grids = compute_grids(mesh, lo, cell, shape, report)
@@ -132,7 +132,7 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
         if not check.passed:
             say(f"the grids rebuilt with exact signs still fail their check ({check}): "
                 "placements in this scene may be wrong")
-    _write_cache_behind(path, *grids)
+    _write_cache_behind(path, grids)
     report(1.0, "grids built")
     return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
 
@@ -168,7 +168,7 @@ def _read_cache(path: Path, shape: tuple[int, int, int]) -> Grids | None:
     except FileNotFoundError:
         return None
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):  # damaged on disk: a copy, rebuilt
-        path.unlink(missing_ok=True)
+        _remove_cache(path)
         return None
     sdf, classes, floor_height, floor_top = grids
     return (sdf, classes, floor_height, floor_top) if sdf.shape == shape else None
@@ -178,8 +178,7 @@ _writing: dict[Path, threading.Thread] = {}  # cache files being written, by pat
 _writing_lock = threading.Lock()
 
 
-def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray,
-                        floor_top: np.ndarray) -> None:
+def _write_cache_behind(path: Path, grids: Grids) -> None:
     """Write the cache in a thread of its own, so the grids are ready before the disk has them.
 
     The demo's 96 MB took 0.1-1.2 s to write into fresh page cache on this machine, up to a fifth of a cold
@@ -188,7 +187,7 @@ def _write_cache_behind(path: Path, sdf: np.ndarray, classes: np.ndarray, floor:
 
     def write() -> None:
         try:
-            _write_cache(path, sdf, classes, floor, floor_top)
+            _write_cache(path, grids)
         finally:
             with _writing_lock:
                 if _writing.get(path) is threading.current_thread():
@@ -208,7 +207,14 @@ def wait_for_cache_writes(path: Path | None = None) -> None:
         thread.join()
 
 
-def _write_cache(path: Path, sdf: np.ndarray, classes: np.ndarray, floor: np.ndarray, floor_top: np.ndarray) -> None:
+def _write_cache(path: Path, grids: Grids) -> None:
     """Write the grids atomically; an unwritable cache only costs a rebuild next time."""
+    sdf, classes, floor_height, floor_top = grids  # under GRID_KEYS
     with contextlib.suppress(OSError):
-        write_npz(path, sdf=sdf, classes=classes, floor_height=floor, floor_top=floor_top)
+        write_npz(path, sdf=sdf, classes=classes, floor_height=floor_height, floor_top=floor_top)
+
+
+def _remove_cache(path: Path) -> None:
+    """Remove a damaged or wrong cache file; one that cannot be removed is rebuilt over (or read again) later."""
+    with contextlib.suppress(OSError):
+        path.unlink(missing_ok=True)

@@ -70,8 +70,8 @@ def check_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, sdf: np.ndarra
     value = sdf[index[:, 0], index[:, 1], index[:, 2]].astype(np.float64)
     sure = (distance > SIGN_SURE) & (np.abs(winding - 0.5) > AMBIGUOUS_WINDING)
     # An open floor (a plane) has no inside, but above it is outside: the depth rule gives the sign below it.
+    # (A node within SIGN_SURE of its column's floor top is within it of the floor too: ``distance`` leaves it out.)
     signed_sure = sure & (closed | below | np.isin(mesh.face_class[nearest], FLOOR_IDS))
-    sure &= ~(np.abs(points[:, 2] - np.nan_to_num(top, nan=np.inf)) < SIGN_SURE)
     wrong_sign = signed_sure & (np.sign(value) != np.sign(expected))
     compared = sure & ~wrong_sign & ((distance < CHECK_REACH) | below)  # farther, the grids interpolate
     wrong_distance = compared & (np.abs(np.abs(value) - np.abs(expected)) > DISTANCE_TOLERANCE)

@@ -522,8 +522,9 @@ def _inside_objects(mesh: SceneMesh, raycaster: o3d.t.geometry.RaycastingScene, 
     the sign of the first of them with no triangle in between (tested by a ray, and only needed within
     sqrt(3) cells of a surface: farther, nothing lies between), and only a node walled off from all of them
     gets its own winding number. A node whose own winding number is within DOUBTFUL_WINDING of a half gives no
-    sign (it is doubtful: the opening of an open shell); a node that copied its sign inherits the doubt of the
-    node before it. Fine cells more than FLOOR_SKIN below a floor top are left out (the depth rule sets their sdf).
+    sign (it is doubtful: the opening of an open shell); a node that keeps the repeated sign of the node before it
+    keeps its doubt too, a node that copied a sign from a sure node is sure. Fine cells more than FLOOR_SKIN below
+    a floor top are left out (the depth rule sets their sdf).
     """
     objects = WindingObjects(mesh)
     coarsest = pyramid[-1]

@@ -109,8 +109,8 @@ def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
     clips = Path(path).parent / "clips"
     cases = []
     for room, clip, rule, *options in data["cases"]:
-        path = ROOMS / (room if Path(room).suffix else f"{room}.glb")
-        cases.append(Case(path, clips / f"{clip}.npz", rule, rules[rule], **(options[0] if options else {})))
+        room_path = ROOMS / (room if Path(room).suffix else f"{room}.glb")
+        cases.append(Case(room_path, clips / f"{clip}.npz", rule, rules[rule], **(options[0] if options else {})))
     return cases
 
 

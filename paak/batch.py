@@ -29,11 +29,12 @@ from typing import TYPE_CHECKING, Any
 
 from paak.errors import InputError
 from paak.io.atomic import PARTIAL_SUFFIX, atomic_directory, write_json
+from paak.io.orientation import UP_AXES
 
 if TYPE_CHECKING:
     from paak.scene import Scene
 
-COLUMNS = ("id", "scene", "clip", "clips", "count", "method", "seed")
+COLUMNS = ("id", "scene", "clip", "clips", "count", "method", "seed", "up")
 STATUS_FILE = "status.json"
 SUMMARY_FILE = "summary.jsonl"
 PLACE_FILES = ("placement.json", "placement.npz", "populated.glb")
@@ -61,6 +62,7 @@ class Job:
     count: int = 1
     method: str = "active"
     seed: int = 0
+    up: str | None = None  # the scene file's up axis ("y" or "z"), None: detected (OBJ, PLY)
 
     @property
     def populates(self) -> bool:
@@ -158,8 +160,11 @@ def read_manifest(path: str | Path, method: str, seed: int) -> list[Job]:
         count = _integer(manifest, where, row, "count", 1)
         if count < 1:
             raise InputError(manifest, f'{where}: "count" must be 1 or more, got {count}')
+        up = row.get("up") or None
+        if up not in (None, *UP_AXES):
+            raise InputError(manifest, f'{where}: "up" must be one of {", ".join(UP_AXES)}, got {up!r}')
         job = Job(id="", scene=_resolve(manifest, row["scene"]), clips=tuple(_resolve(manifest, c) for c in clips),
-                  count=count, method=job_method, seed=_integer(manifest, where, row, "seed", seed))
+                  count=count, method=job_method, seed=_integer(manifest, where, row, "seed", seed), up=up)
         job_id = str(row["id"]) if row.get("id") not in (None, "") else _unique(_default_id(job), ids)
         if not all(_fits_folder_name(c) for c in job_id) or job_id.startswith("."):
             raise InputError(manifest, f"{where}: id {job_id!r} is not a folder name (letters, digits, - _ .)")
@@ -245,12 +250,12 @@ def _unique(wanted: str, taken: set[str]) -> str:
 # ---------------------------------------------------------------- the tasks (run in Ray's workers)
 
 
-def load_scene_for_jobs(path: str) -> Scene | str:
+def load_scene_for_jobs(path: str, up: str | None = None) -> Scene | str:
     """The scene with its grids (through the on-disk cache), or the one-line reason it cannot be used."""
     from paak.scene import load_scene
 
     try:
-        return load_scene(path)
+        return load_scene(path, up=up)
     except InputError as error:
         return str(error)
 
@@ -277,14 +282,14 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
             paths = {name: Path(folder) / name for name in job.outputs}
             if job.populates:
                 record = populate_scene(job.scene, job.clips, count=job.count, method=job.method, seed=job.seed,
-                                        scene=scene, json_out=paths["populate.json"], npz_out=paths["placement.npz"],
-                                        glb_out=paths["populated.glb"], show_progress=False, report=lambda line: None)
+                                        up=job.up, scene=scene, json_out=paths["populate.json"],
+                                        npz_out=paths["placement.npz"], glb_out=paths["populated.glb"], show_progress=False, report=lambda line: None)
                 placing = sum(actor["timings_s"]["total"] for actor in record["actors"])
                 metrics = {name: sum(a["metrics"][name] for a in record["actors"]) / len(record["actors"])
                            for name in METRICS}
             else:
-                record, _ = place_clip(job.scene, job.clips[0], method=job.method, seed=job.seed, scene=scene,
-                                       json_out=paths["placement.json"], npz_out=paths["placement.npz"],
+                record, _ = place_clip(job.scene, job.clips[0], method=job.method, seed=job.seed, up=job.up,
+                                       scene=scene, json_out=paths["placement.json"], npz_out=paths["placement.npz"],
                                        glb_out=paths["populated.glb"], show_progress=False)
                 placing = record["timings_s"]["total"]
                 metrics = {name: record["metrics"][name] for name in METRICS}
@@ -367,7 +372,7 @@ def _submit(jobs: list[Job], options: BatchOptions) -> dict[Any, Job]:
                                                    max_retries=options.retries, retry_exceptions=True)
     scenes = {}
     if options.share_grids:
-        scenes = {scene: load.remote(scene) for scene in dict.fromkeys(job.scene for job in jobs)}
+        scenes = {key: load.remote(*key) for key in dict.fromkeys((job.scene, job.up) for job in jobs)}
     kill_once = os.environ.get(KILL_ONCE_ENV)
     pending = {}
     for job in jobs:
@@ -375,7 +380,7 @@ def _submit(jobs: list[Job], options: BatchOptions) -> dict[Any, Job]:
             num_cpus=CPUS_PER_JOB, memory=JOB_MEMORY_BYTES + ACTOR_MEMORY_BYTES * _extra_actors(job),
             max_retries=options.retries, retry_exceptions=True)
         marker = str(options.out / f".{job.id}.killed") if job.id == kill_once else None
-        pending[task.remote(job, scenes.get(job.scene), marker)] = job
+        pending[task.remote(job, scenes.get((job.scene, job.up)), marker)] = job
     return pending
 
 

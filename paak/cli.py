@@ -19,6 +19,7 @@ from paak.errors import InputError
 from paak.io.atomic import write_json, write_npz
 from paak.io.formats import is_scene
 from paak.io.json_file import read_json
+from paak.io.orientation import UP_AXES
 
 if TYPE_CHECKING:
     from paak.pipeline import PlacementOutcome
@@ -40,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
 
     info = commands.add_parser("info", help="describe a scene or a clip")
     info.add_argument("path")
-    info.add_argument("--scale", type=float, default=1.0, help="unit scale for scenes")
+    _scene_frame_arguments(info)
 
     weights = commands.add_parser("weights", help="per-frame keyframe weights of a clip")
     weights.add_argument("clip")
@@ -61,7 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     populate.add_argument("--method", choices=_methods(), default=_default_method())
     populate.add_argument("--seed", type=int, default=0)
     populate.add_argument("--body-model", help="folder or file of real SMPL-X model files")
-    populate.add_argument("--scale", type=float, default=1.0, help="unit scale of the scene")
+    _scene_frame_arguments(populate)
     populate.add_argument("--json", dest="json_out")
     populate.add_argument("--npz", dest="npz_out", help="the placed bodies: vertices_k, faces_k, frames_k per actor k")
     populate.add_argument("--glb", dest="glb_out", help="the populated scene as GLB, every actor animated")
@@ -83,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--placement", required=True)
     evaluate.add_argument("--json", dest="json_out")
     evaluate.add_argument("--body-model")
-    evaluate.add_argument("--scale", type=float, default=1.0)
+    _scene_frame_arguments(evaluate)
 
     export_bvh = commands.add_parser("export-bvh", help="a placement's clip as BVH in the world frame (y up, cm)")
     export_bvh.add_argument("placement", help="a placement JSON (place --json): its clip and transform")
@@ -119,7 +120,14 @@ def _placement_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--keyframes", help='JSON: {"weights": [...]} or {"pins": {"frame": weight}}')
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--body-model", help="folder or file of real SMPL-X model files")
-    parser.add_argument("--scale", type=float, default=1.0, help="unit scale of the scene")
+    _scene_frame_arguments(parser)
+
+
+def _scene_frame_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scale", type=float, help="metres per unit of the scene file (default: guessed from its "
+                                                    "size; 0.01 for centimetres)")
+    parser.add_argument("--up", choices=UP_AXES, help="the scene file's up axis (default: detected for OBJ and PLY; "
+                                                      "glTF is y up)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,10 +147,10 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _load_scene(path: str, scale: float = 1.0):
+def _load_scene(path: str, scale: float | None = None, up: str | None = None):
     from paak.scene import load_scene
 
-    scene = load_scene(path, scale=scale)
+    scene = load_scene(path, scale=scale, up=up)
     for warning in scene.grid_warnings:
         sys.stderr.write(f"paak: warning: {path}: {warning}\n")
     return scene
@@ -150,13 +158,20 @@ def _load_scene(path: str, scale: float = 1.0):
 
 def _info(args: argparse.Namespace) -> int:
     if is_scene(args.path):
-        scene = _load_scene(args.path, args.scale)
+        scene = _load_scene(args.path, args.scale, args.up)
         mesh = scene.mesh
-        counts = Counter(CLASS_NAMES[c] for c in mesh.object_classes)
-        low, high = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+        rows = mesh.class_rows()
+        counts = Counter(cls for _, cls, _ in rows)
+        low, high = mesh.bounds.astype(np.float64)
         print(f"scene: {args.path}")
         print(f"objects: {len(mesh.object_names)}  triangles: {len(mesh.faces)}")
+        print(f"up axis: {mesh.up if mesh.up is not None else 'y (glTF, by its specification)'}")
+        unit = mesh.unit
+        print(f"scale: {unit.scale:g} m per unit ({'guessed' if unit.guessed else 'given'})")
         print("classes: " + ", ".join(f"{name} x{count}" for name, count in sorted(counts.items())))
+        width = max(len(name) for name, _, _ in rows)
+        for name, cls, source in rows:
+            print(f"  {name:<{width}}  {cls:<16} {source}")
         print(f"bounding box (m, z up): min {np.round(low, 3).tolist()}  max {np.round(high, 3).tolist()}")
         print(f"grid: {scene.sdf.shape} cells of {scene.cell} m")
         for warning in mesh.warnings:
@@ -245,8 +260,8 @@ class _TerminalProgress:
 
 
 def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, keyframes: str | None = None,
-               body_model: str | None = None, scale: float = 1.0, scene: Scene | None = None,
-               json_out: str | Path | None = None, npz_out: str | Path | None = None,
+               body_model: str | None = None, scale: float | None = None, up: str | None = None,
+               scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
                glb_out: str | Path | None = None, body_only: bool = False,
                show_progress: bool = True) -> tuple[dict, PlacementOutcome]:
     """Place one clip and write the outputs asked for (``paak place``; ``paak batch`` passes its shared ``scene``):
@@ -255,7 +270,7 @@ def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, k
     from paak.placement import SearchSettings
 
     started = time.perf_counter()
-    scene = scene if scene is not None else _load_scene(scene_path, scale)
+    scene = scene if scene is not None else _load_scene(scene_path, scale, up)
     scene_loaded = time.perf_counter()
     prepared = prepare_clip(clip_path, body_model)
     weighed_at = time.perf_counter()
@@ -293,7 +308,7 @@ def _place(args: argparse.Namespace) -> int:
     from paak.metrics import doubts
 
     record, outcome = place_clip(args.scene, args.clip, method=args.method, seed=args.seed, keyframes=args.keyframes,
-                                 body_model=args.body_model, scale=args.scale, json_out=args.json_out,
+                                 body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                                  npz_out=args.npz_out, glb_out=args.glb_out, body_only=args.body_only)
     best = outcome.result.best
     metrics = outcome.metrics
@@ -312,8 +327,8 @@ def _place(args: argparse.Namespace) -> int:
 
 
 def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1, method: str, seed: int = 0,
-                   body_model: str | None = None, scale: float = 1.0, scene: Scene | None = None,
-                   json_out: str | Path | None = None, npz_out: str | Path | None = None,
+                   body_model: str | None = None, scale: float | None = None, up: str | None = None,
+                   scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
                    glb_out: str | Path | None = None, project_out: str | Path | None = None,
                    show_progress: bool = True, report: Callable[[str], None] = print) -> dict:
     """Place ``count`` actors per clip, each clear of the others, write the outputs asked for (``paak populate``;
@@ -323,7 +338,7 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
 
     if count < 1:
         raise InputError(None, f"--count must be 1 or more, got {count}")
-    scene = scene if scene is not None else _load_scene(scene_path, scale)
+    scene = scene if scene is not None else _load_scene(scene_path, scale, up)
     session = Session(scene_path=scene_path, scene=scene)
     config = Config(method=method, seed=seed)
     for clip in clip_paths:
@@ -372,7 +387,7 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
 def _populate(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     record = populate_scene(args.scene, args.clips, count=args.count, method=args.method, seed=args.seed,
-                            body_model=args.body_model, scale=args.scale, json_out=args.json_out,
+                            body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                             npz_out=args.npz_out, glb_out=args.glb_out, project_out=args.project_out)
     inter = record["metrics"]["inter_actor"]
     print(f"{len(record['actors'])} actors in {Path(args.scene).name}: closest approach between bodies "
@@ -422,7 +437,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from paak.pipeline import prepare_clip
 
     transform = _read_placement(args.placement)
-    scene = _load_scene(args.scene, args.scale)
+    scene = _load_scene(args.scene, args.scale, args.up)
     prepared = prepare_clip(args.clip, args.body_model)
     metrics = evaluate(scene, prepared.body, prepared.interactions, transform).as_dict()
     if args.json_out:

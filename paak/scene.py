@@ -13,11 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
+from paak.errors import InputError
 from paak.io.atomic import write_npz
 from paak.io.scenes import SceneMesh, load_scene_mesh
 from paak.trilinear import interpolate_growing
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
+BYTES_PER_CELL = 16  # a grid build's peak per cell, with a margin over the 11-12 measured (docs/architecture.md)
+MEMORY_SHARE = 0.8  # of the free memory a build may take
 GRID_VERSION = 5  # bump whenever the grid computation changes: it is part of the cache key
 
 ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
@@ -79,11 +82,11 @@ class Scene:
         return np.clip(i, 0, np.asarray(self.shape[:dims]) - 1)
 
 
-def load_scene(path: str | Path, scale: float = 1.0, labels: dict[str, str] | None = None, cell: float = 0.02,
-               padding: float = 0.3, cache_dir: str | Path | None = None,
-               progress: ReportLoading | None = None) -> Scene:
-    """Read a scene file and build (or load from the cache) its grids."""
-    mesh = load_scene_mesh(path, scale=scale, labels=labels)
+def load_scene(path: str | Path, scale: float | None = None, labels: dict[str, str] | None = None,
+               cell: float = 0.02, padding: float = 0.3, cache_dir: str | Path | None = None,
+               progress: ReportLoading | None = None, up: str | None = None) -> Scene:
+    """Read a scene file and build (or load from the cache) its grids (``scale`` and ``up`` None: detected)."""
+    mesh = load_scene_mesh(path, scale=scale, labels=labels, up=up)
     return build_scene(mesh, cell=cell, padding=padding, cache_dir=cache_dir, progress=progress)
 
 
@@ -92,6 +95,32 @@ def grid_box(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3) -> tuple
     lo = mesh.vertices.min(axis=0).astype(np.float64) - padding
     nx, ny, nz = (int(n) for n in np.ceil((mesh.vertices.max(axis=0) + padding - lo) / cell).astype(int) + 1)
     return lo, (nx, ny, nz)
+
+
+def grid_bytes(shape: tuple[int, int, int]) -> int:
+    """What building grids of this shape holds at its peak (measured 11-12 bytes a cell on the demo rooms)."""
+    return int(np.prod(np.asarray(shape, np.float64)) * BYTES_PER_CELL)
+
+
+def available_memory() -> int | None:
+    """Bytes the system can give without swapping (Linux's MemAvailable), None where it does not say."""
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    return None
+
+
+def check_grid_size(mesh: SceneMesh, shape: tuple[int, int, int], cell: float) -> None:
+    """InputError naming the scene when its grids would not fit in memory: before anything is allocated."""
+    need, free = grid_bytes(shape), available_memory()
+    if free is None or need <= MEMORY_SHARE * free:
+        return
+    size = np.asarray(shape, np.float64) * cell
+    raise InputError(mesh.source or None, (
+        f"its grids would need {need / 2**30:.1f} GB ({shape[0]} x {shape[1]} x {shape[2]} cells of {cell * 100:g} cm "
+        f"over {size[0]:.0f} x {size[1]:.0f} x {size[2]:.0f} m) and {free / 2**30:.1f} GB are free; if the scene "
+        "is not in metres give its unit with --scale (0.01 for centimetres), else a coarser cell"))
 
 
 def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
@@ -106,6 +135,7 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
 
     report = progress or (lambda fraction, message: None)
     lo, shape = grid_box(mesh, cell, padding)
+    check_grid_size(mesh, shape, cell)
     path = cache_path(mesh, cell, padding, cache_dir)
     grids = _read_cache(path, shape)
     said: list[str] = []

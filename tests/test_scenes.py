@@ -18,7 +18,7 @@ import trimesh
 
 import paak.grids
 import paak.scene
-from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR, MISC
+from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR
 from paak.errors import InputError
 from paak.io import formats
 from paak.io.clips import Clip
@@ -450,12 +450,15 @@ def test_unknown_class_in_sidecar(tmp_path: Path) -> None:
         load_scene_mesh(DEMO, labels={"sofa": "spaceship"})
 
 
-def test_ply_without_labels_warns(tmp_path: Path) -> None:
+def test_ply_without_labels_is_classed_by_shape(tmp_path: Path) -> None:
     path = tmp_path / "scan.ply"
-    trimesh.creation.box().export(path)
+    box = trimesh.creation.box(extents=(0.6, 0.6, 0.95))  # a closed box standing 0.95 m high: a counter's top
+    box.apply_translation((0, 0, 0.475))
+    box.export(path)
     mesh = load_scene_mesh(path)
-    assert set(mesh.object_classes) == {MISC}
-    assert len(mesh.warnings) == 1 and "scan.ply" in mesh.warnings[0] and "misc" in mesh.warnings[0]
+    assert [CLASS_NAMES[c] for c in mesh.object_classes] == ["counter"]
+    assert mesh.object_sources[0].kind == "geometry"
+    assert len(mesh.warnings) == 1 and "scan.ply" in mesh.warnings[0] and "geometry" in mesh.warnings[0]
 
 
 def test_ply_label_out_of_range(tmp_path: Path) -> None:

@@ -23,11 +23,12 @@ KIND_TITLES: dict[Kind, str] = {"scene": "Scenes", "clip": "Clips"}
 PathLikeStr = str | PathLike[str]
 
 
-def _read_scene(path: PathLikeStr, scale: float = 1.0, labels: dict[str, str] | None = None) -> SceneMesh:
+def _read_scene(path: PathLikeStr, scale: float | None = None, labels: dict[str, str] | None = None,
+                up: str | None = None) -> SceneMesh:
     """paak.io.scenes.load_scene_mesh, imported when first used."""
     from paak.io.scenes import load_scene_mesh
 
-    return load_scene_mesh(Path(path), scale=scale, labels=labels)
+    return load_scene_mesh(Path(path), scale=scale, labels=labels, up=up)
 
 
 def _read_clip(path: PathLikeStr, **options: Any) -> Clip:

@@ -26,17 +26,23 @@ class LabelRules:
 
     overrides: Rules
     keywords: Rules
+    given: int = 0  # how many of the overrides came from the labels argument (the rest: the sidecar)
 
     def classify(self, names: list[str]) -> int | None:
         """Class of the first name (node name first, then mesh name) that a rule matches, or None."""
+        found = self.match(names)
+        return None if found is None else found[0]
+
+    def match(self, names: list[str]) -> tuple[int, str] | None:
+        """(class, where the rule came from: 'labels', 'sidecar' or 'name') of the first matching rule, or None."""
         names = [n for n in names if n]
-        for pattern, cls in self.overrides:
+        for index, (pattern, cls) in enumerate(self.overrides):
             if any(fnmatch.fnmatchcase(n.lower(), pattern) for n in names):
-                return cls
+                return cls, "labels" if index < self.given else "sidecar"
         for name in names:
             found = _keyword_class(name, self.keywords)
             if found is not None:
-                return found
+                return found, "name"
         return None
 
 
@@ -96,5 +102,5 @@ def _read_sidecar(scene: Path) -> tuple[Any, bytes]:
 def label_rules(scene: Path, labels: dict[str, str] | None) -> tuple[LabelRules, bytes]:
     """Rules for a scene (labels argument, then sidecar, then keyword table) and the sidecar's bytes."""
     sidecar, raw = _read_sidecar(scene)
-    overrides = override_rules(None, labels or {}) + override_rules(sidecar_path(scene), sidecar)
-    return LabelRules(overrides, keyword_table()), raw
+    given = override_rules(None, labels or {})
+    return LabelRules(given + override_rules(sidecar_path(scene), sidecar), keyword_table(), len(given)), raw

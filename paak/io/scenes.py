@@ -10,15 +10,17 @@ import base64
 import hashlib
 import json
 import struct
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from paak.classes import CLASS_NAMES, MISC
+from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR_CLASSES, MISC
 from paak.errors import InputError
 from paak.io.formats import is_scene, scene_suffixes
 from paak.io.labels import LabelRules, label_rules
+from paak.io.orientation import UP_AXES, UP_TO_WORLD, Unit, UpAxis, detect_up, guess_unit
+from paak.io.shape_labels import Region, label_by_shape
 
 LABEL_PROPERTIES = ("label", "category")
 
@@ -44,6 +46,21 @@ class Material:
     base_color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
 
 
+@dataclass(frozen=True)
+class ClassSource:
+    """Where an object's class came from: 'labels' (the argument), 'sidecar', 'name' (the keyword table), 'file
+    label' (a PLY's label property), 'geometry' (``paak.io.shape_labels``) or 'none' (misc); with how sure."""
+
+    kind: str
+    confidence: float = 1.0
+    reason: str = ""
+
+    def __str__(self) -> str:
+        if self.kind != "geometry":
+            return self.kind
+        return f"geometry {self.confidence:.2f}" + (f": {self.reason}" if self.reason else "")
+
+
 @dataclass(frozen=True, eq=False)
 class SceneMesh:
     """Scene triangles in the world frame (z up, metres) with a class, object and material per face."""
@@ -59,7 +76,11 @@ class SceneMesh:
     vertex_colors: np.ndarray | None = None  # [V, 4] float32 RGBA (COLOR_0), None when the file has none
     warnings: list[str] = field(default_factory=list)
     source: str = ""
-    digest: str = ""  # SHA-256 of the file bytes, sidecar bytes, scale and labels
+    digest: str = ""  # SHA-256 of the file bytes, sidecar bytes, scale, up axis and labels
+    object_sources: list[ClassSource] = field(default_factory=list)  # [O] where each object's class came from
+    regions: list[Region] = field(default_factory=list)  # parts of objects classed by geometry (a scan's sofa)
+    up: UpAxis | None = None  # the file's up axis as read (None: fixed by the format, glTF's y)
+    unit: Unit = Unit(1.0, False)  # the scale applied to the file's coordinates
 
     def object_faces(self, index: int) -> np.ndarray:
         """The triangles [k, 3] of one object."""
@@ -95,6 +116,25 @@ class SceneMesh:
         nearest = int(np.argmin(np.where(hit, distance, np.inf)))
         return int(self.face_object[faces[nearest]]), origin + distance[nearest] * direction
 
+    def class_rows(self) -> list[tuple[str, str, str]]:
+        """(object or region, class, where the class came from) for every object, and for every region of an
+        object classed in parts (a scan's sofa): what ``paak info`` lists."""
+        rows = []
+        regions: dict[int, list[Region]] = {}
+        for region in self.regions:
+            regions.setdefault(region.object, []).append(region)
+        for index, name in enumerate(self.object_names):
+            source = self.object_sources[index] if index < len(self.object_sources) else ClassSource("none")
+            if index not in regions:
+                rows.append((name, CLASS_NAMES[self.object_classes[index]], str(source)))
+                continue
+            for number, region in enumerate(regions[index]):
+                x, y, z = region.centre
+                label = region.label
+                rows.append((f"{name} [{number}] at ({x:.2f}, {y:.2f}, {z:.2f})", CLASS_NAMES[label.cls],
+                             str(ClassSource("geometry", label.confidence, label.reason))))
+        return rows
+
     @property
     def bounds(self) -> np.ndarray:
         """Axis-aligned bounds [[min xyz], [max xyz]] of the vertices."""
@@ -115,8 +155,13 @@ class _Part:
 # ---------------------------------------------------------------- public entry point
 
 
-def load_scene_mesh(path: str | Path, scale: float = 1.0, labels: dict[str, str] | None = None) -> SceneMesh:
-    """Read a glTF/GLB, PLY or OBJ scene into world-frame triangles with per-face class and object."""
+def load_scene_mesh(path: str | Path, scale: float | None = None, labels: dict[str, str] | None = None,
+                    up: str | None = None) -> SceneMesh:
+    """Read a glTF/GLB, PLY or OBJ scene into world-frame triangles with per-face class and object.
+
+    ``scale`` None guesses the unit from the scene's size (``paak.io.orientation.guess_unit``); ``up`` None
+    detects an OBJ's or PLY's up axis from its geometry (glTF is y up by its specification). Objects no label
+    rule names are classed from their geometry (``paak.io.shape_labels``)."""
     path = Path(path)
     if not path.exists():
         raise InputError(path, "file not found")
@@ -125,37 +170,90 @@ def load_scene_mesh(path: str | Path, scale: float = 1.0, labels: dict[str, str]
     if not is_scene(path):
         raise InputError(path, f"unsupported scene format {path.suffix.lower() or '(none)'!r}; "
                                f"use one of {', '.join(scene_suffixes())}")
-    if not (np.isfinite(scale) and scale > 0):
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
         raise InputError(path, f"scale must be a positive number, got {scale}")
+    if up is not None and up not in UP_AXES:
+        raise InputError(path, f"up axis must be one of {', '.join(UP_AXES)}, got {up!r}")
     rules, sidecar_bytes = label_rules(path, labels)
     data = path.read_bytes()
     mesh = _DECODERS[path.suffix.lower()](path, data, rules)
-    digest = hashlib.sha256()
-    settings = f"{float(scale)!r}|{json.dumps(labels, sort_keys=True)}".encode()
-    for chunk in (data, sidecar_bytes, settings):
-        digest.update(hashlib.sha256(chunk).digest())
-    return _finish(path, mesh, scale, digest.hexdigest())
-
-
-def _finish(path: Path, mesh: SceneMesh, scale: float, digest: str) -> SceneMesh:
-    """Validate, scale and stamp a freshly read mesh."""
     if len(mesh.faces) == 0:
         raise InputError(path, "the scene has no triangles")
     if not np.isfinite(mesh.vertices).all():
         raise InputError(path, "the scene has NaN or infinite vertex coordinates")
-    vertices = (mesh.vertices.astype(np.float64) * scale).astype(np.float32)
-    fields = {**mesh.__dict__, "vertices": vertices, "source": str(path), "digest": digest}
-    return SceneMesh(**fields)
+    mesh = _oriented(path, mesh, up, scale)
+    digest = hashlib.sha256()
+    # the applied scale and axis, not the request: a z-up file in metres keeps the key it had before detection
+    turned = "" if mesh.up is None or mesh.up.axis == "z" else f"|up {mesh.up.axis}"
+    settings = f"{float(mesh.unit.scale)!r}|{json.dumps(labels, sort_keys=True)}{turned}".encode()
+    for chunk in (data, sidecar_bytes, settings):
+        digest.update(hashlib.sha256(chunk).digest())
+    return replace(_classed_by_shape(path, mesh), source=str(path), digest=digest.hexdigest())
 
 
-def _assemble(parts: list[_Part], names: list[str], classes: list[int], materials: list[Material],
+def _oriented(path: Path, mesh: SceneMesh, up: str | None, scale: float | None) -> SceneMesh:
+    """The mesh turned z up (OBJ, PLY: the given or detected axis) and scaled (the given or guessed unit)."""
+    vertices = mesh.vertices.astype(np.float64)
+    warnings = list(mesh.warnings)
+    axis = None
+    if path.suffix.lower() in (".glb", ".gltf"):
+        if up not in (None, "y"):
+            warnings.append(f"{path.name}: glTF is y up by its specification; the up axis {up!r} is not used")
+    else:
+        axis = UpAxis(up, False, "") if up is not None else detect_up(vertices, mesh.faces, mesh.face_object)
+        vertices = vertices @ UP_TO_WORLD[axis.axis].T
+        if axis.detected and axis.axis != "z":
+            warnings.append(f"{path.name}: read as {axis.axis} up ({axis.evidence}); give --up z to override")
+    unit = Unit(float(scale), False) if scale is not None else guess_unit(vertices)
+    if unit.evidence:
+        warnings.append(f"{path.name}: {unit.evidence}")
+    return replace(mesh, vertices=(vertices * unit.scale).astype(np.float32), warnings=warnings, up=axis, unit=unit)
+
+
+def _classed_by_shape(path: Path, mesh: SceneMesh) -> SceneMesh:
+    """Classes from geometry for the objects no rule named (``paak.io.shape_labels``)."""
+    unknown = np.array([source.kind == "none" for source in mesh.object_sources], bool)
+    if not unknown.any():
+        return mesh
+    floor_ids = [CLASS_INDEX[name] for name in FLOOR_CLASSES]
+    named = ~unknown[mesh.face_object]
+    found = label_by_shape(mesh.vertices, mesh.faces, mesh.face_object, unknown,
+                           known_floor=named & np.isin(mesh.face_class, floor_ids))
+    face_class, object_classes = mesh.face_class.copy(), mesh.object_classes.copy()
+    sources = list(mesh.object_sources)
+    by_object: dict[int, list[Region]] = {}
+    for region in found.regions:
+        face_class[region.faces] = region.label.cls
+        by_object.setdefault(region.object, []).append(region)
+    for index, regions in by_object.items():
+        if len(regions) == 1:
+            label = regions[0].label
+            object_classes[index] = label.cls
+            sources[index] = ClassSource("geometry", label.confidence, label.reason)
+        else:  # a scan or a merged export: its faces carry the classes, the object as a whole is none of them
+            sources[index] = ClassSource("geometry", min(r.label.confidence for r in regions),
+                                         f"{len(regions)} regions")
+    warnings = [w for w in mesh.warnings if "match no label rule" not in w]
+    names = [mesh.object_names[i] for i in np.flatnonzero(unknown)]
+    shown = ", ".join(repr(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
+    warnings.append(f"{path.name}: {len(names)} object(s) match no label rule and are classed from their "
+                    f"geometry: {shown} (paak info lists them)")
+    kept = [r for regions in by_object.values() if len(regions) > 1 for r in regions]
+    return replace(mesh, face_class=face_class, object_classes=object_classes, object_sources=sources,
+                   regions=kept, warnings=warnings)
+
+
+def _assemble(parts: list[_Part], names: list[str], matches: list[tuple[int, str] | None], materials: list[Material],
               warnings: list[str]) -> SceneMesh:
-    """Join per-primitive parts into one SceneMesh."""
+    """Join per-primitive parts into one SceneMesh; ``matches`` is each object's (class, source) or None (misc,
+    to be classed by geometry)."""
     parts = [p for p in parts if len(p.faces)]
+    classes = [MISC if m is None else m[0] for m in matches]
+    sources = [ClassSource("none") if m is None else ClassSource(m[1]) for m in matches]
     if not parts:
         return SceneMesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64), np.zeros(0, np.int64),
                          np.zeros(0, np.int64), names, np.asarray(classes, np.int64), np.zeros(0, np.int64),
-                         materials, None, warnings)
+                         materials, None, warnings, object_sources=sources)
     offsets = np.cumsum([0] + [len(p.vertices) for p in parts])
     faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets, strict=False)])
     counts = [len(p.faces) for p in parts]
@@ -177,6 +275,7 @@ def _assemble(parts: list[_Part], names: list[str], classes: list[int], material
         materials=materials,
         vertex_colors=colors,
         warnings=warnings,
+        object_sources=sources,
     )
 
 
@@ -341,7 +440,7 @@ def _traverse_gltf(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
         children = {c for n in nodes for c in (n.get("children") or [])}
         roots = [i for i in range(len(nodes)) if i not in children]
     names: list[str] = []
-    classes: list[int | None] = []  # None: no rule matched, misc
+    classes: list[tuple[int, str] | None] = []  # None: no rule matched
     parts: list[_Part] = []
     buffers: dict[int, bytes] = {}
     stack: list[tuple[int, np.ndarray, int | None]] = [(r, np.eye(4), None) for r in reversed(roots)]
@@ -358,7 +457,7 @@ def _traverse_gltf(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
         mesh_name = mesh.get("name") if mesh is not None else None
         node_name = node.get("name") or mesh_name or f"node_{index}"
         if owner is None:
-            cls = rules.classify([node.get("name") or "", mesh_name or ""])
+            cls = rules.match([node.get("name") or "", mesh_name or ""])
             if cls is not None or mesh is not None:
                 owner = len(names)
                 names.append(node_name)
@@ -372,7 +471,7 @@ def _traverse_gltf(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
     for p in parts:
         p.object_index = remap.get(p.object_index, -1)
     names, classes = [names[i] for i in used], [classes[i] for i in used]
-    return _assemble(parts, names, [MISC if c is None else c for c in classes], materials,
+    return _assemble(parts, names, classes, materials,
                      _unlabelled_warning(path, [n for n, c in zip(names, classes, strict=True) if c is None]))
 
 
@@ -423,7 +522,7 @@ def _mesh_parts(path: Path, gltf: _Gltf, buffers: dict[int, bytes], mesh: dict, 
 
 
 def _read_ply(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
-    """PLY (z up as stored): one object per class of a label/category property, else one classed by the stem."""
+    """PLY: one object per class of a label/category property, else one object (classed by the stem or its shape)."""
     import trimesh  # here: about 0.2 s to import, and only PLY needs it
 
     try:
@@ -441,12 +540,10 @@ def _read_ply(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
     part = _Part(vertices, faces, 0, colors, 0)
     face_class = _ply_face_classes(path, data, faces, len(vertices))
     if face_class is None:
-        cls = rules.classify([path.stem])
-        warnings = [] if cls is not None else [f"{path.name}: no label/category property or sidecar "
-                                               f"label; everything is 'misc'"]
-        return _assemble([part], [path.stem], [MISC if cls is None else cls], [Material("default")], warnings)
+        return _assemble([part], [path.stem], [rules.match([path.stem])], [Material("default")], [])
     present = np.unique(face_class)
-    mesh = _assemble([part], [CLASS_NAMES[c] for c in present], list(present), [Material("default")], [])
+    mesh = _assemble([part], [CLASS_NAMES[c] for c in present], [(int(c), "file label") for c in present],
+                     [Material("default")], [])
     return SceneMesh(**{**mesh.__dict__, "face_object": np.searchsorted(present, face_class),
                         "face_class": face_class})
 
@@ -578,8 +675,8 @@ def _read_obj(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
         if faces.min() < 0 or faces.max() >= len(points):
             raise InputError(path, f"object {name!r}: face index out of range")
         parts.append(_Part(points, faces, 0, None, i))
-    classes = [rules.classify([name]) for name in names]
-    return _assemble(parts, names, [MISC if c is None else c for c in classes], [Material("default")],
+    classes = [rules.match([name]) for name in names]
+    return _assemble(parts, names, classes, [Material("default")],
                      _unlabelled_warning(path, [n for n, c in zip(names, classes, strict=True) if c is None]))
 
 

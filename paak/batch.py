@@ -283,7 +283,8 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
             if job.populates:
                 record = populate_scene(job.scene, job.clips, count=job.count, method=job.method, seed=job.seed,
                                         up=job.up, scene=scene, json_out=paths["populate.json"],
-                                        npz_out=paths["placement.npz"], glb_out=paths["populated.glb"], show_progress=False, report=lambda line: None)
+                                        npz_out=paths["placement.npz"], glb_out=paths["populated.glb"],
+                                        show_progress=False, report=lambda line: None)
                 placing = sum(actor["timings_s"]["total"] for actor in record["actors"])
                 metrics = {name: sum(a["metrics"][name] for a in record["actors"]) / len(record["actors"])
                            for name in METRICS}

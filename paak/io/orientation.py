@@ -21,6 +21,8 @@ UP_TO_WORLD = {"z": np.eye(3), "y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0],
 UP_NORMAL = 0.9  # a face whose unit normal has at least this up component faces up (25.8 degrees)
 SUPPORT_TOLERANCE = 0.003  # of the scene's diagonal: a piece rests on a surface this close below its lowest point
 MIN_PIECES = 3  # fewer pieces off the floor than this say nothing about gravity
+LOW_LAYER = 0.02  # of the height: the lowest layer of upward faces, a floor's top
+LAYER_RATIO = 1.5  # one axis's lowest upward layer must be this much larger than the other's to decide
 DECISIVE = 0.2  # the supported fractions of the two axes must differ by this much to overturn the default
 
 MAX_ROOM_HEIGHT = 30.0  # metres: a scene taller than this is not in metres
@@ -129,10 +131,35 @@ def detect_up(vertices: np.ndarray, faces: np.ndarray, face_object: np.ndarray) 
         scores[axis] = (fraction, asked)
     (z_fraction, z_asked), (y_fraction, y_asked) = scores["z"], scores["y"]
     told = f"pieces resting on something: z up {z_fraction:.0%} of {z_asked}, y up {y_fraction:.0%} of {y_asked}"
-    if min(z_asked, y_asked) < MIN_PIECES:
-        return UpAxis("z", True, f"too few pieces to tell, z assumed ({told})")
+    if min(z_asked, y_asked) < MIN_PIECES or y_fraction == z_fraction == 0.0:
+        return _by_lowest_layer(vertices, faces, told)
     axis = "y" if y_fraction > z_fraction + DECISIVE else "z"
     return UpAxis(axis, True, told)
+
+
+def lowest_layer_area(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Area of the upward faces within LOW_LAYER of the height above the lowest of them (``vertices`` turned z
+    up): a floor's."""
+    corners = vertices[faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normals, axis=1)
+    up = normals[:, 2] > UP_NORMAL * np.maximum(length, 1e-30)
+    if not up.any():
+        return 0.0
+    z = corners[:, :, 2].max(axis=1)
+    low = float(z[up].min())  # the lowest upward face: a floor's top (a slab's underside faces down)
+    chosen = up & (z <= low + LOW_LAYER * float(np.ptp(vertices[:, 2])))
+    return float(length[chosen].sum() / 2)
+
+
+def _by_lowest_layer(vertices: np.ndarray, faces: np.ndarray, told: str) -> UpAxis:
+    """For a scan welded into one piece: the axis whose lowest layer is the larger upward surface (a room is wider
+    than it is high, so its floor outspans a wall); z when neither is clearly larger."""
+    areas = {axis: lowest_layer_area(vertices @ UP_TO_WORLD[axis].T, faces) for axis in UP_AXES}
+    said = f"too few pieces ({told}); the lowest upward layer: z up {areas['z']:.3g}, y up {areas['y']:.3g}"
+    if areas["y"] > LAYER_RATIO * areas["z"]:
+        return UpAxis("y", True, said)
+    return UpAxis("z", True, said + ("" if areas["z"] > LAYER_RATIO * areas["y"] else ", z assumed"))
 
 
 def guess_unit(vertices: np.ndarray) -> Unit:

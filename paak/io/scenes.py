@@ -540,7 +540,10 @@ def _read_ply(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
     part = _Part(vertices, faces, 0, colors, 0)
     face_class = _ply_face_classes(path, data, faces, len(vertices))
     if face_class is None:
-        return _assemble([part], [path.stem], [rules.match([path.stem])], [Material("default")], [])
+        # the stem by the labels and the sidecar only: a file's name says where it came from, not what is in it
+        # ('bedroom.ply' is no bed), so the keyword table does not read it; the shape does
+        by_stem = LabelRules(rules.overrides, (), rules.given).match([path.stem])
+        return _assemble([part], [path.stem], [by_stem], [Material("default")], [])
     present = np.unique(face_class)
     mesh = _assemble([part], [CLASS_NAMES[c] for c in present], [(int(c), "file label") for c in present],
                      [Material("default")], [])

@@ -45,6 +45,7 @@ COUNTER = 0.82  # m: a surface for the hands from this height up is a counter's 
 DESK_DEPTH = 0.6  # m: a closed piece at table height this deep is a desk (sideboards and dressers are shallower)
 SMALLEST_SURFACE = 0.08  # m^2: a smaller top is not sat, lain or leant on (a plant's pot, a bin's lid)
 SHELF_DEPTH = 0.5  # m: shelving is shallow (a fridge, a run of kitchen units is deeper)
+HIDDEN = 0.15  # m: an upward face with the piece this close above it is covered (a frame under a cushion)
 RAISED = 0.2  # m: a piece whose bottom is this high stands on something (a laptop, a television)
 
 
@@ -157,13 +158,18 @@ def _split_room(geometry: _Faces, own: np.ndarray, index: int, base: float, has_
     z = geometry.corners[own][:, :, 2]
     regions = []
     if has_floor:
-        on_floor = z.max(axis=1) <= base + ON_FLOOR
+        # what lies within ON_FLOOR of the floor's top, but for the undersides of what stands on it (a wall's foot)
+        on_floor = (z.max(axis=1) <= base + ON_FLOOR) & ((geometry.normal_z[own] > -UP) | (z.max(axis=1) < base - 0.005))
         if on_floor.any():
             regions.append(_region(geometry, own[on_floor], index,
                                    ShapeLabel(FLOOR, 0.9, f"the lowest large upward surface, at {base:.2f} m")))
         own = own[~on_floor]
     walls = _wall_faces(geometry, own, base)
-    if walls.any():
+    if walls.any():  # a wall's foot and its hidden faces go with it: every welded piece that is mostly wall
+        piece = pieces(geometry.vertices, geometry.faces[own], np.zeros(len(own), np.int64))
+        area = geometry.area[own]
+        share = np.bincount(piece, weights=area * walls) / np.maximum(np.bincount(piece, weights=area), 1e-30)
+        walls |= share[piece] >= 0.5
         regions.append(_region(geometry, own[walls], index,
                                ShapeLabel(CLASS_INDEX["wall"], 0.8,
                                           f"upright planes reaching {WALL_HEIGHT:g} m above the floor")))
@@ -245,6 +251,7 @@ class _Level:
 def _levels(geometry: _Faces, own: np.ndarray, base: float, axes: np.ndarray) -> list[_Level]:
     """The piece's upward faces grouped by height, each with its area and footprint."""
     up = own[geometry.normal_z[own] > UP]
+    up = up[[not _hidden(geometry, own, face) for face in up]]
     if len(up) == 0:
         return []
     height = geometry.corners[up][:, :, 2].mean(axis=1) - base
@@ -264,6 +271,15 @@ def _levels(geometry: _Faces, own: np.ndarray, base: float, axes: np.ndarray) ->
                              float(extent.max()), float(extent.min()), xy.mean(axis=0),
                              axes[:, int(np.argmax(extent))]))
     return levels
+
+
+def _hidden(geometry: _Faces, own: np.ndarray, face: int) -> bool:
+    """Whether another face of the piece lies just above an upward face's middle (a sofa's frame under its
+    cushion, a bed's frame under its mattress): nobody sits or lies on it."""
+    centre = geometry.corners[face].mean(axis=0)
+    low = geometry.corners[own][:, :, 2].min(axis=1)
+    near = own[(low > centre[2] + 0.005) & (low < centre[2] + HIDDEN)]
+    return bool(len(near)) and _covers(geometry.corners[near], centre)
 
 
 def _footprint_axes(points: np.ndarray) -> np.ndarray:
@@ -311,7 +327,7 @@ def _classify_piece(geometry: _Faces, own: np.ndarray, base: float) -> ShapeLabe
         margin = min(h - low, high - h) / 0.05
         return ShapeLabel(CLASS_INDEX[name], round(0.55 + 0.4 * float(np.clip(margin, 0.0, 1.0)), 2), shape)
 
-    if 0.3 <= h <= 0.75 and main.area >= 1.4 and main.width >= 0.8 and main.length >= 1.6 and not backrest:
+    if 0.3 <= h <= 0.75 and main.area >= 1.4 and main.width >= 0.8 and main.length >= 1.6:  # a headboard is no back
         return label("bed", 0.3, 0.75)
     if 0.3 <= h <= 0.6:
         if backrest:
@@ -343,16 +359,13 @@ def _classify_piece(geometry: _Faces, own: np.ndarray, base: float) -> ShapeLabe
 def _backrest(geometry: _Faces, own: np.ndarray, base: float, level: _Level) -> bool:
     """Whether the piece rises at least 20 cm above a level along one side of it, leaving its middle open."""
     corners = geometry.corners[own]
+    rising = corners[:, :, 2].max(axis=1) - base > level.height + 0.2  # a back's posts may start at the floor
+    upright = rising & (np.abs(geometry.normal_z[own]) < SIDE)
+    # a dining chair's back is two posts and a rail: 0.018 m^2 of upright faces above the seat
+    if float(geometry.area[own][upright].sum()) < 0.01:
+        return False
     above = corners[:, :, 2].min(axis=1) - base > level.height + 0.1
-    if not above.any():
-        return False
-    rise = float(corners[above][:, :, 2].max() - base - level.height)
-    area = float(geometry.area[own][above & (np.abs(geometry.normal_z[own]) < SIDE)].sum())
-    if rise < 0.2 or area < 0.01:  # a dining chair's back is two posts and a rail: 0.018 m^2
-        return False
-    middle = np.append(level.centre, 0.0)
-    over = corners[above]
-    return not _covers(over, middle)
+    return not _covers(corners[above], np.append(level.centre, 0.0))
 
 
 def _open_below(geometry: _Faces, own: np.ndarray, base: float, level: _Level) -> bool:

@@ -1,0 +1,119 @@
+"""Scenes as designers get them (issue 25): no names, y up, centimetres, one-mesh scans; real files throughout."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from rooms import FURNITURE, furnished_room, write_scene
+
+from paak.classes import CLASS_NAMES
+from paak.cli import main
+from paak.io.mesh_export import write_obj, write_ply
+from paak.io.scenes import load_scene_mesh
+from paak.resources import resource
+
+ROOMS = Path(str(resource("rooms")))
+NAMED_ROOMS = ("living", "bedroom", "kitchen", "dining", "office", "cluttered")
+# Classes that are neither architecture nor something a body sits, lies or leans on: any of them may be read as
+# any other ('objects': a lamp, a plant, a television).
+OTHER = {"objects", "lighting", "plant", "tv_monitor", "appliances", "furniture", "misc", "sink"}
+
+
+def _group(name: str) -> str:
+    return "other" if name in OTHER else name
+
+
+@given(kinds=st.lists(st.sampled_from(FURNITURE), min_size=1, max_size=6),
+       yaw=st.floats(-np.pi, np.pi), floor_top=st.sampled_from([0.0, 0.013, 0.5, -0.72]),
+       slab=st.sampled_from([0.02, 0.1, 0.3]), up=st.sampled_from(["y", "z"]), unit=st.sampled_from([1.0, 0.01]),
+       one_mesh=st.booleans())
+def test_generated_rooms_read_right(tmp_path_factory: pytest.TempPathFactory, kinds: list[str], yaw: float,
+                                    floor_top: float, slab: float, up: str, unit: float, one_mesh: bool) -> None:
+    """Whatever the up axis, unit, turn and height of the floor, a room with no names reads z up, in metres, with
+    its floor, walls and every piece of furniture in its class (each piece's own faces, even in one mesh)."""
+    objects = furnished_room(kinds, [yaw + 0.7 * i for i in range(len(kinds))], floor_top, slab)
+    path = tmp_path_factory.mktemp("room") / ("room.ply" if one_mesh else "room.obj")
+    write_scene(path, objects, up, unit, names=False)
+    mesh = load_scene_mesh(path)
+    assert mesh.up is not None and mesh.up.axis == up, mesh.up
+    assert mesh.unit.scale == unit
+    low = mesh.vertices.min(axis=0)
+    assert abs(float(low[2]) - (floor_top - slab)) < 1e-3
+    start = 0
+    for cls, _, piece in objects:
+        faces = np.arange(start, start + len(piece.faces))
+        start += len(piece.faces)
+        found = {CLASS_NAMES[c] for c in np.unique(mesh.face_class[faces])}
+        assert found == {cls}, (cls, found, mesh.class_rows())
+
+
+@pytest.mark.parametrize("room", NAMED_ROOMS)
+def test_validation_rooms_without_names(tmp_path: Path, room: str) -> None:
+    """The named rooms with every name replaced by 'Mesh.000'..., as a y-up OBJ in centimetres and as one y-up
+    PLY: their seats, beds, tables and counters are found where the names put them (docs/architecture.md has the
+    agreement measured per room)."""
+    named = load_scene_mesh(ROOMS / f"{room}.glb")
+    obj, ply = tmp_path / f"{room}.obj", tmp_path / f"{room}.ply"
+    write_obj(obj, named, up="y", unit=0.01, names=[f"Mesh.{i:03d}" for i in range(len(named.object_names))])
+    write_ply(ply, named, up="y")
+    area = _areas(named)
+    for path in (obj, ply):
+        mesh = load_scene_mesh(path)
+        assert mesh.up is not None and mesh.up.axis == "y"
+        np.testing.assert_allclose(mesh.vertices[mesh.faces], named.vertices[named.faces], atol=2e-5)
+        same = np.array([_group(CLASS_NAMES[a]) == _group(CLASS_NAMES[b])
+                         for a, b in zip(named.face_class, mesh.face_class, strict=True)])
+        # measured 0.88 (the kitchen: its sink, stove and fridge read as counters) to 0.99
+        assert area[same].sum() / area.sum() > 0.85, path.name
+        for kind in ("chair", "sofa", "bed", "table", "stool"):
+            wanted = named.face_class == CLASS_NAMES.index(kind)
+            if wanted.any():  # most of each kind's area is read as that kind
+                assert area[wanted & same].sum() > 0.7 * area[wanted].sum(), (path.name, kind)
+
+
+def _areas(mesh) -> np.ndarray:
+    corners = mesh.vertices[mesh.faces].astype(np.float64)
+    return np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) / 2
+
+
+def test_names_still_win(tmp_path: Path) -> None:
+    """A scene that mixes names and 'Mesh.001': named objects keep the name's class, the others are measured."""
+    objects = furnished_room(["chair", "table"], [0.0, 0.3])
+    objects[-1] = ("cabinet", "cabinet", objects[-1][2])  # a table the designer named 'cabinet'
+    path = tmp_path / "mixed.obj"
+    write_scene(path, objects, "z", 1.0, names=True)
+    mesh = load_scene_mesh(path)
+    sources = {name.rsplit("_", 1)[0]: (CLASS_NAMES[c], s.kind)
+               for name, c, s in zip(mesh.object_names, mesh.object_classes, mesh.object_sources, strict=True)}
+    assert sources["cabinet"] == ("cabinet", "name") and sources["chair"] == ("chair", "name")
+    mesh = load_scene_mesh(path, labels={"chair*": "stool"})
+    assert CLASS_NAMES[mesh.object_classes[5]] == "stool" and mesh.object_sources[5].kind == "labels"
+
+
+def _paak(capsys: pytest.CaptureFixture, *args: str) -> tuple[int, str, str]:
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_too_large_grids_refused_before_allocating(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A room in centimetres read as metres (--scale 1) is 700 m wide: refused with the size and a hint, exit 2."""
+    path = tmp_path / "room_cm.obj"
+    write_scene(path, furnished_room(["chair"], [0.0]), "y", 0.01, names=False)
+    code, _, err = _paak(capsys, "info", str(path), "--scale", "1")
+    assert code == 2, err
+    assert "room_cm.obj" in err and "GB" in err and "--scale" in err
+
+
+def test_info_lists_classes_and_sources(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = tmp_path / "scan.ply"
+    write_scene(path, furnished_room(["sofa", "table"], [0.2, 1.0]), "y", 1.0, names=False)
+    code, out, err = _paak(capsys, "info", str(path))
+    assert code == 0, err
+    assert "up axis: y (detected" in out
+    for cls in ("floor", "wall", "sofa", "table"):
+        assert any(cls in line and "geometry" in line for line in out.splitlines()), (cls, out)

@@ -158,7 +158,7 @@ def _split_room(geometry: _Faces, own: np.ndarray, index: int, base: float, has_
     z = geometry.corners[own][:, :, 2]
     regions = []
     if has_floor:
-        # what lies within ON_FLOOR of the floor's top, but for the undersides of what stands on it (a wall's foot)
+        # what lies within ON_FLOOR of the floor's top, but the undersides of what stands on it (a wall's foot)
         on_floor = (z.max(axis=1) <= base + ON_FLOOR) & ((geometry.normal_z[own] > -UP) | (z.max(axis=1) < base - 0.005))
         if on_floor.any():
             regions.append(_region(geometry, own[on_floor], index,

@@ -159,7 +159,8 @@ def _split_room(geometry: _Faces, own: np.ndarray, index: int, base: float, has_
     regions = []
     if has_floor:
         # what lies within ON_FLOOR of the floor's top, but the undersides of what stands on it (a wall's foot)
-        on_floor = (z.max(axis=1) <= base + ON_FLOOR) & ((geometry.normal_z[own] > -UP) | (z.max(axis=1) < base - 0.005))
+        low = z.max(axis=1)
+        on_floor = (low <= base + ON_FLOOR) & ((geometry.normal_z[own] > -UP) | (low < base - 0.005))
         if on_floor.any():
             regions.append(_region(geometry, own[on_floor], index,
                                    ShapeLabel(FLOOR, 0.9, f"the lowest large upward surface, at {base:.2f} m")))

@@ -39,6 +39,7 @@ STATUS_FILE = "status.json"
 SUMMARY_FILE = "summary.jsonl"
 PLACE_FILES = ("placement.json", "placement.npz", "populated.glb")
 POPULATE_FILES = ("populate.json", "placement.npz", "populated.glb")
+USDZ_FILE = "populated.usdz"  # with --usdz
 METRICS = ("non_collision", "contact", "semantic_match", "foot_floor", "pass_through")
 CPUS_PER_JOB = 1  # torch threads per task too: the tasks of a node together use its CPUs, no more
 # Memory declared to Ray's scheduler per task, so a node runs no more tasks at once than its memory holds.
@@ -63,6 +64,7 @@ class Job:
     method: str = "active"
     seed: int = 0
     up: str | None = None  # the scene file's up axis ("y" or "z"), None: detected (OBJ, PLY)
+    usdz: bool = False  # also the scene as USDZ (``paak batch --usdz``)
 
     @property
     def populates(self) -> bool:
@@ -72,7 +74,8 @@ class Job:
     @property
     def outputs(self) -> tuple[str, ...]:
         """The files its folder holds besides ``status.json`` when it is done."""
-        return POPULATE_FILES if self.populates else PLACE_FILES
+        files = POPULATE_FILES if self.populates else PLACE_FILES
+        return (*files, USDZ_FILE) if self.usdz else files
 
 
 @dataclass(frozen=True)
@@ -133,9 +136,10 @@ class BatchSummary:
 # ---------------------------------------------------------------- the manifest
 
 
-def read_manifest(path: str | Path, method: str, seed: int) -> list[Job]:
+def read_manifest(path: str | Path, method: str, seed: int, usdz: bool = False) -> list[Job]:
     """The jobs of a JSON Lines (or ``.csv``) manifest, paths resolved against its folder; ``method`` and ``seed``
-    are the defaults of jobs that leave them out. A manifest that cannot be read is an ``InputError``."""
+    are the defaults of jobs that leave them out, ``usdz`` whether every job also writes a USDZ. A manifest that
+    cannot be read is an ``InputError``."""
     from paak.keyframes.weights import METHODS
 
     manifest = Path(path)
@@ -164,7 +168,8 @@ def read_manifest(path: str | Path, method: str, seed: int) -> list[Job]:
         if up not in (None, *UP_AXES):
             raise InputError(manifest, f'{where}: "up" must be one of {", ".join(UP_AXES)}, got {up!r}')
         job = Job(id="", scene=_resolve(manifest, row["scene"]), clips=tuple(_resolve(manifest, c) for c in clips),
-                  count=count, method=job_method, seed=_integer(manifest, where, row, "seed", seed), up=up)
+                  count=count, method=job_method, seed=_integer(manifest, where, row, "seed", seed), up=up,
+                  usdz=usdz)
         job_id = str(row["id"]) if row.get("id") not in (None, "") else _unique(_default_id(job), ids)
         if not all(_fits_folder_name(c) for c in job_id) or job_id.startswith("."):
             raise InputError(manifest, f"{where}: id {job_id!r} is not a folder name (letters, digits, - _ .)")
@@ -284,6 +289,7 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
                 record = populate_scene(job.scene, job.clips, count=job.count, method=job.method, seed=job.seed,
                                         up=job.up, scene=scene, json_out=paths["populate.json"],
                                         npz_out=paths["placement.npz"], glb_out=paths["populated.glb"],
+                                        usdz_out=paths.get(USDZ_FILE),
                                         show_progress=False, report=lambda line: None)
                 placing = sum(actor["timings_s"]["total"] for actor in record["actors"])
                 metrics = {name: sum(a["metrics"][name] for a in record["actors"]) / len(record["actors"])
@@ -291,7 +297,8 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
             else:
                 record, _ = place_clip(job.scene, job.clips[0], method=job.method, seed=job.seed, up=job.up,
                                        scene=scene, json_out=paths["placement.json"], npz_out=paths["placement.npz"],
-                                       glb_out=paths["populated.glb"], show_progress=False)
+                                       glb_out=paths["populated.glb"], usdz_out=paths.get(USDZ_FILE),
+                                       show_progress=False)
                 placing = record["timings_s"]["total"]
                 metrics = {name: record["metrics"][name] for name in METRICS}
             files = {name: path.read_bytes() for name, path in paths.items()}

@@ -53,7 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     place.add_argument("--json", dest="json_out")
     place.add_argument("--npz", dest="npz_out")
     place.add_argument("--glb", dest="glb_out", help="export the populated scene as GLB")
-    place.add_argument("--body-only", action="store_true", help="leave the scene out of the GLB")
+    place.add_argument("--usdz", dest="usdz_out", help="the same as USDZ (Apple AR Quick Look; needs usd-core)")
+    place.add_argument("--usda", dest="usda_out", help="the same as a USD text layer (needs usd-core)")
+    place.add_argument("--body-only", action="store_true", help="leave the scene out of the GLB and USD")
 
     populate = commands.add_parser("populate", help="place several clips in one scene, each clear of the others")
     populate.add_argument("scene")
@@ -66,6 +68,8 @@ def _parser() -> argparse.ArgumentParser:
     populate.add_argument("--json", dest="json_out")
     populate.add_argument("--npz", dest="npz_out", help="the placed bodies: vertices_k, faces_k, frames_k per actor k")
     populate.add_argument("--glb", dest="glb_out", help="the populated scene as GLB, every actor animated")
+    populate.add_argument("--usdz", dest="usdz_out", help="the same as USDZ (Apple AR Quick Look; needs usd-core)")
+    populate.add_argument("--usda", dest="usda_out", help="the same as a USD text layer (needs usd-core)")
     populate.add_argument("--project", dest="project_out", help="a project (.paak.json) PAAK Studio opens")
 
     batch = commands.add_parser("batch", help="run a manifest of place/populate jobs on Ray (local or a cluster)")
@@ -77,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument("--method", choices=_methods(), default=_default_method(), help="for jobs that name none")
     batch.add_argument("--seed", type=int, default=0, help="for jobs that give none")
     batch.add_argument("--retries", type=int, default=2, help="attempts after a job raises or its worker dies")
+    batch.add_argument("--usdz", action="store_true", help="every job also writes populated.usdz (needs usd-core)")
 
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
@@ -262,13 +267,15 @@ class _TerminalProgress:
 def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, keyframes: str | None = None,
                body_model: str | None = None, scale: float | None = None, up: str | None = None,
                scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
-               glb_out: str | Path | None = None, body_only: bool = False,
+               glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
+               usda_out: str | Path | None = None, body_only: bool = False,
                show_progress: bool = True) -> tuple[dict, PlacementOutcome]:
     """Place one clip and write the outputs asked for (``paak place``; ``paak batch`` passes its shared ``scene``):
     the design-5 record and the outcome."""
     from paak.pipeline import placed_vertices, placement_record, prepare_clip, run_placement, weigh
     from paak.placement import SearchSettings
 
+    _check_usd_outputs(usdz_out, usda_out)
     started = time.perf_counter()
     scene = scene if scene is not None else _load_scene(scene_path, scale, up)
     scene_loaded = time.perf_counter()
@@ -296,12 +303,37 @@ def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, k
     if npz_out:
         write_npz(npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
                   faces=prepared.body.faces, frames=prepared.clip.source_frames)
-    if glb_out:
-        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+    if glb_out or usdz_out or usda_out:
+        from paak.io.gltf_export import PlacedBody, scene_export_meshes
 
         meshes = [] if body_only else scene_export_meshes(scene.mesh)
-        export_glb(glb_out, meshes, [PlacedBody(Path(clip_path).stem, prepared.body, outcome.transform)])
+        _export_scene(meshes, [PlacedBody(Path(clip_path).stem, prepared.body, outcome.transform)],
+                      glb_out, usdz_out, usda_out)
     return record, outcome
+
+
+def _check_usd_outputs(usdz_out: str | Path | None, usda_out: str | Path | None) -> None:
+    """Before any placement runs: usd-core is installed and the USD outputs have their suffixes (one-line errors)."""
+    if usdz_out or usda_out:
+        from paak.io.usd_export import check_target
+
+        for path, suffix in ((usdz_out, ".usdz"), (usda_out, ".usda")):
+            if path:
+                check_target(path, suffix)
+
+
+def _export_scene(meshes: list, bodies: list, glb_out: str | Path | None, usdz_out: str | Path | None,
+                  usda_out: str | Path | None, one_animation: str | None = None) -> None:
+    """The scene and its placed bodies as each file asked for: GLB, USDZ, USDA."""
+    if glb_out:
+        from paak.io.gltf_export import export_glb
+
+        export_glb(glb_out, meshes, bodies, one_animation=one_animation)
+    for usd_out in (usdz_out, usda_out):
+        if usd_out:
+            from paak.io.usd_export import export_usd
+
+            export_usd(usd_out, meshes, bodies)
 
 
 def _place(args: argparse.Namespace) -> int:
@@ -309,7 +341,8 @@ def _place(args: argparse.Namespace) -> int:
 
     record, outcome = place_clip(args.scene, args.clip, method=args.method, seed=args.seed, keyframes=args.keyframes,
                                  body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
-                                 npz_out=args.npz_out, glb_out=args.glb_out, body_only=args.body_only)
+                                 npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
+                                 usda_out=args.usda_out, body_only=args.body_only)
     best = outcome.result.best
     metrics = outcome.metrics
     print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
@@ -329,7 +362,8 @@ def _place(args: argparse.Namespace) -> int:
 def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1, method: str, seed: int = 0,
                    body_model: str | None = None, scale: float | None = None, up: str | None = None,
                    scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
-                   glb_out: str | Path | None = None, project_out: str | Path | None = None,
+                   glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
+                   usda_out: str | Path | None = None, project_out: str | Path | None = None,
                    show_progress: bool = True, report: Callable[[str], None] = print) -> dict:
     """Place ``count`` actors per clip, each clear of the others, write the outputs asked for (``paak populate``;
     ``paak batch`` passes its shared ``scene``) and give the populate record; ``report`` gets a line per actor."""
@@ -338,6 +372,7 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
 
     if count < 1:
         raise InputError(None, f"--count must be 1 or more, got {count}")
+    _check_usd_outputs(usdz_out, usda_out)
     scene = scene if scene is not None else _load_scene(scene_path, scale, up)
     session = Session(scene_path=scene_path, scene=scene)
     config = Config(method=method, seed=seed)
@@ -373,12 +408,12 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
             arrays |= {f"vertices_{k}": placed_vertices(actor.ready.body, actor.transform),
                        f"faces_{k}": actor.ready.body.faces, f"frames_{k}": actor.ready.clip.source_frames}
         write_npz(npz_out, False, names=np.array([a.name for a in session.actors]), **arrays)
-    if glb_out:
-        from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes
+    if glb_out or usdz_out or usda_out:
+        from paak.io.gltf_export import PlacedBody, scene_export_meshes
 
         bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
                   for a in session.actors]
-        export_glb(glb_out, scene_export_meshes(scene.mesh), bodies, one_animation="populated")
+        _export_scene(scene_export_meshes(scene.mesh), bodies, glb_out, usdz_out, usda_out, one_animation="populated")
     if project_out:
         write_project(project_out, session)
     return record
@@ -388,7 +423,8 @@ def _populate(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     record = populate_scene(args.scene, args.clips, count=args.count, method=args.method, seed=args.seed,
                             body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
-                            npz_out=args.npz_out, glb_out=args.glb_out, project_out=args.project_out)
+                            npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
+                            usda_out=args.usda_out, project_out=args.project_out)
     inter = record["metrics"]["inter_actor"]
     print(f"{len(record['actors'])} actors in {Path(args.scene).name}: closest approach between bodies "
           f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames "
@@ -408,9 +444,11 @@ def _batch(args: argparse.Namespace) -> int:
         import ray  # noqa: F401 (only whether it is installed)
     except ImportError:
         raise InputError(None, "paak batch needs Ray: pip install 'paak-studio[batch]'") from None
+    if args.usdz:
+        import paak.io.usd_export  # noqa: F401 (the one-line error now, not in every job, if usd-core is missing)
     from paak.batch import BatchOptions, read_manifest, run_batch, summary_table
 
-    jobs = read_manifest(args.manifest, method=args.method, seed=args.seed)
+    jobs = read_manifest(args.manifest, method=args.method, seed=args.seed, usdz=args.usdz)
     summary = run_batch(jobs, BatchOptions(out=Path(args.out), workers=args.workers, address=args.address,
                                            retries=args.retries))
     print(summary_table(summary))
@@ -470,7 +508,7 @@ def _demo(args: argparse.Namespace) -> int:
     return _place(argparse.Namespace(
         scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method=DEFAULT_METHOD, keyframes=None, seed=0,
         body_model=None, scale=1.0, json_out=str(out / "placement.json"), npz_out=None,
-        glb_out=str(out / "populated.glb"), body_only=False,
+        glb_out=str(out / "populated.glb"), usdz_out=None, usda_out=None, body_only=False,
     ))
 
 

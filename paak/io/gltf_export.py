@@ -117,7 +117,7 @@ class _Builder:
         return self.gltf
 
 
-def _normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted vertex normals, unit length (up where a vertex has no area)."""
     corners = vertices[faces]
     face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
@@ -132,7 +132,7 @@ def _primitive(builder: _Builder, vertices: np.ndarray, faces: np.ndarray, mater
                extra: dict[str, int] | None = None) -> gl.Primitive:
     attributes = gl.Attributes(
         POSITION=builder.accessor(vertices.astype(np.float32), FLOAT, "VEC3", ARRAY_BUFFER, bounds=True),
-        NORMAL=builder.accessor(_normals(vertices, faces), FLOAT, "VEC3", ARRAY_BUFFER),
+        NORMAL=builder.accessor(vertex_normals(vertices, faces), FLOAT, "VEC3", ARRAY_BUFFER),
     )
     for key, value in (extra or {}).items():
         setattr(attributes, key, value)
@@ -152,7 +152,7 @@ def _add_scene_mesh(builder: _Builder, mesh: ExportMesh, materials: dict) -> Non
     builder.node(gl.Node(name=mesh.name, mesh=len(builder.gltf.meshes) - 1), root=True)
 
 
-def _local_transforms(world: np.ndarray, parents: np.ndarray) -> np.ndarray:
+def local_transforms(world: np.ndarray, parents: np.ndarray) -> np.ndarray:
     """Per-frame parent-relative transforms [T, J, 4, 4] from world transforms [T, J, 4, 4]."""
     local = world.astype(np.float64).copy()
     has_parent = parents >= 0
@@ -171,7 +171,7 @@ def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Anima
     assert skeleton is not None  # export_glb sends bodies without one to _add_morph_body
     root = builder.node(gl.Node(name=placed.name,
                                 matrix=(Z_UP_TO_Y_UP @ placed.transform).T.reshape(-1).tolist()), root=True)
-    local = _local_transforms(skeleton.world_transforms, skeleton.parents)
+    local = local_transforms(skeleton.world_transforms, skeleton.parents)
     first = len(builder.gltf.nodes)
     joints = []
     for j, name in enumerate(skeleton.joint_names):
@@ -191,7 +191,7 @@ def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Anima
         # A joint slot with zero weight must name joint 0 (the validator flags anything else).
         "JOINTS_0": builder.accessor(np.where(skeleton.skin_weights > 0, skeleton.skin_joints, 0).astype(np.uint16),
                                      USHORT, "VEC4", ARRAY_BUFFER),
-        "WEIGHTS_0": builder.accessor(_normalised_weights(skeleton.skin_weights), FLOAT, "VEC4", ARRAY_BUFFER),
+        "WEIGHTS_0": builder.accessor(normalised_weights(skeleton.skin_weights), FLOAT, "VEC4", ARRAY_BUFFER),
     }
     primitive = _primitive(builder, skeleton.bind_vertices, body.faces,
                            builder.material(f"{placed.name}_material", placed.colour), extra)
@@ -210,7 +210,7 @@ def _add_skinned_body(builder: _Builder, placed: PlacedBody, animation: gl.Anima
                      translations[:, j].astype(np.float32), "VEC3")
 
 
-def _normalised_weights(weights: np.ndarray) -> np.ndarray:
+def normalised_weights(weights: np.ndarray) -> np.ndarray:
     weights = np.asarray(weights, np.float32)
     return (weights / weights.sum(axis=1, keepdims=True)).astype(np.float32)
 
@@ -255,7 +255,7 @@ def _add_morph_body(builder: _Builder, placed: PlacedBody, animation: gl.Animati
                                                   target=gl.AnimationChannelTarget(node=node, path="weights")))
 
 
-def _distinct_names(bodies: list[PlacedBody], taken: set[str]) -> list[PlacedBody]:
+def distinct_names(bodies: list[PlacedBody], taken: set[str]) -> list[PlacedBody]:
     """The bodies, a name already taken (by a scene node or an earlier body) suffixed _2, _3, ..."""
     used = set(taken)
     result = []
@@ -280,7 +280,7 @@ def export_glb(path: str | Path, meshes: list[ExportMesh], bodies: list[PlacedBo
     for mesh in meshes:
         _add_scene_mesh(builder, mesh, materials)
     shared = None if one_animation is None else gl.Animation(name=one_animation, samplers=[], channels=[])
-    for placed in _distinct_names(bodies, {mesh.name for mesh in meshes}):
+    for placed in distinct_names(bodies, {mesh.name for mesh in meshes}):
         animation = shared or gl.Animation(name=f"{placed.name}_motion", samplers=[], channels=[])
         if placed.body.skeleton is not None:
             _add_skinned_body(builder, placed, animation)

@@ -12,6 +12,7 @@ SCENE_FILTER = file_filter("scene")
 CLIP_FILTER = file_filter("clip")
 PROJECT_FILTER = "PAAK Studio projects (*.paak.json *.json);;All files (*)"
 GLB_FILTER = "glTF binary (*.glb)"
+USD_FILTER = "USDZ for AR Quick Look (*.usdz);;USD text (*.usda)"
 VIDEO_FILTER = "Animated GIF (*.gif);;Animated PNG (*.png)"
 
 

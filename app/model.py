@@ -1051,6 +1051,28 @@ class StudioModel(QObject):
     def export_glb(self, path: str | Path) -> Task | None:
         """Write the scene with every actor at its chosen placement (or the clip frame) as GLB, in a worker: one
         animation, "populated", each actor in its colour from its start frame."""
+
+        def write(meshes: list, bodies: list) -> None:
+            from paak.io.gltf_export import export_glb  # SciPy, pygltflib
+
+            export_glb(path, meshes, bodies, one_animation="populated")
+
+        return self._export_scene(path, write, TaskKind.EXPORT)
+
+    def export_usdz(self, path: str | Path) -> Task | None:
+        """The same as ``export_glb`` as USDZ (or USDA, by the suffix), in a worker; its own slot, so a GLB and a
+        USDZ export can run at once. Without usd-core the error dialog says how to install it."""
+
+        def write(meshes: list, bodies: list) -> None:
+            from paak.io.usd_export import export_usd  # pxr (usd-core, an optional extra): imported in the worker
+
+            export_usd(path, meshes, bodies)
+
+        return self._export_scene(path, write, "usd")
+
+    def _export_scene(self, path: str | Path, write: Callable[[list, list], None], slot: Hashable) -> Task | None:
+        """Run ``write(meshes, bodies)`` in a worker on the scene and every actor (chosen placement or clip frame, its
+        colour, its start frame); ``exported`` gets the path."""
         actors = [a for a in self.session.actors if a.prepared is not None]
         if self.scene is None or not actors:
             self.error.emit("Cannot export", "open a scene and a clip first")
@@ -1060,13 +1082,13 @@ class StudioModel(QObject):
                   for a in actors]
 
         def job(report, cancelled):
-            from paak.io.gltf_export import PlacedBody, export_glb, scene_export_meshes  # SciPy, pygltflib
+            from paak.io.gltf_export import PlacedBody, scene_export_meshes
 
-            export_glb(path, scene_export_meshes(mesh), [PlacedBody(*body) for body in placed],
-                       one_animation="populated")
+            write(scene_export_meshes(mesh), [PlacedBody(*body) for body in placed])
             return path
 
-        return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export")
+        return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export",
+                           slot=slot)
 
     def export_video(self, path: str | Path, requests: list[Frame], scene: SceneMesh | None,
                      bodies: dict[int, tuple[BodySequence, Interactions]], fps: float) -> Task | None:

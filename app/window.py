@@ -136,6 +136,7 @@ class MainWindow(QMainWindow):
         self._action(file, "&Save Project", self.save, QKeySequence.StandardKey.Save)
         self._action(file, "Save Project &As...", self.save_as, QKeySequence.StandardKey.SaveAs)
         self._action(file, "&Export GLB...", self.choose_export, "Ctrl+E")
+        self._action(file, "Export &USDZ...", self.choose_export_usdz).setToolTip(words.USDZ)
         self._action(file, "Export &Turntable Video...", lambda: self.choose_video(turntable=True)).setToolTip(
             words.VIDEO["turntable"])
         self._action(file, "Export &Playback Video...", lambda: self.choose_video(turntable=False)).setToolTip(
@@ -356,6 +357,13 @@ class MainWindow(QMainWindow):
         path = dialogs.save_path(self, "Export GLB", default, dialogs.GLB_FILTER)
         if path:
             self.model.export_glb(path)
+
+    def choose_export_usdz(self) -> None:
+        """Ask for a USDZ (or USDA) file and export the scene with every actor to it."""
+        default = str(Path(self._folder()) / f"{self._stem('scene')}.usdz")
+        path = dialogs.save_path(self, "Export USDZ", default, dialogs.USD_FILTER)
+        if path:
+            self.model.export_usdz(path if Path(path).suffix.lower() in (".usdz", ".usda") else f"{path}.usdz")
 
     def choose_video(self, turntable: bool) -> None:
         """Ask for a GIF or PNG file and write a turntable of the view (or the timeline played) to it."""

@@ -64,6 +64,9 @@ VIDEO = {
     "playback": "A GIF or PNG of the whole timeline played from the view's camera, for a review.",
 }
 
+USDZ = ("The room with everyone animated as USDZ, for Apple's AR Quick Look, Reality Composer Pro and visionOS "
+        "(a name ending in .usda writes readable text instead)")
+
 # The view's mouse, for Help > Keyboard Shortcuts: (what, how).
 MOUSE = (
     ("Orbit / pan / zoom", "left drag / right or shift drag / wheel"),
@@ -86,7 +89,8 @@ others.</li>
 <li><b>Check</b>: play the timeline (Space), orbit the view (drag), pick another candidate from the list.
 A red warning under Metrics means a limb goes through furniture somewhere.</li>
 <li><b>Export</b>: File &gt; Export GLB writes the room with everyone animated, for Blender, three.js or a
-game engine; File &gt; Save Project keeps your work.</li>
+game engine; File &gt; Export USDZ the same for Apple's AR Quick Look and Reality Composer Pro; File &gt; Save
+Project keeps your work.</li>
 </ol>
 <p>If a placement is not right: pin the frames that matter (click them on the curves), change the method, or
 Run again. To aim, click a piece of furniture and right-click &gt; Place Here; to keep a walkway clear,

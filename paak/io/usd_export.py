@@ -202,14 +202,15 @@ class _StageWriter:
             points = mesh.GetPointsAttr()
             for time, frame in zip(times, placed.body.vertices, strict=True):
                 points.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(frame, np.float32)), float(time))
-            extent = np.concatenate([placed.body.vertices.min(axis=(0, 1)), placed.body.vertices.max(axis=(0, 1))])
-            mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent.reshape(2, 3).astype(np.float32)))
+            mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(_box(placed.body.vertices)))
             self.bind(mesh.GetPrim(), f"{placed.name}_material", placed.colour)
             return float(times[0]), float(times[-1])
         prototype = self.prototype(placed)
-        root = self.stage.DefinePrim(path, "SkelRoot")
-        root.GetReferences().AddInternalReference(prototype.path)
-        UsdGeom.Xformable(root).AddTransformOp().Set(placement)
+        root = UsdSkel.Root.Define(self.stage, path)
+        root.GetPrim().GetReferences().AddInternalReference(prototype.path)
+        root.AddTransformOp().Set(placement)
+        # The box of every frame (the mesh's own extent is its bind pose), for viewers that cull by extent.
+        root.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(_box(placed.body.vertices)))
         self.animation(path, placed, prototype, times)
         body = self.stage.GetPrimAtPath(path.AppendChild("Body"))
         self.bind(body, f"{placed.name}_material", placed.colour)
@@ -225,15 +226,13 @@ class _StageWriter:
         path = Sdf.Path(PROTOTYPES).AppendChild(f"Body_{len(self.prototypes)}")
         if not self.stage.GetPrimAtPath(PROTOTYPES):
             self.stage.CreateClassPrim(PROTOTYPES)
-        self.stage.DefinePrim(path, "SkelRoot")
+        UsdSkel.Root.Define(self.stage, path)
         joints = _joint_paths(skeleton.joint_names, skeleton.parents)
         usd_skeleton = UsdSkel.Skeleton.Define(self.stage, path.AppendChild("Skeleton"))
         usd_skeleton.CreateJointsAttr(joints)
         usd_skeleton.CreateJointNamesAttr(list(skeleton.joint_names))
         bind = np.linalg.inv(skeleton.inverse_bind.astype(np.float64))
         usd_skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.transpose(bind, (0, 2, 1)).copy()))
-        rest = local_transforms(skeleton.world_transforms[:1], skeleton.parents)[0]
-        usd_skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray.FromNumpy(np.transpose(rest, (0, 2, 1)).copy()))
         mesh = self.mesh(path.AppendChild("Body"), skeleton.bind_vertices, placed.body.faces)
         binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
         binding.CreateSkeletonRel().SetTargets([usd_skeleton.GetPath()])
@@ -243,10 +242,6 @@ class _StageWriter:
         binding.CreateJointWeightsPrimvar(False, influences).Set(
             Vt.FloatArray.FromNumpy(normalised_weights(skeleton.skin_weights).reshape(-1)))
         binding.CreateGeomBindTransformAttr(Gf.Matrix4d(1.0))  # the bind mesh is in the skeleton's frame
-        # The bind mesh's box would clip the moving body in viewers that cull by extent: the clip's whole box.
-        frames = placed.body.vertices
-        extent = np.stack([frames.min(axis=(0, 1)), frames.max(axis=(0, 1))]).astype(np.float32)
-        mesh.GetExtentAttr().Set(Vt.Vec3fArray.FromNumpy(extent))
         self.prototypes[key] = _Prototype(path, joints)
         return self.prototypes[key]
 
@@ -268,6 +263,14 @@ class _StageWriter:
         motion.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)] * joints))
         skeleton_prim = self.stage.GetPrimAtPath(path.AppendChild("Skeleton"))
         UsdSkel.BindingAPI.Apply(skeleton_prim).CreateAnimationSourceRel().SetTargets([motion.GetPath()])
+        # The rest pose (the clip's first frame, as the GLB's joint nodes) differs per clip: the actor's, not shared.
+        UsdSkel.Skeleton(skeleton_prim).CreateRestTransformsAttr(
+            Vt.Matrix4dArray.FromNumpy(np.transpose(local[0], (0, 2, 1)).copy()))
+
+
+def _box(frames: np.ndarray) -> np.ndarray:
+    """The extent [2, 3] (least and greatest corner) of vertices [T, N, 3] over every frame."""
+    return np.stack([frames.min(axis=(0, 1)), frames.max(axis=(0, 1))]).astype(np.float32)
 
 
 def _body_key(placed: PlacedBody) -> str:
@@ -276,7 +279,7 @@ def _body_key(placed: PlacedBody) -> str:
     assert skeleton is not None
     digest = hashlib.sha256()
     for array in (skeleton.bind_vertices, placed.body.faces, skeleton.skin_joints, skeleton.skin_weights,
-                  skeleton.inverse_bind, skeleton.parents, skeleton.world_transforms[0]):
+                  skeleton.inverse_bind, skeleton.parents):
         digest.update(np.ascontiguousarray(array).tobytes())
     digest.update("\n".join(skeleton.joint_names).encode())
     return digest.hexdigest()

@@ -1005,6 +1005,44 @@ def test_export_with_two_actors_is_a_valid_glb(qtbot, placed_window, tmp_path):
     assert min(times) == 0 and max(times) == pytest.approx(10 / 30)  # the second starts 10 frames later
 
 
+def test_export_usdz_from_the_file_menu_in_a_worker(qtbot, placed_window, tmp_path, monkeypatch):
+    """File > Export USDZ: the two actors, each in its colour and from its start frame, written off the GUI thread
+    and valid by USD's own validation."""
+    pytest.importorskip("pxr", reason="needs usd-core")
+    import threading
+
+    from pxr import Usd, UsdShade, UsdSkel
+
+    import paak.io.usd_export as usd_export
+
+    model = placed_window.model
+    first = model.actor
+    copy = model.duplicate_actor()
+    copy.candidates, copy.chosen = [Candidate(np.array([1.0, 3.5, 0.0]), 0.0, 1.0)], 0
+    model.set_start_frame(copy, 10)
+    out = tmp_path / "demo.usdz"
+    monkeypatch.setattr(dialogs, "save_path", lambda parent, title, folder, file_filter: str(out.with_suffix("")))
+    writers = []
+    export_usd = usd_export.export_usd
+    monkeypatch.setattr(usd_export, "export_usd",
+                        lambda *args: writers.append(threading.current_thread()) or export_usd(*args))
+    (action,) = [a for a in placed_window.menuBar().actions()[0].menu().actions() if a.text() == "Export &USDZ..."]
+    with qtbot.waitSignal(model.exported, timeout=120_000) as exported:
+        action.trigger()  # the dialog's name without a suffix gets .usdz
+    assert exported.args == [str(out)] and writers and writers[0] is not threading.main_thread()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.usdz"]
+    assert usd_export.validation_errors(out) == []
+    stage = Usd.Stage.Open(str(out))
+    for actor, start in ((first, 0), (copy, 10)):
+        root = stage.GetPrimAtPath(f"/World/{usd_export.prim_name(actor.name, 'actor')}")
+        assert root.IsA(UsdSkel.Root)
+        motion = UsdSkel.Animation(root.GetChild("Motion"))
+        assert motion.GetRotationsAttr().GetTimeSamples()[0] == start
+        material, _ = UsdShade.MaterialBindingAPI(root.GetChild("Body")).ComputeBoundMaterial()
+        colour = UsdShade.Shader(material.GetPrim().GetChild("PreviewSurface")).GetInput("diffuseColor").Get()
+        assert tuple(colour) == pytest.approx(actor.colour)
+
+
 # --- errors and unsaved work --------------------------------------------------------------------------
 
 

@@ -61,7 +61,7 @@ def export_usd(path: str | Path, meshes: list[ExportMesh], bodies: list[PlacedBo
         return
     with tempfile.TemporaryDirectory(prefix="paak-usdz-") as folder:
         # The package's root layer is binary (usdc), as the usdz rules for AR Quick Look ask.
-        inner = Path(folder) / f"{_identifier(target.stem, 'scene')}.usdc"
+        inner = Path(folder) / f"{prim_name(target.stem, 'scene')}.usdc"
         if not layer.Export(str(inner)):
             raise OSError(f"{target}: USD could not write the layer")
         with atomic_path(target) as temporary:
@@ -112,7 +112,7 @@ class _Names:
         self.used: set[str] = set()
 
     def take(self, wanted: str, fallback: str) -> str:
-        base = _identifier(wanted, fallback)
+        base = prim_name(wanted, fallback)
         name, count = base, 1
         while name in self.used:
             count += 1
@@ -121,7 +121,8 @@ class _Names:
         return name
 
 
-def _identifier(wanted: str, fallback: str) -> str:
+def prim_name(wanted: str, fallback: str) -> str:
+    """``wanted`` made a valid USD prim name (``sit_down 2`` -> ``sit_down_2``), or ``fallback`` if nothing is left."""
     name = Tf.MakeValidIdentifier(wanted) if wanted else fallback
     return name if name.strip("_") else fallback
 
@@ -289,7 +290,7 @@ def _joint_paths(names: tuple[str, ...], parents: np.ndarray) -> list[str]:
     """UsdSkel joint paths (``Pelvis/L_Hip/L_Knee``): each joint's path under its parent's (parents come first)."""
     paths: list[str] = []
     for name, parent in zip(names, parents, strict=True):
-        joint = _identifier(name, "joint")
+        joint = prim_name(name, "joint")
         paths.append(joint if parent < 0 else f"{paths[parent]}/{joint}")
     return paths
 

@@ -43,7 +43,9 @@ hiddenimports = [
 # --- trimming -----------------------------------------------------------------------------------------------------
 excludes = ["tkinter", "_tkinter", "tensorboard", "torch.utils.tensorboard", "IPython", "jedi", "pytest", "_pytest",
             "pytest_qt", "ruff", "setuptools", "pip",
-            "ray"]  # paak batch is for clusters and pip installs (the [batch] extra); the bundle's says it needs Ray
+            "ray",  # paak batch is for clusters and pip installs (the [batch] extra); the bundle's says it needs Ray
+            "pxr"]  # USD export (the [usd] extra, 157 MB installed, and no PyInstaller hook for its plug-in files):
+            # the bundle's File > Export USDZ and --usdz say they need usd-core (docs/usd.md)
 runtime_hooks = []
 if TRIM:
     excludes += [

@@ -126,6 +126,11 @@ def test_five_actor_usdz_validates_skins_and_shares_one_body(five_usdz, five_bod
     assert len(stage.GetPrimAtPath(PROTOTYPES).GetAllChildren()) == 1
     roots = [prim for prim in stage.Traverse() if prim.IsA(UsdSkel.Root)]
     assert [prim.GetName() for prim in roots] == [b.name for b in five_bodies]
+    # Each actor's box holds every frame of its body (clip frame, under the placement).
+    for placed in five_bodies:
+        extent = np.array(UsdGeom.Boundable(stage.GetPrimAtPath(f"/World/{placed.name}")).GetExtentAttr().Get())
+        vertices = placed.body.vertices.reshape(-1, 3)
+        assert np.array_equal(extent, [vertices.min(axis=0), vertices.max(axis=0)])
     # Each actor in its own colour.
     for placed in five_bodies:
         body = stage.GetPrimAtPath(f"/World/{placed.name}/Body")

@@ -1012,6 +1012,7 @@ def test_export_usdz_from_the_file_menu_in_a_worker(qtbot, placed_window, tmp_pa
     import threading
 
     from pxr import Usd, UsdShade, UsdSkel
+    from test_usd_export import validation_issues
 
     import paak.io.usd_export as usd_export
 
@@ -1031,7 +1032,7 @@ def test_export_usdz_from_the_file_menu_in_a_worker(qtbot, placed_window, tmp_pa
         action.trigger()  # the dialog's name without a suffix gets .usdz
     assert exported.args == [str(out)] and writers and writers[0] is not threading.main_thread()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.usdz"]
-    assert usd_export.validation_errors(out) == []
+    assert validation_issues(out) == []
     stage = Usd.Stage.Open(str(out))
     for actor, start in ((first, 0), (copy, 10)):
         root = stage.GetPrimAtPath(f"/World/{usd_export.prim_name(actor.name, 'actor')}")

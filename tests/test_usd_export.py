@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 pytest.importorskip("pxr", reason="needs usd-core (pip install 'paak-studio[usd]'; make setup installs it)")
 
-from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel
+from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel, UsdValidation
 
 from paak.batch import USDZ_FILE, read_manifest
 from paak.body import BodySequence, Skeleton, pose_clip
@@ -22,13 +22,33 @@ from paak.errors import InputError
 from paak.io.clips import load_clip, save_mesh_clip_npz
 from paak.io.gltf_export import Z_UP_TO_Y_UP, PlacedBody, scene_export_meshes
 from paak.io.scenes import load_scene_mesh
-from paak.io.usd_export import PROTOTYPES, build_stage, export_usd, validation_errors
+from paak.io.usd_export import PROTOTYPES, build_stage, export_usd
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, placed_vertices
 
 ROOT = Path(__file__).resolve().parents[1]
 CLIPS = ROOT / "paak" / "resources" / "clips"
 FIVE = ("sit_down", "sit_down", "lie_back", "walk", "reach_table")  # the README's five-actor demo
 MM = 1e-3
+
+
+def validation_issues(path: Path) -> list[str]:
+    """What USD's validation framework reports for the file, errors and warnings, one line each: every validator
+    usd-core registers (stage metadata, composition, the usdz package, skel binding, shading, geometry, ...)."""
+    stage = Usd.Stage.Open(str(path))
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    issues = UsdValidation.ValidationContext(validators).Validate(stage)
+    return [f"{issue.GetType().displayName} {issue.GetName()}: {issue.GetMessage()}" for issue in issues
+            if issue.GetType() in (UsdValidation.ValidationErrorType.Error, UsdValidation.ValidationErrorType.Warn)]
+
+
+def test_validation_finds_a_stage_without_its_metadata(tmp_path) -> None:
+    """The check the exports pass is not empty-handed: a bare stage has three errors."""
+    path = tmp_path / "bare.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.Xform.Define(stage, "/thing")
+    stage.Save()
+    assert sorted(issue.split(":")[0] for issue in validation_issues(path)) == [
+        "Error MissingDefaultPrim", "Error MissingMetersPerUnitMetadata", "Error MissingUpAxisMetadata"]
 
 
 def _transform(yaw_deg: float, translation: tuple[float, float, float]) -> np.ndarray:
@@ -102,7 +122,7 @@ def test_one_actor_usdz_validates_and_skins_like_the_product(tmp_path, five_bodi
     path = tmp_path / "one.usdz"
     export_usd(path, scene_meshes, [placed])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["one.usdz"]  # no temporary left
-    assert validation_errors(path) == []
+    assert validation_issues(path) == []
     stage = Usd.Stage.Open(str(path))
     assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
     assert stage.GetDefaultPrim().GetPath() == "/World"
@@ -112,7 +132,7 @@ def test_one_actor_usdz_validates_and_skins_like_the_product(tmp_path, five_bodi
 
 
 def test_five_actor_usdz_validates_skins_and_shares_one_body(five_usdz, five_bodies) -> None:
-    assert validation_errors(five_usdz) == []
+    assert validation_issues(five_usdz) == []
     stage = Usd.Stage.Open(str(five_usdz))
     assert _worst_error(stage, five_bodies) < MM
     # The time codes: the clip's rate, each actor from its start frame to its last frame.
@@ -156,7 +176,7 @@ def test_usda_is_the_same_stage_as_text(tmp_path, five_bodies, five_usdz) -> Non
     path = tmp_path / "five.usda"
     export_usd(path, [], five_bodies[:2])
     assert path.read_text().startswith("#usda 1.0")
-    assert validation_errors(path) == []
+    assert validation_issues(path) == []
     assert _worst_error(Usd.Stage.Open(str(path)), five_bodies[:2]) < MM
 
 
@@ -168,7 +188,7 @@ def test_a_mesh_sequence_is_time_sampled_points(tmp_path, five_bodies) -> None:
     assert placed.body.skeleton is None
     path = tmp_path / "mesh.usdz"
     export_usd(path, [], [placed])
-    assert validation_errors(path) == []
+    assert validation_issues(path) == []
     stage = Usd.Stage.Open(str(path))
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/mesh/Body"))
     assert mesh.GetPointsAttr().GetTimeSamples() == [4 + t for t in range(placed.body.num_frames)]
@@ -271,7 +291,7 @@ def test_place_usdz_and_usda_skin_like_place_npz(tmp_path) -> None:
     with np.load(paths["npz"]) as npz:
         expected = npz["vertices"] @ Z_UP_TO_Y_UP[:3, :3].T
     for suffix in ("usdz", "usda"):
-        assert validation_errors(paths[suffix]) == []
+        assert validation_issues(paths[suffix]) == []
         stage = Usd.Stage.Open(str(paths[suffix]))
         for frame in (0, len(expected) // 2, len(expected) - 1):
             points = usd_skinned_points(stage, f"/World/{DEMO_CLIP.stem}", frame)
@@ -288,5 +308,5 @@ def test_a_batch_job_with_usdz_writes_a_valid_usdz(tmp_path) -> None:
     result = run_job(job, None)
     assert result.ok and set(result.files) == set(job.outputs)
     (tmp_path / USDZ_FILE).write_bytes(result.files[USDZ_FILE])
-    assert validation_errors(tmp_path / USDZ_FILE) == []
+    assert validation_issues(tmp_path / USDZ_FILE) == []
 

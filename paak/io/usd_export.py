@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 from paak.errors import InputError
 
 try:
-    from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, UsdUtils, UsdValidation, Vt
+    from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel, UsdUtils, Vt
 except ImportError:  # an optional extra: the command line and the application show this line
     raise InputError(None, "USD export needs Pixar's usd-core: pip install 'paak-studio[usd]'") from None
 
@@ -295,14 +295,3 @@ def _joint_paths(names: tuple[str, ...], parents: np.ndarray) -> list[str]:
         paths.append(joint if parent < 0 else f"{paths[parent]}/{joint}")
     return paths
 
-
-def validation_errors(path: str | Path) -> list[str]:
-    """What USD's validation framework (every validator usd-core registers: stage metadata, usdz package, skel
-    binding, shading, geometry) reports as an error for this file, one line each: none for a good export."""
-    stage = Usd.Stage.Open(str(path))
-    if stage is None:
-        raise InputError(path, "USD cannot open the file")
-    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
-    errors = UsdValidation.ValidationContext(validators).Validate(stage)
-    return [f"{error.GetName()}: {error.GetMessage()}" for error in errors
-            if error.GetType() == UsdValidation.ValidationErrorType.Error]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -79,14 +80,14 @@ def usd_skinned_points(stage: Usd.Stage, actor: str, time_code: float) -> np.nda
     return np.array(points, np.float64) @ to_world[:3, :3] + to_world[3, :3]  # USD's matrices act on rows
 
 
-def _worst_error(stage: Usd.Stage, bodies: list[PlacedBody], frames: int = 3) -> float:
+def _worst_error(stage: Usd.Stage, bodies: list[PlacedBody], frames: int = 3, root: str = "/World") -> float:
     """The largest distance between USD's skinning and the product's vertices, over the actors and ``frames``
     frames of each (first, evenly spaced, last), each at its time code: start frame + frame."""
     worst = 0.0
     for placed in bodies:
         expected = _expected(placed)
         for frame in np.linspace(0, placed.body.num_frames - 1, frames).round().astype(int):
-            points = usd_skinned_points(stage, f"/World/{placed.name}", placed.start_frame + frame)
+            points = usd_skinned_points(stage, f"{root}/{placed.name}", placed.start_frame + frame)
             worst = max(worst, float(np.abs(points - expected[frame]).max()))
     return worst
 
@@ -170,6 +171,22 @@ def test_the_read_back_fails_when_the_bind_pose_is_perturbed(five_usdz, five_bod
     binds[knee] = moved
     skeleton.GetBindTransformsAttr().Set(binds)
     assert 1.5 * MM < _worst_error(stage, five_bodies[:1]) < 2.5 * MM
+
+
+def test_the_file_referenced_into_another_stage_still_skins(tmp_path, five_usdz, five_bodies) -> None:
+    """As an asset dropped into a bigger scene (a reference to its default prim): the shared body and the
+    skeleton bindings resolve through the reference, the actors skin as before."""
+    stage = Usd.Stage.CreateInMemory()
+    stage.SetTimeCodesPerSecond(30)  # else USD rescales the asset's time codes to the stage's rate
+    stage.DefinePrim("/Room").GetReferences().AddReference(str(five_usdz))
+    assert _worst_error(stage, five_bodies, root="/Room") < MM
+
+
+def test_actors_named_like_the_worlds_scopes_are_renamed(five_bodies) -> None:
+    stage = build_stage([], [dataclasses.replace(five_bodies[0], name="Looks"),
+                             dataclasses.replace(five_bodies[1], name="Scene")])
+    assert {prim.GetName() for prim in stage.GetPrimAtPath("/World").GetChildren()} >= {"Looks_2", "Scene_2"}
+    assert stage.GetPrimAtPath("/World/Looks").IsA(UsdGeom.Scope)
 
 
 def test_usda_is_the_same_stage_as_text(tmp_path, five_bodies, five_usdz) -> None:

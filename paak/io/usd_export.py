@@ -43,6 +43,7 @@ from paak.io.gltf_export import (
 
 USD_SUFFIXES = (".usdz", ".usda", ".usdc")
 WORLD = "/World"
+SCENE, LOOKS = "Scene", "Looks"  # /World's scopes of the scene's objects and of the materials
 PROTOTYPES = "/Prototypes"  # abstract (class) prims: the shared bodies, referenced by the actors, never drawn
 DEFAULT_FPS = 30.0  # the time codes per second of a scene with no actor
 
@@ -91,13 +92,14 @@ def build_stage(meshes: list[ExportMesh], bodies: list[PlacedBody]) -> Any:
     stage.SetTimeCodesPerSecond(fps)
     stage.SetFramesPerSecond(fps)
     writer = _StageWriter(stage, fps)
-    scene = UsdGeom.Scope.Define(stage, f"{WORLD}/Scene").GetPath()
+    scene = UsdGeom.Scope.Define(stage, f"{WORLD}/{SCENE}").GetPath()
     names = _Names()
     for mesh in meshes:
         writer.scene_object(scene.AppendChild(names.take(mesh.name, "object")), mesh)
     ends = []
+    actor_names = _Names({SCENE, LOOKS})  # beside the scope of the scene's objects and that of the materials
     for placed in distinct_names(bodies, {mesh.name for mesh in meshes}):
-        actor = Sdf.Path(WORLD).AppendChild(names.take(placed.name, "actor"))
+        actor = Sdf.Path(WORLD).AppendChild(actor_names.take(placed.name, "actor"))
         ends.append(writer.actor(actor, placed))
     if ends:
         stage.SetStartTimeCode(min(start for start, _ in ends))
@@ -108,8 +110,8 @@ def build_stage(meshes: list[ExportMesh], bodies: list[PlacedBody]) -> Any:
 class _Names:
     """Valid, distinct USD prim names among one parent's children."""
 
-    def __init__(self) -> None:
-        self.used: set[str] = set()
+    def __init__(self, taken: set[str] | None = None) -> None:
+        self.used: set[str] = set(taken or ())
 
     def take(self, wanted: str, fallback: str) -> str:
         base = prim_name(wanted, fallback)
@@ -149,7 +151,7 @@ class _StageWriter:
         """A UsdPreviewSurface material of this base colour (RGBA, linear), made once per name and colour."""
         key = (name, tuple(map(float, colour)))
         if key not in self.materials:
-            looks = UsdGeom.Scope.Define(self.stage, f"{WORLD}/Looks").GetPath()
+            looks = UsdGeom.Scope.Define(self.stage, f"{WORLD}/{LOOKS}").GetPath()
             material = UsdShade.Material.Define(self.stage, looks.AppendChild(self.material_names.take(name,
                                                                                                      "material")))
             shader = UsdShade.Shader.Define(self.stage, material.GetPath().AppendChild("PreviewSurface"))

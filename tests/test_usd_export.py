@@ -16,7 +16,7 @@ pytest.importorskip("pxr", reason="needs usd-core (pip install 'paak-studio[usd]
 
 from pxr import Gf, Usd, UsdGeom, UsdShade, UsdSkel, UsdValidation
 
-from paak.batch import USDZ_FILE, read_manifest
+from paak.batch import USDZ_FILE, _recorded, read_manifest
 from paak.body import BodySequence, Skeleton, pose_clip
 from paak.cli import main
 from paak.errors import InputError
@@ -298,6 +298,13 @@ def test_batch_usdz_adds_the_file_to_every_job(tmp_path) -> None:
     assert all(USDZ_FILE not in job.outputs for job in plain)
     assert [job.outputs for job in with_usdz] == [(*job.outputs, USDZ_FILE) for job in plain]
     assert [job.id for job in with_usdz] == [job.id for job in plain]
+    # A job done before without --usdz is not done with it: a rerun with --usdz runs it again.
+    folder = tmp_path / plain[0].id
+    folder.mkdir()
+    for name in plain[0].outputs:
+        (folder / name).write_bytes(b"")
+    (folder / "status.json").write_text('{"status": "ok"}')
+    assert _recorded(folder, plain[0]) is not None and _recorded(folder, with_usdz[0]) is None
 
 
 @pytest.mark.slow  # the placement search

@@ -21,7 +21,7 @@ from paak.body import BodySequence, Skeleton, pose_clip
 from paak.cli import main
 from paak.errors import InputError
 from paak.io.clips import load_clip, save_mesh_clip_npz
-from paak.io.gltf_export import Z_UP_TO_Y_UP, PlacedBody, scene_export_meshes
+from paak.io.gltf_export import Z_UP_TO_Y_UP, PlacedBody, export_glb, scene_export_meshes
 from paak.io.scenes import load_scene_mesh
 from paak.io.usd_export import PROTOTYPES, build_stage, export_usd
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, placed_vertices
@@ -158,6 +158,34 @@ def test_five_actor_usdz_validates_skins_and_shares_one_body(five_usdz, five_bod
         material, _ = UsdShade.MaterialBindingAPI(body).ComputeBoundMaterial()
         colour = UsdShade.Shader(material.GetPrim().GetChild("PreviewSurface")).GetInput("diffuseColor").Get()
         assert tuple(colour) == pytest.approx(placed.colour[:3])
+
+
+def test_usd_and_glb_carry_the_same_mesh_weights_and_bind_pose(tmp_path, five_bodies) -> None:
+    from test_export import _Glb
+
+    placed = five_bodies[0]
+    export_glb(tmp_path / "one.glb", [], [placed])
+    export_usd(tmp_path / "one.usdz", [], [placed])
+    glb = _Glb(tmp_path / "one.glb")
+    (primitive,) = glb.gltf.meshes[0].primitives
+    (skin,) = glb.gltf.skins
+    stage = Usd.Stage.Open(str(tmp_path / "one.usdz"))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath(f"/World/{placed.name}/Body"))
+    binding = UsdSkel.BindingAPI(mesh.GetPrim())
+    (skeleton_path,) = binding.GetSkeletonRel().GetForwardedTargets()
+    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
+    assert np.array_equal(np.array(mesh.GetPointsAttr().Get()), glb.data(primitive.attributes.POSITION))
+    assert np.array_equal(np.array(mesh.GetFaceVertexIndicesAttr().Get()), glb.data(primitive.indices))
+    assert np.array_equal(np.array(mesh.GetNormalsAttr().Get()), glb.data(primitive.attributes.NORMAL))
+    indices = np.array(binding.GetJointIndicesPrimvar().Get()).reshape(-1, 4)
+    assert np.array_equal(indices, glb.data(primitive.attributes.JOINTS_0))
+    weights = np.array(binding.GetJointWeightsPrimvar().Get()).reshape(-1, 4)
+    assert np.array_equal(weights, glb.data(primitive.attributes.WEIGHTS_0))
+    # The same joints in the same order, with the same bind pose.
+    names = [glb.gltf.nodes[joint].name.removeprefix(f"{placed.name}_") for joint in skin.joints]
+    assert list(skeleton.GetJointNamesAttr().Get()) == names
+    binds = np.transpose(np.array(skeleton.GetBindTransformsAttr().Get()), (0, 2, 1))  # rows -> columns
+    assert np.abs(np.linalg.inv(binds) - glb.data(skin.inverseBindMatrices)).max() < 1e-6
 
 
 def test_the_read_back_fails_when_the_bind_pose_is_perturbed(five_usdz, five_bodies) -> None:

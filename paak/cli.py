@@ -507,7 +507,7 @@ def _demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     return _place(argparse.Namespace(
         scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method=DEFAULT_METHOD, keyframes=None, seed=0,
-        body_model=None, scale=1.0, json_out=str(out / "placement.json"), npz_out=None,
+        body_model=None, scale=1.0, up=None, json_out=str(out / "placement.json"), npz_out=None,
         glb_out=str(out / "populated.glb"), usdz_out=None, usda_out=None, body_only=False,
     ))
 

@@ -166,3 +166,9 @@ def test_place_checks_one_weight_per_frame():
                              (np.full(frames, np.nan), "finite")):
         with pytest.raises(InputError, match=problem):
             place(scene, prepared.body, prepared.interactions, weights)
+
+
+@pytest.mark.slow  # the placement search
+def test_demo_writes_its_placement_and_glb(tmp_path) -> None:
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["placement.json", "populated.glb"]

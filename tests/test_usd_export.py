@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from paak.errors import InputError
 from paak.io.clips import load_clip, save_mesh_clip_npz
 from paak.io.gltf_export import Z_UP_TO_Y_UP, PlacedBody, export_glb, scene_export_meshes
 from paak.io.scenes import load_scene_mesh
-from paak.io.usd_export import PROTOTYPES, build_stage, export_usd
+from paak.io.usd_export import PROTOTYPES, build_stage, export_usd, prim_name
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, placed_vertices
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -348,6 +349,23 @@ def test_place_usdz_and_usda_skin_like_place_npz(tmp_path) -> None:
         for frame in (0, len(expected) // 2, len(expected) - 1):
             points = usd_skinned_points(stage, f"/World/{DEMO_CLIP.stem}", frame)
             assert np.abs(points - expected[frame]).max() < MM, (suffix, frame)
+
+
+@pytest.mark.slow  # two placement searches
+def test_populate_usdz_skins_every_actor_like_populate_npz(tmp_path) -> None:
+    out = {suffix: tmp_path / f"two.{suffix}" for suffix in ("usdz", "npz", "json")}
+    assert main(["populate", str(DEMO_SCENE), str(DEMO_CLIP), "--count", "2", "--usdz", str(out["usdz"]),
+                 "--npz", str(out["npz"]), "--json", str(out["json"])]) == 0
+    assert validation_issues(out["usdz"]) == []
+    actors = json.loads(out["json"].read_text())["actors"]
+    stage = Usd.Stage.Open(str(out["usdz"]))
+    with np.load(out["npz"]) as npz:
+        for k, actor in enumerate(actors):
+            expected = npz[f"vertices_{k}"] @ Z_UP_TO_Y_UP[:3, :3].T
+            for frame in (0, len(expected) // 2, len(expected) - 1):
+                points = usd_skinned_points(stage, f"/World/{prim_name(actor['name'], 'actor')}",
+                                            actor["start_frame"] + frame)
+                assert np.abs(points - expected[frame]).max() < MM, (actor["name"], frame)
 
 
 @pytest.mark.slow  # the placement search, in a batch job's function (no Ray)

@@ -238,6 +238,7 @@ def test_a_mesh_sequence_is_time_sampled_points(tmp_path, five_bodies) -> None:
     stage = Usd.Stage.Open(str(path))
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/World/mesh/Body"))
     assert mesh.GetPointsAttr().GetTimeSamples() == [4 + t for t in range(placed.body.num_frames)]
+    assert not mesh.GetNormalsAttr().HasAuthoredValue()  # the viewer's own, right for every frame
     expected = _expected(placed)
     to_world = np.array(mesh.ComputeLocalToWorldTransform(0))
     for frame in range(placed.body.num_frames):

@@ -167,15 +167,17 @@ class _StageWriter:
     def bind(self, prim: Any, name: str, colour: tuple[float, float, float, float]) -> None:
         UsdShade.MaterialBindingAPI.Apply(prim).Bind(self.material(name, colour))
 
-    def mesh(self, path: Any, vertices: np.ndarray, faces: np.ndarray) -> Any:
-        """A triangle mesh with vertex normals, drawn as authored (no subdivision)."""
+    def mesh(self, path: Any, vertices: np.ndarray, faces: np.ndarray, normals: bool = True) -> Any:
+        """A triangle mesh, drawn as authored (no subdivision), with vertex normals unless ``normals`` is False
+        (the viewer computes them)."""
         mesh = UsdGeom.Mesh.Define(self.stage, path)
         mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, np.int32)))
         mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.astype(np.int32).reshape(-1)))
         mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(vertices, np.float32)))
-        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(vertex_normals(vertices, faces)))
-        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        if normals:
+            mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(vertex_normals(vertices, faces)))
+            mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
         mesh.CreateExtentAttr(UsdGeom.PointBased.ComputeExtent(mesh.GetPointsAttr().Get()))
         return mesh
 
@@ -201,7 +203,8 @@ class _StageWriter:
         if placed.body.skeleton is None:
             xform = UsdGeom.Xform.Define(self.stage, path)
             xform.AddTransformOp().Set(placement)
-            mesh = self.mesh(path.AppendChild("Body"), placed.body.vertices[0], placed.body.faces)
+            # No normals: the first frame's would be wrong for the others (time-sampling them would double the size).
+            mesh = self.mesh(path.AppendChild("Body"), placed.body.vertices[0], placed.body.faces, normals=False)
             points = mesh.GetPointsAttr()
             for time, frame in zip(times, placed.body.vertices, strict=True):
                 points.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(frame, np.float32)), float(time))

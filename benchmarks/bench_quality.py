@@ -1,7 +1,7 @@
 """Placement quality on the validation set (rooms and clips nobody tuned on), judged apart from the objective.
 
 Run: .venv/bin/python benchmarks/bench_quality.py [--methods uniform geometric active] [--cases PATTERN]
-     [--json OUT.json]
+     [--json OUT.json] [--variants [FOLDER]]
 
 Every case of paak/resources/validation/cases.json (a clip of paak/resources/validation/clips/ in a room of
 paak/resources/rooms/) is placed with each method and judged by ``paak.validation`` on the meshes (Open3D
@@ -10,6 +10,11 @@ the metrics' non-collision and pass-through, the judge's touch share (the worst 
 collision-free share of frames, the placement time (search, refinement and metrics; grids cached), and
 what failed. Then the totals per method and the interaction estimate's posture confusion on the clips
 against their authored postures.
+
+With ``--variants`` (issue 25) the cases in the six named rooms are placed in each room as designers also get it
+(``paak.validation.VARIANTS``: names stripped, a y-up OBJ, one y-up PLY mesh, a y-up OBJ in centimetres, written
+into FOLDER), each loaded as a user would (no --up, no --scale), judged by the named room's judge; then the
+success per variant beside the named room's.
 """
 
 from __future__ import annotations
@@ -27,7 +32,9 @@ from paak.io.scenes import load_scene_mesh
 from paak.pipeline import prepare_clip, run_placement, weigh
 from paak.posture_training import confusion_markdown
 from paak.scene import load_scene
-from paak.validation import MeshJudge, authored_postures, judge, load_cases
+from paak.validation import VARIANTS, MeshJudge, authored_postures, judge, load_cases, write_variant
+
+NAMED_ROOMS = ("living", "bedroom", "kitchen", "dining", "office", "cluttered")
 
 
 def main() -> None:
@@ -35,8 +42,13 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", default=["uniform", "geometric", "active"])
     parser.add_argument("--cases", default="*", help="fnmatch pattern over room/clip names")
     parser.add_argument("--json", help="write every row here")
+    parser.add_argument("--variants", nargs="?", const="/tmp/paak-variants", metavar="FOLDER",
+                        help="place the named rooms' cases in each variant of their room (written here)")
     args = parser.parse_args()
     cases = [case for case in load_cases() if fnmatch.fnmatch(case.name, args.cases)]
+    if args.variants:
+        variants(cases, args.methods, Path(args.variants), args.json)
+        return
     scenes, judges, clips, rows = {}, {}, {}, []
     print(f"{'case':<40} {'method':<10} {'success':>7} {'non-coll':>8} {'foot-fl':>7} {'pass-thr':>8} {'touch':>6} "
           f"{'coll-free':>9} {'time':>6}  failed")
@@ -85,6 +97,48 @@ def main() -> None:
     print(confusion_markdown(table))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
+
+
+def variants(cases: list, methods: list[str], folder: Path, json_out: str | None) -> None:
+    """Each named room's cases in every variant of the room, judged by the named room's judge."""
+    cases = [case for case in cases if case.room.stem in NAMED_ROOMS and case.room.suffix == ".glb"]
+    judges, clips, rows = {}, {}, []
+    print(f"{'case':<28} {'variant':<13} {'method':<9} {'success':>7} {'foot-fl':>7} {'touch':>6} {'coll-free':>9} "
+          f"{'load':>6}  failed")
+    for room in dict.fromkeys(case.room for case in cases):
+        named = load_scene_mesh(room)
+        judges[room] = MeshJudge(named)
+        for variant in VARIANTS:
+            path = write_variant(named, variant, folder)
+            started = time.perf_counter()
+            scene = load_scene(path)
+            loaded = time.perf_counter() - started
+            for case in (c for c in cases if c.room == room):
+                if case.clip not in clips:
+                    clips[case.clip] = prepare_clip(case.clip)
+                prepared = clips[case.clip]
+                postures = authored_postures(case.clip, prepared.clip.source_frames)
+                for method in methods:
+                    outcome = run_placement(scene, prepared, weigh(prepared, method))
+                    verdict = judge(judges[room], prepared.body, outcome.transform, postures, case.rule)
+                    rows.append({"case": case.name, "variant": variant, "method": method, "success": verdict.success,
+                                 "foot_floor": outcome.metrics.foot_floor, "touch": verdict.touch,
+                                 "collision_free": verdict.collision_free, "failed": list(verdict.reasons),
+                                 "transform": outcome.transform.tolist()})
+                    print(f"{case.name:<28} {variant:<13} {method:<9} {'yes' if verdict.success else 'NO':>7} "
+                          f"{outcome.metrics.foot_floor:>7.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} "
+                          f"{loaded:>6.1f}  {'; '.join(verdict.reasons)}", flush=True)
+                    loaded = 0.0
+    print()
+    print(f"{'method':<9} " + " ".join(f"{variant:>13}" for variant in VARIANTS))
+    for method in methods:
+        counts = []
+        for variant in VARIANTS:
+            mine = [row for row in rows if row["method"] == method and row["variant"] == variant]
+            counts.append(f"{sum(row['success'] for row in mine):>3}/{len(mine):<3}")
+        print(f"{method:<9} " + " ".join(f"{count:>13}" for count in counts))
+    if json_out:
+        Path(json_out).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

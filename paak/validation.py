@@ -10,7 +10,7 @@ None of it goes through the placement's grids, its sampled vertices or its energ
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import igl
@@ -112,6 +112,40 @@ def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
         room_path = ROOMS / (room if Path(room).suffix else f"{room}.glb")
         cases.append(Case(room_path, clips / f"{clip}.npz", rule, rules[rule], **(options[0] if options else {})))
     return cases
+
+
+# A named room as designers also get it (issue 25): its nodes renamed 'Mesh.000'..., as Blender's y-up OBJ, as one
+# y-up PLY mesh with no objects (a scan), as a y-up OBJ in centimetres (Maya's unit). Every variant reads back in
+# the named room's world frame, so the named room's judge (its names: the truth) judges them all.
+VARIANTS = ("named", "stripped", "y-up OBJ", "one-mesh PLY", "centimetres")
+
+
+def write_variant(mesh: SceneMesh, variant: str, folder: str | Path) -> Path:
+    """Write one variant of a named room into ``folder``; the named one is its own file."""
+    from paak.io.gltf_export import export_glb, scene_export_meshes
+    from paak.io.mesh_export import write_obj, write_ply
+
+    stem, folder = Path(mesh.source).stem, Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    nameless = [f"Mesh.{index:03d}" for index in range(len(mesh.object_names))]
+    if variant == "named":
+        return Path(mesh.source)
+    if variant == "stripped":
+        path = folder / f"{stem}_stripped.glb"
+        meshes = [replace(m, name=name) for m, name in zip(scene_export_meshes(mesh), nameless, strict=True)]
+        export_glb(path, meshes, [])
+    elif variant == "y-up OBJ":
+        path = folder / f"{stem}_yup.obj"
+        write_obj(path, mesh, up="y")
+    elif variant == "one-mesh PLY":
+        path = folder / f"{stem}_one.ply"
+        write_ply(path, mesh, up="y")
+    elif variant == "centimetres":
+        path = folder / f"{stem}_yup_cm.obj"
+        write_obj(path, mesh, up="y", unit=0.01)
+    else:
+        raise ValueError(f"unknown variant {variant!r}; one of {', '.join(VARIANTS)}")
+    return path
 
 
 def authored_postures(path: str | Path, source_frames: np.ndarray) -> np.ndarray:

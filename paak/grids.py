@@ -42,6 +42,10 @@ ARCHITECTURE_CLASSES = ("wall", "floor", "ceiling", "stairs", "column", "beam") 
 UP_NORMAL_Z = 0.5  # a floor triangle faces up when its unit normal has z above this (60 degrees)
 FLOOR_SKIN = 0.04  # metres below a floor top where cells keep their exact distance and class (feet sink that far)
 FLOOR_CLEARANCE = 0.1  # metres above a floor surface that must be free for it to count as walkable
+FOOT_WIDTH = 0.1  # metres: a floor narrower than this in either direction is no place to stand
+LEVEL_STEP = 0.02  # metres: neighbouring floor within this height of a cell's is the same floor
+STOREY = 3.0  # metres: without stairs, a floor this far above the lowest is no floor to stand on
+STAIRS = [CLASS_INDEX["stairs"]]
 COARSEST_REACH = 2.0  # metres: the coarsest level's planar tables reach this far, Open3D answers beyond (demo: 0.2 %)
 PLANE_TOLERANCE = 1e-6  # metres: a triangle whose corners differ no more along an axis lies in a plane across it
 
@@ -110,7 +114,7 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     del inside
     report(0.9, "floor")
     below_floor.apply(sdf)
-    floor = _walkable(sdf, floor_top, origin, cell)
+    floor = _walkable(sdf, standable(floor_top, cell, bool(np.isin(mesh.face_class, STAIRS).any())), origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
     return sdf, classes, floor, floor_top
 
@@ -684,6 +688,24 @@ class _BelowFloor:
             sdf[:, :, k][below] = -depth[below]
 
         map_on_threads(apply_layer, range(layers))
+
+
+def standable(floor_top: np.ndarray, cell: float, stairs: bool = False) -> np.ndarray:
+    """The floor top [X, Y] where a person could stand (else NaN): where the floor runs on, level, for FOOT_WIDTH
+    in both directions (not a wall's top nor a strip narrower than a foot, issue 25), and, in a scene without
+    stairs, not more than STOREY above the lowest floor (a surface up there that names or shapes call floor is
+    nobody's floor)."""
+    reach = max(1, int(np.ceil(FOOT_WIDTH / 2 / cell - 1e-9)))
+    top = floor_top.astype(np.float64)
+    padded = np.pad(top, reach, constant_values=np.nan)
+    level = np.isfinite(top)
+    for dx in range(-reach, reach + 1):
+        for dy in range(-reach, reach + 1):
+            near = padded[reach + dx:reach + dx + top.shape[0], reach + dy:reach + dy + top.shape[1]]
+            level &= np.abs(near - top) <= LEVEL_STEP  # NaN (no floor) compares False
+    if not stairs and level.any():
+        level &= top <= np.nanmin(np.where(level, top, np.nan)) + STOREY
+    return np.where(level, floor_top, np.nan).astype(np.float32)
 
 
 def _walkable(sdf: np.ndarray, floor_top: np.ndarray, origin: np.ndarray, cell: float) -> np.ndarray:

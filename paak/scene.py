@@ -21,7 +21,7 @@ from paak.trilinear import interpolate_growing
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 BYTES_PER_CELL = 16  # a grid build's peak per cell, with a margin over the 11-12 measured (docs/architecture.md)
 MEMORY_SHARE = 0.8  # of the free memory a build may take
-GRID_VERSION = 5  # bump whenever the grid computation changes: it is part of the cache key
+GRID_VERSION = 6  # bump whenever the grid computation changes: it is part of the cache key
 
 ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
 

@@ -6,15 +6,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 from hypothesis import given
 from hypothesis import strategies as st
 from rooms import FURNITURE, furnished_room, write_scene
 
 from paak.classes import CLASS_NAMES
 from paak.cli import main
+from paak.grids import FOOT_WIDTH, standable
 from paak.io.mesh_export import write_obj, write_ply
 from paak.io.scenes import load_scene_mesh
 from paak.resources import resource
+from paak.scene import load_scene
 
 ROOMS = Path(str(resource("rooms")))
 NAMED_ROOMS = ("living", "bedroom", "kitchen", "dining", "office", "cluttered")
@@ -117,3 +120,43 @@ def test_info_lists_classes_and_sources(tmp_path: Path, capsys: pytest.CaptureFi
     assert "up axis: y (detected" in out
     for cls in ("floor", "wall", "sofa", "table"):
         assert any(cls in line and "geometry" in line for line in out.splitlines()), (cls, out)
+
+
+@given(boxes=st.lists(st.tuples(st.integers(0, 30), st.integers(0, 30), st.integers(1, 14), st.integers(1, 14),
+                                st.sampled_from([0.0, 0.01, 0.45, 3.2])), min_size=1, max_size=4),
+       cell=st.sampled_from([0.02, 0.025, 0.05]))
+def test_standable_floor_is_the_floor_shrunk_by_half_a_foot(boxes: list, cell: float) -> None:
+    """Exact answer on generated floors (rectangles of cells at four heights): a cell is standable when every cell
+    within half a foot (in both directions) is floor of its height (within 2 cm), and, without stairs, when it is
+    at most 3 m above the lowest standable floor."""
+    top = np.full((48, 48), np.nan, np.float32)
+    for x, y, w, h, z in boxes:
+        top[x:x + w, y:y + h] = z
+    reach = int(np.ceil(FOOT_WIDTH / 2 / cell - 1e-9))
+    expected = np.zeros(top.shape, bool)
+    for i in range(48):
+        for j in range(48):
+            window = top[max(i - reach, 0):i + reach + 1, max(j - reach, 0):j + reach + 1]
+            whole = i - reach >= 0 and j - reach >= 0 and i + reach < 48 and j + reach < 48
+            expected[i, j] = whole and bool(np.all(np.abs(window - top[i, j]) <= 0.02))
+    if expected.any():
+        expected &= top <= top[expected].min() + 3.0
+    got = standable(top, cell)
+    np.testing.assert_array_equal(np.isfinite(got), expected)
+    np.testing.assert_array_equal(got[expected], top[expected])
+    assert np.isfinite(standable(top, cell, stairs=True)).sum() >= expected.sum()
+
+
+def test_no_standing_on_a_strip_or_a_floor_up_in_the_air(tmp_path: Path) -> None:
+    """Surfaces named floor that no one could stand on: a strip 6 cm wide, a platform 3.5 m up (no stairs)."""
+    objects = furnished_room([], [])
+    strip = trimesh.creation.box(extents=(2.0, 0.06, 0.04))
+    strip.apply_translation((0, 1.0, 0.9))
+    high = trimesh.creation.box(extents=(2.0, 2.0, 0.1))
+    high.apply_translation((0, -1.0, 3.5))
+    path = tmp_path / "room.obj"
+    write_scene(path, [*objects, ("floor", "floor_strip", strip), ("floor", "floor_high", high)], "z", 1.0, names=True)
+    scene = load_scene(path, cache_dir=tmp_path)
+    heights = scene.floor_height[np.isfinite(scene.floor_height)]
+    assert np.abs(heights).max() < 1e-4  # only the room's floor is a floor to stand on
+    assert np.isfinite(scene.floor_height).mean() > 0.5

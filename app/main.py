@@ -17,6 +17,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """The command line."""
     from paak import __version__
     from paak.io.formats import suffix_list
+    from paak.io.orientation import UP_AXES
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE  # here: a light module for the render process to re-import
 
     parser = argparse.ArgumentParser(prog="paak-studio", description="PAAK Studio: place animations in 3D scenes.")
@@ -25,6 +26,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help=f"scene file ({suffix_list('scene')}) or a project (.json); default: the demo room")
     parser.add_argument("clip", nargs="?", default=str(DEMO_CLIP),
                         help=f"clip file ({suffix_list('clip')}); default: the demo clip")
+    parser.add_argument("--up", choices=UP_AXES, help="the scene file's up axis (default: detected for OBJ and PLY)")
     parser.add_argument("--screenshot", metavar="OUT.png", help="save a picture of the window and exit")
     parser.add_argument("--place", action="store_true", help="with --screenshot: place every unlocked actor first")
     parser.add_argument("--frame", type=int,
@@ -135,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.scene.lower().endswith(".json"):
         window.model.open_project(args.scene)
     else:
-        window.model.open_scene(args.scene)
+        window.model.open_scene(args.scene, up=args.up)
         window.model.add_clip(args.clip)
     if args.screenshot:
         status = screenshot(window, args.screenshot, args.place, args.frame)

@@ -29,6 +29,7 @@ from paak.body import BodySequence
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.interaction import Interactions
+from paak.io.labels import exact_pattern, write_sidecar
 from paak.io.scenes import SceneMesh
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics
@@ -183,6 +184,20 @@ class SetExclusions(QUndoCommand):
 
     def undo(self) -> None:
         self.model._set_exclusions(self.before)
+
+
+class SetLabels(QUndoCommand):
+    """The session's class corrections replaced (a picked object's class set); the scene is read again with them."""
+
+    def __init__(self, model: StudioModel, before: dict, after: dict, text: str) -> None:
+        super().__init__(text)
+        self.model, self.before, self.after = model, dict(before), dict(after)
+
+    def redo(self) -> None:
+        self.model._set_labels(self.after)
+
+    def undo(self) -> None:
+        self.model._set_labels(self.before)
 
 
 class StudioModel(QObject):
@@ -397,17 +412,20 @@ class StudioModel(QObject):
 
     # --- loading ---------------------------------------------------------------------------------
 
-    def open_scene(self, path: str | Path, confirm: Callable[[], bool] = lambda: True) -> Task:
+    def open_scene(self, path: str | Path, confirm: Callable[[], bool] = lambda: True, up: str | None = None
+                   ) -> Task:
         """Load a scene and its grids in a worker; once loaded, and if ``confirm()`` agrees (asked only then, so a
-        broken file fails without a question), it replaces the scene and clears the placements."""
+        broken file fails without a question), it replaces the scene and clears the placements. ``up`` overrides an
+        OBJ's or PLY's detected up axis."""
         path = str(path)
 
         def job(report, cancelled):
-            return load_scene(path, progress=lambda fraction, message: report((fraction, message)))
+            return load_scene(path, progress=lambda fraction, message: report((fraction, message)), up=up)
 
         def loaded(scene: Scene) -> None:
             if confirm():
                 self._set_scene(path, scene)
+                self.session.up = up
                 self.fileOpened.emit(path)
 
         return self._start(TaskKind.SCENE, f"Loading {Path(path).name}", job, loaded, "Cannot open scene",
@@ -417,6 +435,7 @@ class StudioModel(QObject):
         self.cancel_placement()
         self.session.scene_path, self.session.scene = path, scene
         self.session.exclude, self.picked = [], None  # areas and objects of the old room
+        self.session.labels, self.session.up = {}, None  # and its corrections
         for actor in self.session.actors:
             actor.clear_placement()
         self._send_to_placer()
@@ -698,6 +717,49 @@ class StudioModel(QObject):
             self.error.emit("Cannot place here", "pick a piece of furniture first: click it in the view")
             return None
         return self.place_on(self.picked)
+
+    def set_picked_class(self, cls: str) -> bool:
+        """Correct the picked object's class (undoable): kept in the project, the scene read again with it."""
+        if self.picked is None or self.scene is None:
+            self.error.emit("Cannot set the class", "pick a piece of furniture first: click it in the view")
+            return False
+        name = self.scene.mesh.object_names[self.picked]
+        after = {exact_pattern(name): cls, **{k: v for k, v in self.session.labels.items() if k != exact_pattern(name)}}
+        self.undo_stack.push(SetLabels(self, self.session.labels, after, f"Class of {name}: {cls.replace('_', ' ')}"))
+        return True
+
+    def _set_labels(self, labels: dict[str, str]) -> Task | None:
+        """Read the scene again with these class corrections (in a worker); the placements stay."""
+        self.session.labels = dict(labels)
+        self._set_modified(True)
+        path, up = self.session.scene_path, self.session.up
+        if path is None:
+            return None
+
+        def job(report, cancelled):
+            return load_scene(path, labels=labels, up=up,
+                              progress=lambda fraction, message: report((fraction, message)))
+
+        def loaded(scene: Scene) -> None:
+            self.session.scene = scene
+            self._send_to_placer()
+            self.sceneChanged.emit()
+            self.pickedChanged.emit()
+
+        return self._start(TaskKind.SCENE, f"Reading {Path(path).name} with its classes", job, loaded,
+                           "Cannot set the class", progressed=self._progress(TaskKind.SCENE))
+
+    def write_labels_sidecar(self) -> Path | None:
+        """Write the class corrections into the scene's labels sidecar (``<scene>.labels.json``), so that every
+        later reading of the scene, on the command line too, has them; the path written, or None."""
+        if self.session.scene_path is None or not self.session.labels:
+            self.error.emit("Nothing to write", "correct the class of a piece of furniture first")
+            return None
+        try:
+            return write_sidecar(Path(self.session.scene_path), self.session.labels)
+        except (InputError, OSError) as error:
+            self.error.emit("Cannot write the labels sidecar", describe(error))
+            return None
 
     def exclude_picked(self) -> bool:
         """Keep every body out of the picked object and 10 cm around it (undoable)."""
@@ -1017,7 +1079,7 @@ class StudioModel(QObject):
         def job(report, cancelled):
             if session.scene_path is None:
                 raise InputError(path, "the project names no scene")
-            scene = load_scene(session.scene_path,
+            scene = load_scene(session.scene_path, labels=session.labels, up=session.up,
                                progress=lambda fraction, message: report((0.7 * fraction, message)))
             prepared: dict[str, PreparedClip] = {}
             weighed: dict[tuple, KeyframeWeights] = {}

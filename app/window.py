@@ -41,6 +41,8 @@ NUDGE_M, NUDGE_DEG = 0.05, 5.0  # one nudge of the placed body: 5 cm or 5 degree
 TOGGLE_STYLE = ("QToolButton { padding: 3px 6px; border: 1px solid transparent; border-radius: 3px; }"
                 "QToolButton:hover { border-color: #9bb8d9; }"
                 "QToolButton:checked { background: #cfe2fb; border-color: #3d7cc9; color: #0b3d7a; }")
+# What the designer may correct a picked object to: the furniture a body uses, the architecture, or nothing of it.
+CORRECTABLE_CLASSES = (*FURNITURE_CLASSES, "floor", "wall", "objects")
 OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "Show &contacts",
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
 
@@ -137,6 +139,7 @@ class MainWindow(QMainWindow):
         self._action(file, "Save Project &As...", self.save_as, QKeySequence.StandardKey.SaveAs)
         self._action(file, "&Export GLB...", self.choose_export, "Ctrl+E")
         self._action(file, "Export &USDZ...", self.choose_export_usdz).setToolTip(words.USDZ)
+        self._action(file, "Write &Labels Sidecar", self.write_labels_sidecar).setToolTip(words.AIM["sidecar"])
         self._action(file, "Export &Turntable Video...", lambda: self.choose_video(turntable=True)).setToolTip(
             words.VIDEO["turntable"])
         self._action(file, "Export &Playback Video...", lambda: self.choose_video(turntable=False)).setToolTip(
@@ -206,6 +209,13 @@ class MainWindow(QMainWindow):
         self.context_menu = QMenu(self)
         self.context_menu.setToolTipsVisible(True)
         self.context_menu.addActions([self.place_here_action, self.exclude_action, self.clear_exclusions_action])
+        self.class_menu = placement.addMenu("Set &Class of Picked")
+        self.class_menu.setToolTipsVisible(True)
+        for cls in CORRECTABLE_CLASSES:
+            action = self.class_menu.addAction(cls.replace("_", " "), lambda cls=cls: self.model.set_picked_class(cls))
+            action.setToolTip(words.AIM["set_class"])
+        self.class_menu.setEnabled(False)
+        self.context_menu.addMenu(self.class_menu)
         self.view.contextRequested.connect(self._view_menu)
         self.place_on_menu = placement.addMenu("Place &On")
         self.place_on_menu.setToolTipsVisible(True)
@@ -231,6 +241,7 @@ class MainWindow(QMainWindow):
         picked = self.model.picked is not None
         self.place_here_action.setEnabled(picked)
         self.exclude_action.setEnabled(picked)
+        self.class_menu.setEnabled(picked)
         self.clear_exclusions_action.setEnabled(bool(self.model.session.exclude))
         self.context_menu.popup(position)
 
@@ -239,8 +250,14 @@ class MainWindow(QMainWindow):
         name = self.model.picked_name()
         self.statusBar().showMessage(f"Picked {name}: P places the selected actor here, X keeps everyone out"
                                      if name else "", 0)
-        for action in (self.place_here_action, self.exclude_action):
+        for action in (self.place_here_action, self.exclude_action, self.class_menu):
             action.setEnabled(bool(name))
+
+    def write_labels_sidecar(self) -> None:
+        """File > Write Labels Sidecar: the class corrections into the scene's sidecar, said in the status bar."""
+        written = self.model.write_labels_sidecar()
+        if written is not None:
+            self.statusBar().showMessage(f"Class corrections written to {written}", 5000)
 
     def legend_html(self) -> str:
         """What each colour means with "Colour scene by class" on: the classes of the open scene, largest first."""

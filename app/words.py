@@ -57,6 +57,10 @@ AIM = {
     "exclude": "Keep every actor out of the picked furniture and 10 cm around it from the next placement on (X); "
                "Ctrl+Shift+drag on the floor keeps a rectangle clear instead.",
     "clear_exclusions": "Allow the excluded areas (red outlines) again.",
+    "set_class": "Correct the class read from the picked furniture's name or shape (Ctrl+Z undoes it); kept in the "
+                 "project, and in the scene's labels sidecar with File > Write Labels Sidecar.",
+    "sidecar": "Write the class corrections into the scene's labels sidecar (<scene>.labels.json), so that every "
+               "later reading of the scene, on the command line too, has them.",
 }
 
 VIDEO = {

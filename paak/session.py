@@ -23,6 +23,8 @@ import numpy as np
 from paak.errors import InputError
 from paak.io.atomic import write_json
 from paak.io.json_file import read_json
+from paak.io.labels import override_rules
+from paak.io.orientation import UP_AXES
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS, KeyframeWeights
 from paak.metrics import Metrics
@@ -149,6 +151,10 @@ class Session:
     # (x_min, y_min, x_max, y_max) metres: areas no actor's body may enter (a walkway kept clear, a piece of
     # furniture left alone): ``SearchSettings.exclude`` of every actor's search
     exclude: list[tuple[float, float, float, float]] = field(default_factory=list)
+    # object name pattern -> class name: the designer's corrections of the classes read from the scene (issue 25),
+    # the labels argument of its loading, written to the labels sidecar on request
+    labels: dict[str, str] = field(default_factory=dict)
+    up: str | None = None  # the scene file's up axis (None: as read: detected for OBJ and PLY)
 
     # --- actors ----------------------------------------------------------------------------------
 
@@ -309,6 +315,8 @@ def write_project(path: str | Path, session: Session) -> None:
         "scene": None if session.scene_path is None else str(Path(session.scene_path).resolve()),
         "frame": session.frame,
         "exclude": [list(box) for box in session.exclude],
+        "labels": dict(session.labels),
+        "up": session.up,
         "actors": [_actor_record(actor) for actor in session.actors],
     })
 
@@ -347,14 +355,23 @@ def read_project(path: str | Path) -> Session:
         records = [_version1_actor(data)] if version == 1 else list(data["actors"])
         session = Session(scene_path=None if data.get("scene") is None else str(folder / data["scene"]),
                           frame=int(data.get("frame", 0)),
-                          exclude=[_box(box) for box in data.get("exclude") or []])
+                          exclude=[_box(box) for box in data.get("exclude") or []],
+                          labels={str(k): str(v) for k, v in (data.get("labels") or {}).items()},
+                          up=_up(data.get("up")))
         for index, record in enumerate(records):
             session.actors.append(_actor_from(record, folder, index))
     except (AttributeError, KeyError, TypeError, ValueError) as error:
         raise InputError(path, f"malformed project ({type(error).__name__}: {error})") from None
+    override_rules(Path(path), session.labels)  # an unknown class named in the project's corrections
     for actor in session.actors:
         _check_actor(path, actor)
     return session
+
+
+def _up(value: object) -> str | None:
+    if value is not None and value not in UP_AXES:
+        raise ValueError(f"up axis {value!r} is not one of {', '.join(UP_AXES)}")
+    return None if value is None else str(value)
 
 
 def _box(values: list) -> tuple[float, float, float, float]:

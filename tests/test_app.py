@@ -34,7 +34,9 @@ from app.geometry import sight_blocked, sight_targets
 from app.render_process import RAW_BACKGROUND, full_background, in_full_colours, preview_size
 from app.window import MainWindow
 from app.workers import TaskKind
+from paak.classes import CLASS_NAMES
 from paak.errors import InputError
+from paak.io.scenes import load_scene_mesh
 from paak.keyframes import geometric_weights
 from paak.keyframes.weights import KeyframeWeights, with_overrides
 from paak.metrics import Metrics, doubts
@@ -1273,3 +1275,42 @@ def test_remembered_settings_are_not_unsaved_changes(qapp, tmp_path):
     finally:
         other.shutdown()
         other.deleteLater()
+
+
+def test_a_picked_objects_class_is_corrected_undone_saved_and_written_to_the_sidecar(qtbot, window, tmp_path):
+    """Issue 25: the designer corrects a class read from names or shape; Ctrl+Z undoes it, the project keeps it,
+    File > Write Labels Sidecar writes it beside the scene, where the command line reads it too."""
+    model = window.model
+    scene_path = tmp_path / "room.glb"
+    shutil.copy(DEMO_SCENE, scene_path)
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        model.open_scene(scene_path)
+    mesh = model.scene.mesh
+    sofa = mesh.object_names.index("sofa")
+    top = _top_of(mesh, "sofa")
+    assert model.pick(top + [0.0, 0.0, 2.0], np.array([0.0, 0.0, -1.0])) == sofa
+    assert window.class_menu.isEnabled()
+
+    def class_of_sofa() -> tuple[str, str]:
+        index = model.scene.mesh.object_names.index("sofa")
+        return CLASS_NAMES[model.scene.mesh.object_classes[index]], model.scene.mesh.object_sources[index].kind
+
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        next(a for a in window.class_menu.actions() if a.text() == "bed").trigger()
+    assert class_of_sofa() == ("bed", "labels") and model.session.labels == {"sofa": "bed"} and model.modified
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        model.undo_stack.undo()
+    assert class_of_sofa() == ("sofa", "name") and model.session.labels == {}
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        model.undo_stack.redo()
+    assert class_of_sofa() == ("bed", "labels")
+    project = tmp_path / "room.paak.json"
+    assert model.save_project(project)
+    assert json.loads(project.read_text())["labels"] == {"sofa": "bed"} and read_project(project).labels == {
+        "sofa": "bed"}
+    window.write_labels_sidecar()
+    sidecar = tmp_path / "room.labels.json"
+    assert json.loads(sidecar.read_text()) == {"sofa": "bed"} and "room.labels.json" in (
+        window.statusBar().currentMessage())
+    mesh = load_scene_mesh(scene_path)  # as the command line reads it now
+    assert CLASS_NAMES[mesh.object_classes[sofa]] == "bed" and mesh.object_sources[sofa].kind == "sidecar"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import fnmatch
+import glob
 import json
 import re
 from dataclasses import dataclass
@@ -12,6 +13,7 @@ from typing import Any
 
 from paak.classes import CLASS_INDEX, CLASS_NAMES
 from paak.errors import InputError
+from paak.io.atomic import write_json
 from paak.io.json_file import read_json
 from paak.resources import resource
 
@@ -104,3 +106,20 @@ def label_rules(scene: Path, labels: dict[str, str] | None) -> tuple[LabelRules,
     sidecar, raw = _read_sidecar(scene)
     given = override_rules(None, labels or {})
     return LabelRules(given + override_rules(sidecar_path(scene), sidecar), keyword_table(), len(given)), raw
+
+
+def exact_pattern(name: str) -> str:
+    """The override pattern that matches one object name and no other (its glob characters escaped)."""
+    return glob.escape(name).lower()
+
+
+def write_sidecar(scene: Path, corrections: dict[str, str]) -> Path:
+    """Write corrections into the scene's labels sidecar, atomically: they come first (the first matching pattern
+    wins), the sidecar's other patterns after them; returns the sidecar's path."""
+    side = sidecar_path(Path(scene))
+    existing, _ = _read_sidecar(Path(scene))
+    override_rules(side, existing)
+    override_rules(None, corrections)
+    merged = {**corrections, **{k: v for k, v in existing.items() if k not in corrections}}
+    write_json(side, merged)
+    return side

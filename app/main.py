@@ -32,6 +32,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--frame", type=int,
                         help="with --screenshot: the scene frame to show (default: the selected actor's top keyframe)")
     parser.add_argument("--size", default="1400x900", help="with --screenshot: window size WxH (default 1400x900)")
+    parser.add_argument("--by-class", action="store_true", help="colour the scene by class (View menu)")
     parser.add_argument("--verbose", action="store_true",
                         help="show Qt's and the renderer's messages on the terminal (quiet unless something is wrong)")
     args = parser.parse_args(argv)
@@ -134,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     window = MainWindow(settings=settings)
     window.resize(args.width, args.height)
     window.show()
+    if args.by_class:
+        window.option_actions["colour_by_class"].setChecked(True)
     if args.scene.lower().endswith(".json"):
         window.model.open_project(args.scene)
     else:

@@ -55,6 +55,17 @@ class Unit:
 WELD = 1e-6  # of the scene's diagonal: vertices this close are one (flat-shaded meshes repeat every corner)
 
 
+def cell_keys(cells: np.ndarray) -> np.ndarray:
+    """[N] one int64 per row of integer cell indices [N, 3] (rows equal exactly when their keys are): a 1D unique
+    is many times faster than np.unique over rows."""
+    low = cells.min(axis=0)
+    span = cells.max(axis=0) - low + 1
+    if np.prod(span.astype(np.float64)) >= 2.0**62:
+        return np.unique(cells, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+    shifted = cells - low
+    return (shifted[:, 0] * span[1] + shifted[:, 1]) * span[2] + shifted[:, 2]
+
+
 def pieces(vertices: np.ndarray, faces: np.ndarray, face_object: np.ndarray) -> np.ndarray:
     """[F] piece index: the connected pieces of each object (faces sharing a corner, welded by position)."""
     from scipy.sparse import coo_matrix  # here: the command line imports this module for UP_AXES
@@ -63,7 +74,7 @@ def pieces(vertices: np.ndarray, faces: np.ndarray, face_object: np.ndarray) -> 
     if len(faces) == 0:
         return np.zeros(0, np.int64)
     step = WELD * max(float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))), 1e-30)
-    _, welded = np.unique(np.round(vertices / step).astype(np.int64), axis=0, return_inverse=True)
+    _, welded = np.unique(cell_keys(np.round(vertices / step).astype(np.int64)), return_inverse=True)
     corner = welded.reshape(-1)[faces]
     rows = np.repeat(corner[:, 0], 2)
     cols = corner[:, 1:].reshape(-1)

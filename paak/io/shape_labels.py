@@ -25,7 +25,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR
-from paak.io.orientation import pieces
+from paak.io.orientation import cell_keys, pieces
 
 UP = 0.9  # unit normal's z from which a face faces up
 SIDE = 0.3  # |z| under which a face is a side (vertical)
@@ -210,7 +210,7 @@ def _touching_groups(geometry: _Faces, own: np.ndarray) -> list[np.ndarray]:
     count = int(piece.max()) + 1
     points, owners = _surface_samples(geometry.corners[own], piece)
     cells = np.floor(points / TOUCH).astype(np.int64)
-    _, cell = np.unique(cells, axis=0, return_inverse=True)
+    _, cell = np.unique(cell_keys(cells), return_inverse=True)
     cell = cell.reshape(-1)
     graph = coo_matrix((np.ones(len(owners), np.int8), (owners, count + cell)),
                        shape=(count + int(cell.max()) + 1,) * 2)
@@ -252,7 +252,7 @@ class _Level:
 def _levels(geometry: _Faces, own: np.ndarray, base: float, axes: np.ndarray) -> list[_Level]:
     """The piece's upward faces grouped by height, each with its area and footprint."""
     up = own[geometry.normal_z[own] > UP]
-    up = up[[not _hidden(geometry, own, face) for face in up]]
+    up = up[~_hidden(geometry, own, up)]
     if len(up) == 0:
         return []
     height = geometry.corners[up][:, :, 2].mean(axis=1) - base
@@ -274,13 +274,51 @@ def _levels(geometry: _Faces, own: np.ndarray, base: float, axes: np.ndarray) ->
     return levels
 
 
-def _hidden(geometry: _Faces, own: np.ndarray, face: int) -> bool:
-    """Whether another face of the piece lies just above an upward face's middle (a sofa's frame under its
-    cushion, a bed's frame under its mattress): nobody sits or lies on it."""
-    centre = geometry.corners[face].mean(axis=0)
-    low = geometry.corners[own][:, :, 2].min(axis=1)
-    near = own[(low > centre[2] + 0.005) & (low < centre[2] + HIDDEN)]
-    return bool(len(near)) and _covers(geometry.corners[near], centre)
+def _hidden(geometry: _Faces, own: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """[len(up)] whether another face of the piece lies just above each upward face's middle (a sofa's frame under
+    its cushion, a bed's frame under its mattress): nobody sits or lies on it. The faces that could cover a middle
+    are found through a 2D grid of HIDDEN cells (each face listed in the cells its footprint's box spans)."""
+    centres = geometry.corners[up].mean(axis=1)
+    corners = geometry.corners[own]
+    lying = np.abs(geometry.normal_z[own]) >= SIDE  # an upright face projects to a line: it covers nothing
+    covering, corners = own[lying], corners[lying]
+    hidden = np.zeros(len(up), bool)
+    if len(covering) == 0 or len(up) == 0:
+        return hidden
+    low_corner = np.floor(corners[:, :, :2].min(axis=1) / HIDDEN).astype(np.int64)
+    high_corner = np.floor(corners[:, :, :2].max(axis=1) / HIDDEN).astype(np.int64)
+    spans = high_corner - low_corner + 1
+    counts = spans[:, 0] * spans[:, 1]
+    face = np.repeat(np.arange(len(covering)), counts)
+    offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    cells = low_corner[face] + np.stack([offset // spans[face, 1], offset % spans[face, 1]], axis=1)
+    query = np.floor(centres[:, :2] / HIDDEN).astype(np.int64)
+    keys = cell_keys(np.concatenate([np.pad(cells, ((0, 0), (0, 1))), np.pad(query, ((0, 0), (0, 1)))]))
+    cell_key, query_key = keys[:len(cells)], keys[len(cells):]
+    order = np.argsort(cell_key, kind="stable")
+    cell_key, face = cell_key[order], face[order]
+    start, stop = np.searchsorted(cell_key, query_key), np.searchsorted(cell_key, query_key, side="right")
+    pairs_query = np.repeat(np.arange(len(up)), stop - start)
+    pairs_face = face[np.concatenate([np.arange(a, b) for a, b in zip(start, stop, strict=True)] or [[]])
+                      .astype(np.int64)]
+    low = corners[pairs_face][:, :, 2].min(axis=1)
+    z = centres[pairs_query, 2]
+    near = (low > z + 0.005) & (low < z + HIDDEN)
+    pairs_query, pairs_face = pairs_query[near], pairs_face[near]
+    inside = _inside_triangles(corners[pairs_face][:, :, :2], centres[pairs_query, :2])
+    hidden[pairs_query[inside]] = True
+    return hidden
+
+
+def _inside_triangles(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """[K] whether each 2D point lies in its 2D triangle (row by row)."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+
+    def side(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return (v[:, 0] - u[:, 0]) * (points[:, 1] - u[:, 1]) - (v[:, 1] - u[:, 1]) * (points[:, 0] - u[:, 0])
+
+    s1, s2, s3 = side(a, b), side(b, c), side(c, a)
+    return ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
 
 
 def _footprint_axes(points: np.ndarray) -> np.ndarray:
@@ -379,17 +417,12 @@ def _open_below(geometry: _Faces, own: np.ndarray, base: float, level: _Level) -
 
 
 def _covers(triangles: np.ndarray, point: np.ndarray) -> bool:
-    """Whether any triangle's horizontal projection contains the point's xy."""
-    a, b, c = (triangles[:, k, :2] for k in range(3))
-    p = point[:2]
-
-    def side(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return (v[:, 0] - u[:, 0]) * (p[1] - u[:, 1]) - (v[:, 1] - u[:, 1]) * (p[0] - u[:, 0])
-
-    s1, s2, s3 = side(a, b), side(b, c), side(c, a)
-    inside = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
-    flat = np.abs(s1 + s2 + s3) < 1e-12  # an upright face projects to a line: it covers nothing
-    return bool((inside & ~flat).any())
+    """Whether any triangle's horizontal projection contains the point's xy (an upright face, a line seen from
+    above, covers nothing)."""
+    flat = triangles[:, :, :2]
+    area = np.abs(np.cross(flat[:, 1] - flat[:, 0], flat[:, 2] - flat[:, 0]))
+    points = np.broadcast_to(point[:2], (len(triangles), 2))
+    return bool((_inside_triangles(flat, points) & (area > 1e-12)).any())
 
 
 def _solidity(geometry: _Faces, own: np.ndarray, length: float, width: float, height: float) -> float:

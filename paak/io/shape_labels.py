@@ -420,7 +420,8 @@ def _covers(triangles: np.ndarray, point: np.ndarray) -> bool:
     """Whether any triangle's horizontal projection contains the point's xy (an upright face, a line seen from
     above, covers nothing)."""
     flat = triangles[:, :, :2]
-    area = np.abs(np.cross(flat[:, 1] - flat[:, 0], flat[:, 2] - flat[:, 0]))
+    u, v = flat[:, 1] - flat[:, 0], flat[:, 2] - flat[:, 0]
+    area = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
     points = np.broadcast_to(point[:2], (len(triangles), 2))
     return bool((_inside_triangles(flat, points) & (area > 1e-12)).any())
 

@@ -985,13 +985,18 @@ def test_project_settings_are_checked(tmp_path, settings, problem):
             read_project(path)
 
 
-@needs_validator
-def test_export_with_two_actors_is_a_valid_glb(qtbot, placed_window, tmp_path):
-    model = placed_window.model
-    first = model.actor
+def _second_actor_at_10(model):
+    """A copy of the selected actor placed at (1, 3.5) from frame 10: a populated scene to export."""
     copy = model.duplicate_actor()
     copy.candidates, copy.chosen = [Candidate(np.array([1.0, 3.5, 0.0]), 0.0, 1.0)], 0
     model.set_start_frame(copy, 10)
+    return copy
+
+
+@needs_validator
+def test_export_with_two_actors_is_a_valid_glb(qtbot, placed_window, tmp_path):
+    model = placed_window.model
+    first, copy = model.actor, _second_actor_at_10(model)
     out = tmp_path / "demo.glb"
     with qtbot.waitSignal(model.exported, timeout=120_000):
         model.export_glb(out)
@@ -1019,10 +1024,7 @@ def test_export_usdz_from_the_file_menu_in_a_worker(qtbot, placed_window, tmp_pa
     import paak.io.usd_export as usd_export
 
     model = placed_window.model
-    first = model.actor
-    copy = model.duplicate_actor()
-    copy.candidates, copy.chosen = [Candidate(np.array([1.0, 3.5, 0.0]), 0.0, 1.0)], 0
-    model.set_start_frame(copy, 10)
+    first, copy = model.actor, _second_actor_at_10(model)
     out = tmp_path / "demo.usdz"
     monkeypatch.setattr(dialogs, "save_path", lambda parent, title, folder, file_filter: str(out.with_suffix("")))
     writers = []

@@ -22,6 +22,7 @@ UP_NORMAL = 0.9  # a face whose unit normal has at least this up component faces
 SUPPORT_TOLERANCE = 0.003  # of the scene's diagonal: a piece rests on a surface this close below its lowest point
 MIN_PIECES = 3  # fewer pieces off the floor than this say nothing about gravity
 LOW_LAYER = 0.02  # of the height: the lowest layer of upward faces, a floor's top
+FLOOR_AREA = 1.0  # m^2: a lowest layer smaller than this is a piece's face, not a room's floor
 LAYER_RATIO = 1.5  # one axis's lowest upward layer must be this much larger than the other's to decide
 DECISIVE = 0.2  # the supported fractions of the two axes must differ by this much to overturn the default
 
@@ -166,9 +167,13 @@ def lowest_layer_area(vertices: np.ndarray, faces: np.ndarray) -> float:
 def _by_lowest_layer(vertices: np.ndarray, faces: np.ndarray, told: str) -> UpAxis:
     """For a scan welded into one piece: the axis whose lowest layer is the larger upward surface (a room is wider
     than it is high, so its floor outspans a wall); z when neither is clearly larger."""
-    areas = {axis: lowest_layer_area(vertices @ UP_TO_WORLD[axis].T, faces) for axis in UP_AXES}
-    said = f"too few pieces ({told}); the lowest upward layer: z up {areas['z']:.3g}, y up {areas['y']:.3g}"
-    if areas["y"] > LAYER_RATIO * areas["z"]:
+    areas = {}
+    for axis in UP_AXES:  # in square metres, by the unit each axis's height suggests
+        turned = vertices @ UP_TO_WORLD[axis].T
+        areas[axis] = lowest_layer_area(turned, faces) * guess_unit(turned).scale ** 2
+    said = (f"too few pieces ({told}); the lowest upward layer: z up {areas['z']:.3g} m^2, "
+            f"y up {areas['y']:.3g} m^2")
+    if areas["y"] > LAYER_RATIO * areas["z"] and areas["y"] >= FLOOR_AREA:  # a floor, not a box's side
         return UpAxis("y", True, said)
     return UpAxis("z", True, said + ("" if areas["z"] > LAYER_RATIO * areas["y"] else ", z assumed"))
 

@@ -9,10 +9,7 @@ The weights, settings, candidates and metrics the panels show are the selected a
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
-import importlib.util
-import os
 from collections.abc import Callable, Hashable
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -38,8 +35,8 @@ from paak.scene import Scene, load_scene
 from paak.session import Actor, Config, Session, read_project, write_project
 from paak.transforms import transform_points
 
-# paak.placement imports torch (1-2 s): the window shows and draws the room without it; the first weighing or
-# placement imports it in a worker.
+# paak.placement's search is imported by the placement process, not with the window: it shows and draws the room
+# first.
 if TYPE_CHECKING:
     from paak.placement import Candidate, Progress
 
@@ -51,28 +48,8 @@ STRUCTURE = {"wall", "floor", "ceiling", "void"}  # not furniture: never picked
 EXCLUDE_MARGIN = 0.1  # metres kept clear around an excluded object
 
 
-def load_torch_libraries() -> None:
-    """Load torch's two big shared libraries (450 MB) now, before the event loop runs: loading them holds the GIL
-    (0.2 s, more on a busy machine), which froze the window for that long when a worker first imported torch to
-    weigh a clip; the rest of that import then lets the GUI thread run (its longest pause 70 ms, measured). Only
-    an optimisation: a torch with other libraries is imported all the same."""
-    spec = importlib.util.find_spec("torch")  # not imported: torch's __init__ is the slow part
-    if spec is None or spec.origin is None:
-        return
-    folder = os.path.join(os.path.dirname(spec.origin), "lib")
-    for name in ("libtorch_cpu.so", "libtorch_python.so"):
-        path = os.path.join(folder, name)
-        if os.path.exists(path):
-            ctypes.CDLL(path)  # local, as the import loads them: it finds them loaded
-
-
 def weights_for(prepared: PreparedClip, config: Config) -> KeyframeWeights:
     """The configured method's weights with the configured lambdas (in a worker)."""
-    if config.method == "active":
-        # Imported here rather than by torch's autograd on the first gradient with given grad outputs (the active
-        # method's W_d): imported from there, it pulls sympy while holding the GIL, 0.1-0.3 s in one piece, which
-        # froze the event loop. Imported from Python, the GUI thread gets its turns.
-        import torch.fx.experimental.symbolic_shapes  # noqa: F401
     return weigh(prepared, config.method, lambda_s=config.lambda_s, lambda_m=config.lambda_m)
 
 
@@ -233,7 +210,6 @@ class StudioModel(QObject):
 
     def __init__(self, runner: TaskRunner | None = None) -> None:
         super().__init__()
-        load_torch_libraries()  # before the event loop runs: the workers' torch import then keeps it running
         self.runner = runner if runner is not None else TaskRunner()
         # Started by ``start_placer`` once the room is drawn (its imports would take a core from the first frame),
         # or by the first Run or measurement before that.
@@ -395,7 +371,7 @@ class StudioModel(QObject):
         return lambda payload: self.taskProgress.emit(kind, *payload)
 
     def start_placer(self) -> None:
-        """Start the placement process (it imports torch, Open3D and the core: a few seconds best spent before the
+        """Start the placement process (it imports Open3D and the core: seconds best spent before the
         first Run) and hand it the scene and clips."""
         self.placer.start()
         self._send_to_placer()

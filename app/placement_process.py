@@ -17,7 +17,6 @@ it when it starts, before the first Run.
 
 from __future__ import annotations
 
-import os
 import pickle
 import threading
 from collections.abc import Callable, Sequence
@@ -29,8 +28,8 @@ import numpy as np
 from app.pipes import SPAWN, messages, send_large, start_child, stop_child
 from paak.open3d_import import import_open3d
 
-# The search's modules (torch among them) are imported where they are used: the child imports them when it
-# starts, the GUI process not with its window (it draws the room first).
+# The search's modules are imported where they are used: the child imports them when it starts, the GUI process
+# not with its window (it draws the room first).
 if TYPE_CHECKING:
     from paak.keyframes.weights import KeyframeWeights
     from paak.metrics import Metrics
@@ -43,20 +42,12 @@ POLL_S = 0.05  # how often the driving thread looks for messages and for a cance
 
 def serve(connection: Connection, cancel: threading.Event) -> None:
     """The placement process's loop (its entry point)."""
-    import torch
-
     from paak.metrics import evaluate
     from paak.pipeline import run_placement
     from paak.placement import Cancelled
 
-    # Every core, as the command line has: each Run takes the cores free when it starts (paak.threads), so a
-    # view being orbited then keeps its core. Live seeds redraw at most every LIVE_REDRAW_MS (app.viewer), a
-    # few preview frames a Run. Keeping a core for the view always made every Run as slow as one thread (Run /
-    # command line 1.57 in bench_speed); with every core, Run to result was shorter in 5 of 6 alternating
-    # bench_app pairs, 2.21 s against 2.40 s on average (the machine's noise is as large).
-    torch.set_num_threads(os.cpu_count() or 1)
     import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
-    # place() imports the search where it is used (the GUI process reads paak.placement without torch); here it
+    # place() imports the search where it is used (the GUI process reads paak.placement without it); here it
     # is imported now, or the first Run would wait for it (0.2-0.3 s), and the obstacles' KD-tree (Place all).
     import scipy.spatial  # noqa: F401
 
@@ -113,7 +104,7 @@ class PlacementProcess:
         self._clips: dict[int, PreparedClip] = {}
 
     def start(self) -> None:
-        """Start the child now (it imports torch and the core: a few seconds best spent before the first Run)."""
+        """Start the child now (it imports Open3D and the core: seconds best spent before the first Run)."""
         with self._lock:
             self._ensure_started()
 

@@ -180,7 +180,7 @@ _started_early: list[tuple[multiprocessing.process.BaseProcess, Connection]] = [
 
 
 def start_early() -> None:
-    """Start the view's render process now, before the GUI process's own imports (torch and the core: seconds), so
+    """Start the view's render process now, before the GUI process's own imports (Open3D and the core: seconds), so
     that its interpreter and Open3D start beside them; the view's render thread takes it (``take_or_start``)."""
     _started_early.append(start_child(serve, "paak-render"))
 

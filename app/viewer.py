@@ -35,7 +35,7 @@ from paak.transforms import transform_points
 
 ORBIT_DEG_PER_PX = 0.4
 # Live seeds redraw at most this often (the first at once), leaving the CPU to the search: each preview frame
-# takes the cores from torch's threads for a moment and stalls them all (paak.threads). 12 alternating Runs in
+# takes a core from the search for a moment (measured when the search ran on torch's threads). 12 alternating Runs in
 # one window on a busy machine (benchmarks/bench_app.py --live-every 400,1000): every 400 ms, 7-11 frames a Run
 # and a median Run of 3.91 s; every 1000 ms, 3-4 frames and 3.41 s.
 LIVE_REDRAW_MS = 1000

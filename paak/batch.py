@@ -268,13 +268,10 @@ def load_scene_for_jobs(path: str, up: str | None = None) -> Scene | str:
 def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None) -> JobResult:
     """Run one job in a worker: ``paak place`` (or ``paak populate``) into a temporary folder, its files' bytes
     returned. ``scene`` is the shared scene, the reason it failed to load, or None to load it here."""
-    import torch
-
     from paak.cli import place_clip, populate_scene
 
     started = time.perf_counter()
     host = socket.gethostname()
-    torch.set_num_threads(CPUS_PER_JOB)  # paak.threads.threads_on_free_cores never raises it during the search
     if isinstance(scene, str):
         return JobResult(job.id, "failed", scene, {"total": time.perf_counter() - started}, host)
     killer = None

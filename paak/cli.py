@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="train the keyframe network on a directory of clips")
     train.add_argument("corpus_dir")
-    train.add_argument("--out", required=True)
+    train.add_argument("--out", required=True, help="the weights to write (.npz)")
     train.add_argument("--epochs", type=int, default=10)
     train.add_argument("--lr", type=float, default=1e-3)
     return parser

@@ -60,28 +60,24 @@ def doubts(metrics: Metrics) -> list[str]:
 
 def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The points [T, N, 3] placed by ``transform`` (clip -> world) as float32 and their sdf [T, N] (as
-    ``Scene.sdf_at``: trilinear, growing outside the grid), in torch on its threads: a full-resolution clip is
-    millions of lookups, three times faster there than in numpy on one core."""
-    import torch  # here, not at the top: the application's window reads Metrics and doubts without torch
-
-    from paak.threads import threads_on_free_cores
+    ``Scene.sdf_at``: trilinear, growing outside the grid), in float32 and in pieces of frames (cache-sized
+    temporaries)."""
     from paak.trilinear import interpolate_growing
 
-    rotation = torch.as_tensor(transform[:3, :3].T, dtype=torch.float32)
-    shift = torch.as_tensor(transform[:3, 3], dtype=torch.float32)
-    low, high = (torch.as_tensor(bound, dtype=torch.float32) for bound in scene.bounds)
-    origin = torch.as_tensor(scene.origin, dtype=torch.float32)
-    grid = torch.from_numpy(scene.sdf.reshape(-1))
-    placed = torch.empty(vertices.shape, dtype=torch.float32)
-    sdf = torch.empty(vertices.shape[:2], dtype=torch.float32)
+    rotation = np.asarray(transform[:3, :3].T, np.float32)
+    shift = np.asarray(transform[:3, 3], np.float32)
+    low, high = (np.asarray(bound, np.float32) for bound in scene.bounds)
+    origin = np.asarray(scene.origin, np.float32)
+    grid = np.asarray(scene.sdf, np.float32).reshape(-1)
+    placed = np.empty(vertices.shape, np.float32)
+    sdf = np.empty(vertices.shape[:2], np.float32)
     per_piece = max(1, SDF_POINTS // max(vertices.shape[1], 1))
-    with torch.no_grad(), threads_on_free_cores():
-        for start in range(0, len(vertices), per_piece):
-            piece = slice(start, start + per_piece)
-            points = torch.as_tensor(vertices[piece], dtype=torch.float32) @ rotation + shift
-            sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
-            placed[piece] = points
-    return placed.numpy(), sdf.numpy()
+    for start in range(0, len(vertices), per_piece):
+        piece = slice(start, start + per_piece)
+        points = np.einsum("tnj,ji->tni", np.asarray(vertices[piece], np.float32), rotation) + shift
+        sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
+        placed[piece] = points
+    return placed, sdf
 
 
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:

@@ -21,8 +21,8 @@ from paak.resources import resource
 from paak.scene import Scene
 from paak.transforms import transform_points
 
-# paak.placement and paak.threads import torch (1-2 s): ``run_placement`` imports them, so that preparing and
-# weighing a clip geometrically, and the application's first frame, do without it.
+# ``run_placement`` imports the search (paak.placement's objective and search modules, scipy.ndimage) where it is
+# used, so that preparing and weighing a clip, and the application's first frame, do without it.
 if TYPE_CHECKING:
     from paak.placement import Obstacle, Progress, SearchResult, SearchSettings
 
@@ -94,12 +94,10 @@ def run_placement(
     """Search the placement (``settings`` default: ``paak.placement.DEFAULT_SETTINGS``; clear of ``obstacles``,
     the actors placed before, with the clip starting at scene frame ``start_frame``) and measure it."""
     from paak.placement import DEFAULT_SETTINGS, place
-    from paak.threads import threads_on_free_cores
 
-    with threads_on_free_cores():  # sampled once for the search and its metrics
-        result = place(scene, prepared.body, prepared.interactions, weights.used,
-                       DEFAULT_SETTINGS if settings is None else settings, progress, cancel, obstacles, start_frame)
-        metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
+    result = place(scene, prepared.body, prepared.interactions, weights.used,
+                   DEFAULT_SETTINGS if settings is None else settings, progress, cancel, obstacles, start_frame)
+    metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
 
 

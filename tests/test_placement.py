@@ -184,20 +184,17 @@ def test_refine_from_here_slides_a_hand_moved_body_back_onto_the_seat(scene):
     assert refined.best.energy < best.energy * 1.5
 
 
-def test_the_result_does_not_depend_on_the_thread_count(scene, monkeypatch):
-    """The search runs on the free cores (paak.threads): one thread or two must give the same placement."""
-    import torch
-
-    from paak import threads
+def test_the_result_does_not_depend_on_the_thread_count(scene):
+    """One BLAS thread or two (numpy's products) must give the same placement."""
+    from threadpoolctl import threadpool_limits
 
     prepared = clip("sit_down")
-    weights = weigh(prepared, "active").used
     settings = SearchSettings(grid_step=0.4, iterations=20)
-    torch.set_num_threads(2)
     results = []
     for count in (1, 2):
-        monkeypatch.setattr(threads, "free_cores", lambda count=count: count)
-        results.append(place(scene, prepared.body, prepared.interactions, weights, settings).best)
+        with threadpool_limits(count):
+            weights = weigh(prepared, "active").used
+            results.append(place(scene, prepared.body, prepared.interactions, weights, settings).best)
     assert np.array_equal(results[0].translation, results[1].translation)
     assert results[0].yaw == results[1].yaw and results[0].energy == results[1].energy
 
@@ -236,18 +233,39 @@ def test_progress_reports_scoring_then_refinement(scene):
 
 
 def test_adam_follows_torch_adam():
+    """The refinement's numpy Adam takes torch.optim.Adam's steps (float32 both)."""
     import torch
 
     from paak.placement.adam import Adam
 
-    target = torch.tensor([[1.0, -2.0, 0.5], [0.0, 3.0, -1.0]])
-    ours = torch.zeros(2, 3, requires_grad=True)
+    target = np.array([[1.0, -2.0, 0.5], [0.0, 3.0, -1.0]], np.float32)
+    ours = np.zeros((2, 3), np.float32)
     theirs = torch.zeros(2, 3, requires_grad=True)
     mine, reference = Adam([ours], lr=0.05), torch.optim.Adam([theirs], lr=0.05)
     for _ in range(40):
-        for optimiser, parameter in ((mine, ours), (reference, theirs)):
-            optimiser.zero_grad()
-            ((parameter - target) ** 4).sum().backward()
-            optimiser.step()
-    assert torch.allclose(ours, theirs, atol=1e-5)
-    assert not torch.allclose(ours, torch.zeros(2, 3))
+        mine.step([4 * (ours - target) ** 3])
+        reference.zero_grad()
+        ((theirs - torch.from_numpy(target)) ** 4).sum().backward()
+        reference.step()
+    assert np.allclose(ours, theirs.detach().numpy(), atol=1e-6)
+    assert not np.allclose(ours, 0.0)
+
+
+def test_no_module_of_the_placement_path_imports_torch(tmp_path):
+    """``paak place`` (active keyframes, the search, the refinement, the metrics) and ``paak weights`` run
+    without torch: a fresh interpreter has not imported it after them (issue 27; torch alone took 3.4 s)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from paak.cli import main\n"
+        f"main(['place', {str(DEMO_SCENE)!r}, {str(RESOURCES / 'clips' / 'sit_down.npz')!r}, '--method', 'active',"
+        f" '--json', {str(tmp_path / 'out.json')!r}])\n"
+        f"main(['weights', {str(RESOURCES / 'clips' / 'walk.npz')!r}])\n"
+        "import paak.batch, paak.session, paak.placement.search, paak.keyframes.active\n"
+        "print(' '.join(sorted(name for name in sys.modules if name.split('.')[0] == 'torch')) or 'none')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
+    assert (tmp_path / "out.json").exists()
+    assert done.stdout.strip().splitlines()[-1] == "none"

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 import trimesh
 
 from paak.body.bones import body_bone_radii, bone_fractions, bone_points, rest_joints
@@ -79,8 +78,8 @@ def test_the_objective_prices_a_bone_through_a_thin_board(board_scene) -> None:
     field = SceneField(board_scene)
 
     def e(transform: np.ndarray) -> float:
-        yaw = torch.tensor([np.arctan2(transform[1, 0], transform[0, 0])], dtype=torch.float32)
-        return float(energy(field, terms, torch.tensor(transform[None, :3, 3], dtype=torch.float32), yaw)[0])
+        yaw = np.array([np.arctan2(transform[1, 0], transform[0, 0])], np.float32)
+        return float(energy(field, terms, transform[None, :3, 3].astype(np.float32), yaw)[0])
 
     assert e(through) > e(clear) + 1000.0
 

@@ -5,14 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import torch
 
 from paak.body import BodySequence
 from paak.interaction import Interactions
 from paak.keyframes.diversity import badge_scores, gradient_embeddings
 from paak.keyframes.geometric import GeometricWeights
 from paak.keyframes.network import KeyframeNet, clip_features, load_network
-from paak.threads import torch_threads
 
 LAMBDA_G = 1.0
 LAMBDA_B = 1.0
@@ -37,15 +35,9 @@ def combine(K_g_hat: np.ndarray, W_d: np.ndarray, lambda_g: float = LAMBDA_G, la
 def active_weights(
     body: BodySequence, interactions: Interactions, geometric: GeometricWeights, model: KeyframeNet | None = None
 ) -> ActiveWeights:
-    """K_g_hat, W_d and K_a of a clip; ``model`` defaults to the shipped network.
-
-    On one thread: a parallel reduction adds in another order on another count of threads, and weights that
-    differ in the eighth digit are enough to change where the search ends (the same seed must give the same
-    placement on every machine)."""
+    """K_g_hat, W_d and K_a of a clip; ``model`` defaults to the shipped network (numpy, no torch)."""
     net = model if model is not None else load_network()
     features = clip_features(body, interactions)
-    with torch_threads(1):
-        with torch.no_grad():
-            K_g_hat = net(features).numpy().astype(np.float64)
-        W_d = badge_scores(gradient_embeddings(net, features, geometric.K_g))
+    K_g_hat = net(features).astype(np.float64)
+    W_d = badge_scores(gradient_embeddings(net, features, geometric.K_g))
     return ActiveWeights(K_g_hat=K_g_hat, W_d=W_d, K_a=combine(K_g_hat, W_d))

@@ -3,31 +3,25 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 
 from paak.keyframes.network import ClipFeatures, KeyframeNet
 
 
 def gradient_embeddings(net: KeyframeNet, features: ClipFeatures, K_g: np.ndarray) -> np.ndarray:
-    """d l_t / d e[t] [T, embedding] with l_t = (g(x)_t - K_g[t])^2 and g averaged over the windows."""
-    with torch.no_grad():
-        embeddings = net.clip_embeddings(features)
+    """d l_t / d e[t] [T, embedding] with l_t = (g(x)_t - K_g[t])^2 and g averaged over the windows, in closed
+    form (``KeyframeNet.diagonal_slopes``)."""
+    embeddings = net.clip_embeddings(features)
     frames = len(embeddings)
-    output = torch.zeros(frames)
-    slope = torch.zeros_like(embeddings)  # sum over windows of d out_w[t] / d e[t]
-    counts = torch.zeros(frames)
+    output = np.zeros(frames, np.float32)
+    slope = np.zeros_like(embeddings)  # sum over windows of d out_w[t] / d e[t]
+    counts = np.zeros(frames, np.float32)
     for start, count, padded, mask in net.windows(embeddings):
-        jacobian = torch.autograd.functional.jacobian(
-            lambda window, mask=mask: net.head(window[None], mask[None])[0], padded, vectorize=True
-        )  # [window, window, embedding]: output frame, input frame, feature
-        diagonal = jacobian[torch.arange(count), torch.arange(count)]
-        with torch.no_grad():
-            output[start : start + count] += net.head(padded[None], mask[None])[0, :count]
-        slope[start : start + count] += diagonal
+        output[start : start + count] += net.head(padded[None], mask[None])[0, :count]
+        slope[start : start + count] += net.diagonal_slopes(padded, mask)[:count]
         counts[start : start + count] += 1.0
     # g(x)_t is the mean of the windows' outputs, so its derivative is the mean of their derivatives.
-    residual = output / counts - torch.as_tensor(K_g, dtype=output.dtype)
-    return (2.0 * residual[:, None] * slope / counts[:, None]).numpy().astype(np.float64)
+    residual = output / counts - np.asarray(K_g, np.float32)
+    return (2.0 * residual[:, None] * slope / counts[:, None]).astype(np.float64)
 
 
 def badge_scores(embeddings: np.ndarray) -> np.ndarray:

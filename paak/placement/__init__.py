@@ -1,7 +1,7 @@
 """Placement of a clip in a scene: objective, candidate search, refinement, progress, cancellation.
 
-Importing the package brings its plain data (``paak.placement.records``) and the obstacles, not torch: the
-search's modules are imported by ``place``."""
+Importing the package brings its plain data (``paak.placement.records``) and the obstacles, not the search: its
+modules are imported by ``place``. Nothing here imports torch (``tests/test_placement.py`` checks it)."""
 
 from __future__ import annotations
 
@@ -50,10 +50,9 @@ def place(
     ``weights`` [T]: one finite, non-negative keyframe weight per frame, not all zero (else ``InputError``).
     ``obstacles``: other actors already placed, which the body must not touch at any frame; the clip's frame t
     plays at scene frame ``start_frame + t``."""
-    # Imported here, with torch: the package's data and obstacles come without it, for the application's window.
+    # Imported here: the package's data and obstacles come without the search, for the application's window.
     from paak.placement.objective import make_terms
     from paak.placement.search import search
-    from paak.threads import threads_on_free_cores
 
     weights = check_weights(weights, body.num_frames)
     bone, fraction = bone_fractions(rest_joints(body))
@@ -71,8 +70,7 @@ def place(
     anchor = (pelvis * (weights / weights.sum())[:, None]).sum(axis=0)
     targets = contact_targets(body.sampled_vertices, interactions.contact, interactions.class_probs, weights,
                               interactions.floor_height)
-    with threads_on_free_cores():
-        return search(scene, terms, anchor, interactions.floor_height, targets, settings, progress, cancel)
+    return search(scene, terms, anchor, interactions.floor_height, targets, settings, progress, cancel)
 
 
 def check_weights(weights: np.ndarray, frames: int) -> np.ndarray:

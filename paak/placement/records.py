@@ -50,7 +50,7 @@ class SearchSettings:
     learning_rate: float = 0.02  # Adam's, on metres and radians
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
-    seed: int = 0  # shifts the grid's phase and seeds torch: the same seed gives the same result
+    seed: int = 0  # shifts the grid's phase and seeds the anchors' sampling: the same seed gives the same result
     # (translation [3] metres, yaw radians): refine this placement only, no search ("Refine from here" after a
     # designer moved the body by hand)
     refine_from: tuple[tuple[float, float, float], float] | None = None

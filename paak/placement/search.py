@@ -13,7 +13,6 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import torch
 from scipy import ndimage
 
 from paak.errors import InputError
@@ -23,11 +22,10 @@ from paak.placement.objective import (
     FieldLookup,
     ObjectiveTerms,
     SceneField,
-    energy,
+    energy_and_gradient,
     energy_on_lattice,
     exact_energy,
     lattice_body,
-    rotation_z,
 )
 from paak.placement.obstacles import obstacle_field
 from paak.placement.records import Cancelled, Candidate, Progress, SearchResult, SearchSettings
@@ -41,9 +39,9 @@ FOOTPRINT_CELL = 0.05  # metres: the body's floor footprint over the clip, for e
 def with_obstacle_field(terms: ObjectiveTerms) -> ObjectiveTerms:
     """The terms with other actors also as a distance field over their frames (when there are any): a lookup
     per sphere of this body instead of a distance per pair of spheres."""
-    if not terms.obstacle_radii.numel():
+    if not terms.obstacle_radii.size:
         return terms
-    field = obstacle_field(terms.obstacles.numpy(), terms.obstacle_radii.numpy())
+    field = obstacle_field(terms.obstacles, terms.obstacle_radii)
     return dataclasses.replace(terms, obstacle_field=FieldLookup.of(field))
 
 
@@ -77,7 +75,7 @@ def frame_subset(terms: ObjectiveTerms, count: int) -> tuple[np.ndarray, np.ndar
     The frames are drawn systematically from the affordance weight plus the larger collision weight (every
     frame has at least the collision floor, keyframes more), and each term's weight is divided by that mixture
     (importance sampling), so every weighted sum is estimated from one set of ``count`` frames."""
-    afford, collide, actor = (w.numpy().astype(np.float64)
+    afford, collide, actor = (w.astype(np.float64)
                               for w in (terms.weights, terms.collision_weights, terms.actor_weights))
     mixture = afford + np.maximum(collide, actor)
     frames, carried = systematic_frames(mixture, count)
@@ -169,7 +167,6 @@ def search(
     objects that can carry it, ``clip_floor`` on the floor; the best distinct candidates are refined."""
     settings = settings or SearchSettings()
     started = time.perf_counter()
-    torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     field_ = SceneField(scene)
     report = progress or (lambda _: None)
@@ -206,7 +203,7 @@ def search(
         if not inside.any():
             raise InputError(None, "no place to try in the chosen area: pick a larger piece of furniture or area")
         first_translations, first_yaws, anchored = first_translations[inside], first_yaws[inside], anchored[inside]
-    footprint = body_footprint(terms.vertices.numpy()) if settings.exclude else np.zeros((0, 2))
+    footprint = body_footprint(terms.vertices) if settings.exclude else np.zeros((0, 2))
     if settings.exclude:
         clear = ~enters(footprint, first_translations, first_yaws, settings.exclude)
         if not clear.any():
@@ -336,31 +333,30 @@ def _score(
     Progress counts continue from ``scored_before`` (the grid pass) towards ``expected_total``; the best reported
     is the best so far of these and ``best_before`` (of an earlier pass of the same terms), none for a ``rough``
     screen, whose energies are not those of the passes after it."""
-    origin = field_.origin.numpy()[:2].astype(np.float64)
+    origin = field_.origin[:2].astype(np.float64)
     columns = np.round((translations[:, :2] - origin) / field_.cell)
     on_lattice = np.concatenate([origin + columns * field_.cell, translations[:, 2:]], axis=1)
     distinct_yaws, yaw_index = np.unique(yaws, return_inverse=True)
-    body = lattice_body(field_, terms, torch.as_tensor(distinct_yaws, dtype=torch.float32))
-    columns_t, yaw_index_t = torch.as_tensor(columns, dtype=torch.long), torch.as_tensor(yaw_index.reshape(-1))
+    body = lattice_body(field_, terms, distinct_yaws.astype(np.float32))
+    columns, yaw_index = columns.astype(np.int64), yaw_index.reshape(-1)
     energies = np.empty(len(yaws))
-    points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.numel())
+    points_per_candidate = terms.vertices.shape[0] * (terms.vertices.shape[1] + terms.sphere_radii.size)
     chunk = max(1, CHUNK_POINTS // points_per_candidate)
     # The first chunk is small, so that the application has a candidate to show soon.
     bounds = [0, *range(max(1, chunk // 8), len(yaws), chunk), len(yaws)]
     best = best_before
-    with torch.no_grad():
-        for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
-            if cancelled():
-                raise Cancelled
-            rotation = rotation_z(torch.as_tensor(yaws[start:stop], dtype=torch.float32))
-            shift = torch.as_tensor(on_lattice[start:stop], dtype=torch.float32)
-            energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index_t[start:stop],
-                                                     columns_t[start:stop], rotation, shift).numpy()
-            chunk_best = start + int(np.argmin(energies[start:stop]))
-            if not rough and (best is None or energies[chunk_best] < best.energy):
-                best = Candidate(translations[chunk_best].astype(np.float64), float(yaws[chunk_best]),
-                                 float(energies[chunk_best]))
-            report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
+    for start, stop in zip(bounds[:-1], bounds[1:], strict=True):
+        if cancelled():
+            raise Cancelled
+        turn = yaws[start:stop].astype(np.float32)
+        shift = on_lattice[start:stop].astype(np.float32)
+        energies[start:stop] = energy_on_lattice(field_, terms, body, yaw_index[start:stop], columns[start:stop],
+                                                 turn, shift)
+        chunk_best = start + int(np.argmin(energies[start:stop]))
+        if not rough and (best is None or energies[chunk_best] < best.energy):
+            best = Candidate(translations[chunk_best].astype(np.float64), float(yaws[chunk_best]),
+                             float(energies[chunk_best]))
+        report(Progress("score", scored_before + stop, expected_total, -1, 0, best))
     return energies
 
 
@@ -375,34 +371,31 @@ def refine(
 ) -> list[Candidate]:
     """Gradient descent on (x, y, z, theta) for all seeds at once; exact energies at the end."""
     subset = subset_terms(terms, settings.refine_frames, settings.refine_vertices, settings.refine_contacts, 1, 1)
-    translation = torch.tensor(np.array([t for t, _ in initial]), dtype=torch.float32)
-    yaw = torch.tensor([y for _, y in initial], dtype=torch.float32)
-    moving = torch.arange(len(initial))  # the seeds still refined
-    optimiser = Adam([translation.clone().requires_grad_(), yaw.clone().requires_grad_()], lr=settings.learning_rate)
+    translation = np.array([t for t, _ in initial], np.float32)
+    yaw = np.array([y for _, y in initial], np.float32)
+    moving = np.arange(len(initial))  # the seeds still refined
+    optimiser = Adam([translation.copy(), yaw.copy()], lr=settings.learning_rate)
     narrowing = dict(settings.narrowing)
-    values = torch.zeros(len(initial))
+    values = np.zeros(len(initial), np.float32)
     for iteration in range(settings.iterations):
         if cancelled():
             raise Cancelled
         if iteration in narrowing and narrowing[iteration] < len(moving):
-            kept = torch.argsort(values[moving], stable=True)[:narrowing[iteration]]
+            kept = np.argsort(values[moving], kind="stable")[:narrowing[iteration]]
             moving = moving[kept]
             optimiser.select(kept)
-        optimiser.zero_grad()
         shift, turn = optimiser.parameters
-        moved = energy(field_, subset, shift, turn)
-        moved.sum().backward()
-        optimiser.step()
-        translation[moving], yaw[moving] = shift.detach(), turn.detach()
-        values[moving] = moved.detach()
+        moved, by_shift, by_turn = energy_and_gradient(field_, subset, shift, turn)
+        optimiser.step([by_shift, by_turn])  # shift and turn are updated in place
+        translation[moving], yaw[moving] = shift, turn
+        values[moving] = moved
         if iteration % 5 == 0 or iteration == settings.iterations - 1:
-            leader = int(moving[torch.argmin(values[moving])])
-            best = Candidate(translation[leader].numpy().astype(np.float64), float(yaw[leader]),
-                             float(values[leader]))
+            leader = int(moving[np.argmin(values[moving])])
+            best = Candidate(translation[leader].astype(np.float64), float(yaw[leader]), float(values[leader]))
             report(Progress("refine", total, total, leader, iteration, best, settings.iterations))
-    final = exact_energy(field_, terms, translation, yaw).numpy()
+    final = exact_energy(field_, terms, translation, yaw)
     candidates = [
-        Candidate(translation[i].numpy().astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
+        Candidate(translation[i].astype(np.float64), float(yaw[i]) % (2 * np.pi), float(final[i]))
         for i in range(len(initial))
     ]
     return sorted(candidates, key=lambda candidate: candidate.energy)

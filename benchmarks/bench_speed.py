@@ -1,15 +1,21 @@
-"""Speed on an idle and on a busy machine, in one run: grids cold and cached, each demo clip's placement, the app.
+"""Speed on an idle and on a busy machine, in one run: the whole commands against their floors, grids cold and
+cached, each demo clip's placement, the app.
 
-Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--before REV] [--no-app]
+Run: .venv/bin/python benchmarks/bench_speed.py [--repeats 2] [--before REV] [--no-app] [--commands-only]
+
+The commands (issue 27): ``paak place`` (the demo sit-down in the demo room, grids cached), ``paak weights`` and
+``paak info`` on the same clip, each timed from start to exit in a fresh process, with its floor measured in the
+same run: for ``place`` its own search + refine (``timings_s`` of its ``--json``), for ``weights`` and ``info`` a
+fresh interpreter importing numpy and scipy.spatial. Prints the medians of the repeats (the trees alternating,
+so a change in the machine's load reaches both alike), the ratios and the placing process's peak memory, with
+this tree's ``paak`` and, given ``--before``, with that revision's (checked out in a temporary git worktree).
 
 Cold grids are timed until they are ready and again until their cache file is on disk (it is written behind).
 "Busy" is a helper process this script starts and stops itself, spinning on one core, as another program
 beside PAAK Studio would. Each placement is timed in a process of its own (grids cached, one untimed placement
-first) with the thread count ``paak.threads`` chooses, with this tree's ``paak`` and, given ``--before``, with
-that revision's (checked out in a temporary git worktree). Prints seconds per clip (median of the repeats) and
-the busy / idle ratios, then the app's figures from ``benchmarks/bench_app.py`` (run offscreen in its own
-process, idle and busy): the room drawn after the process started, Run to result against the command line's
-placement of the same clip, orbit and playback frame rates.
+first). Prints seconds per clip (median of the repeats) and the busy / idle ratios, then the app's figures from
+``benchmarks/bench_app.py`` (run offscreen in its own process, idle and busy): the room drawn after the process
+started, Run to result against the command line's placement of the same clip, orbit and playback frame rates.
 """
 
 from __future__ import annotations
@@ -26,8 +32,6 @@ import time
 from collections.abc import Callable
 from contextlib import ExitStack, nullcontext
 from pathlib import Path
-
-import torch
 
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, prepare_clip, run_placement, weigh
 from paak.scene import load_scene, wait_for_cache_writes
@@ -54,6 +58,72 @@ for name in clips:
     seconds[name] = statistics.median(times)
 print(json.dumps(seconds))
 """
+
+
+# Run with PYTHONPATH and the working folder at a paak tree: the command line with the given arguments.
+PAAK = "import sys; from paak.cli import main; sys.exit(main(sys.argv[1:]))"
+FLOOR = "import numpy, scipy.spatial"
+COMMAND_CLIP = DEMO_CLIP
+TARGETS = {"place": 1.6, "weights": 2.0, "info": 2.0}  # issue 27: at most this many times the floor
+MEMORY_TARGET_GB = 0.5
+
+
+def run_timed(arguments: list[str], tree: Path) -> tuple[float, float]:
+    """Wall seconds from start to exit of ``python arguments`` in ``tree``, and the process's peak memory (GB)."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    started = time.perf_counter()
+    process = subprocess.Popen([sys.executable, *arguments], env=env, cwd=tree, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    seconds = time.perf_counter() - started
+    process.returncode = os.waitstatus_to_exitcode(status)
+    error = process.stderr.read().decode() if process.stderr else ""
+    if process.returncode:
+        raise RuntimeError(f"{arguments} in {tree} failed: {error.strip().splitlines()[-1:]}")
+    return seconds, usage.ru_maxrss / 1e6  # kilobytes on Linux
+
+
+def command_figures(tree: Path, out: Path) -> dict[str, float]:
+    """One round of the three commands and their floors with the ``paak`` of ``tree``."""
+    json_out = out / "placement.json"
+    figures = {}
+    figures["place"], figures["place_memory_gb"] = run_timed(
+        ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out)], tree)
+    timings = json.loads(json_out.read_text())["timings_s"]
+    figures["place_floor"] = timings["search"] + timings["refine"]
+    figures["weights"] = run_timed(["-c", PAAK, "weights", str(COMMAND_CLIP)], tree)[0]
+    figures["info"] = run_timed(["-c", PAAK, "info", str(COMMAND_CLIP)], tree)[0]
+    figures["weights_floor"] = figures["info_floor"] = run_timed(["-c", FLOOR], tree)[0]
+    return figures
+
+
+def print_commands(trees: dict[str, Path], repeats: int) -> None:
+    """The commands' seconds, floors and ratios (medians of ``repeats`` alternating rounds), per tree."""
+    rounds: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
+    with tempfile.TemporaryDirectory() as out:
+        for tree in trees.values():  # grids cached and files read once before timing
+            run_timed(["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(Path(out) / "x.json")],
+                      tree)
+        for _ in range(repeats):
+            for name, tree in trees.items():
+                rounds[name].append(command_figures(tree, Path(out)))
+    load = os.getloadavg()
+    print(f"whole commands, start to exit (median of {repeats}; load average {load[0]:.2f} {load[1]:.2f} "
+          f"{load[2]:.2f} after):")
+    print(f"{'command':<10} " + " ".join(f"{name + ' s':>9} {'floor s':>8} {'ratio':>6}" for name in trees)
+          + f" {'target':>7}")
+    for command, target in TARGETS.items():
+        cells = []
+        for name in trees:
+            wall = statistics.median(r[command] for r in rounds[name])
+            floor = statistics.median(r[f"{command}_floor"] for r in rounds[name])
+            ratio = statistics.median(r[command] / r[f"{command}_floor"] for r in rounds[name])
+            cells.append(f"{wall:>9.2f} {floor:>8.2f} {ratio:>6.2f}")
+        print(f"{command:<10} " + " ".join(cells) + f" {'<= ' + format(target, 'g'):>7}")
+    print(f"{'memory GB':<10} " + " ".join(f"{max(r['place_memory_gb'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}"
+                                          for name in trees) + f" {'< ' + format(MEMORY_TARGET_GB, 'g'):>7}")
+    print("(place's floor: its own search + refine; weights' and info's: a fresh interpreter importing numpy and "
+          "scipy.spatial; memory: the placing process's peak)\n")
 
 
 def spin(stop: multiprocessing.synchronize.Event) -> None:
@@ -125,8 +195,16 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--before", help="also time the placements with this git revision's paak")
     parser.add_argument("--no-app", action="store_true", help="skip the application's figures")
+    parser.add_argument("--commands-only", action="store_true", help="only the whole commands against their floors")
     args = parser.parse_args()
-    print(f"{multiprocessing.cpu_count()} cores, torch {torch.__version__} with {torch.get_num_threads()} threads")
+    print(f"{multiprocessing.cpu_count()} cores, load average {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    with ExitStack() as stack:
+        trees = {"now": ROOT}
+        if args.before:
+            trees["before"] = stack.enter_context(Worktree(args.before))
+        print_commands(trees, args.repeats)
+    if args.commands_only:
+        return
 
     grids = []
     for busy in (False, True):

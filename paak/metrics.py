@@ -9,7 +9,6 @@ import numpy as np
 from paak.body import BodySequence
 from paak.body.parts import PART_NAMES
 from paak.interaction import Interactions
-from paak.passthrough import pass_through_frames
 from paak.scene import Scene
 from paak.transforms import transform_points
 
@@ -74,7 +73,10 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
     per_piece = max(1, SDF_POINTS // max(vertices.shape[1], 1))
     for start in range(0, len(vertices), per_piece):
         piece = slice(start, start + per_piece)
-        points = np.einsum("tnj,ji->tni", np.asarray(vertices[piece], np.float32), rotation) + shift
+        clip = np.asarray(vertices[piece], np.float32)
+        # v @ R as three scaled rows (einsum does not vectorise a 3x3 product; BLAS would add in an order that
+        # depends on its thread count)
+        points = clip[..., 0:1] * rotation[0] + clip[..., 1:2] * rotation[1] + clip[..., 2:3] * rotation[2] + shift
         sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
         placed[piece] = points
     return placed, sdf
@@ -82,6 +84,10 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
 
 def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
     """All metrics for the body placed by ``transform`` (clip -> world)."""
+    # Here, not at the top: the bone test brings libigl and scipy.sparse (1.2 s), which commands that only read
+    # Metrics or prepare a clip (``paak info``, ``paak weights``) do without.
+    from paak.passthrough import pass_through_frames
+
     placed, sdf = placed_sdf(scene, body.vertices, transform)  # [T, N, 3], [T, N]
     non_collision = float((sdf >= 0).mean(axis=1).mean())
     contact = float((sdf <= CONTACT_DISTANCE).any(axis=1).mean())

@@ -15,8 +15,10 @@ run: setup
 	$(VENV)/bin/paak-studio
 
 # The quick loop while working: every test but those marked slow (placements, the app's searches), lint, types.
+# On every core (pytest-xdist), a file's tests in one worker: its module fixtures (a built room, a posed clip) are
+# made once, and the application's tests share one Qt process; the ten slowest are listed at the end.
 test: setup
-	$(VENV)/bin/pytest -q -m "not slow"
+	$(VENV)/bin/pytest -q -m "not slow" -n auto --dist loadfile --durations=10
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 

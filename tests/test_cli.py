@@ -28,6 +28,22 @@ def test_info_on_every_demo_clip(capsys, name):
     assert "frames:" in out and "30 fps" in out and "duration:" in out and "bounding box" in out
 
 
+def test_info_and_weights_on_a_clip_import_only_what_they_use():
+    """``paak info`` and ``paak weights`` on a clip read, pose and weigh it: no Open3D, libigl or torch (issue 27:
+    the metrics' bone test and the keyframe network's torch were imported with them, 2-3 s of a 3 s ``info``)."""
+    import subprocess
+    import sys
+
+    clip = str(RESOURCES / "clips" / "sit_down.npz")
+    code = ("import sys\nfrom paak.cli import main\n"
+            f"assert main(['info', {clip!r}]) == 0 and main(['weights', {clip!r}]) == 0\n"
+            "print(' '.join(sorted({name.split('.')[0] for name in sys.modules})))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    imported = set(done.stdout.strip().splitlines()[-1].split())
+    assert "paak" in imported and "mannequin" in imported
+    assert not imported & {"open3d", "igl", "torch", "trimesh", "sklearn"}
+
+
 def test_info_on_the_demo_scene_lists_classes_with_counts(capsys):
     code, out, _ = run(capsys, "info", DEMO_SCENE)
     assert code == 0

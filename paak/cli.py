@@ -515,6 +515,10 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    try:
+        import torch  # noqa: F401 (only whether it is installed: nothing but training needs it)
+    except ImportError:
+        raise InputError(None, "paak train needs torch: pip install 'paak-studio[train]'") from None
     from tqdm import tqdm
 
     from paak.keyframes.train import train_network

@@ -41,9 +41,10 @@ hiddenimports = [
 ]
 
 # --- trimming -----------------------------------------------------------------------------------------------------
-excludes = ["tkinter", "_tkinter", "tensorboard", "torch.utils.tensorboard", "IPython", "jedi", "pytest", "_pytest",
-            "pytest_qt", "ruff", "setuptools", "pip",
+excludes = ["tkinter", "_tkinter", "tensorboard", "IPython", "jedi", "pytest", "_pytest", "pytest_qt", "ruff",
+            "setuptools", "pip",
             "ray",  # paak batch is for clusters and pip installs (the [batch] extra); the bundle's says it needs Ray
+            "torch", "sympy",  # only paak train uses torch (the [train] extra, issue 27); the bundle's says it needs it
             "pxr"]  # USD export (the [usd] extra, 157 MB installed, and no PyInstaller hook for its plug-in files):
             # the bundle's File > Export USDZ and --usdz say they need usd-core (docs/usd.md)
 runtime_hooks = []
@@ -54,8 +55,6 @@ if TRIM:
         "plotly", "_plotly_utils", "dash", "flask", "werkzeug", "ipywidgets", "nbformat", "comm", "widgetsnbextension",
         "jupyterlab_widgets", "jupyter_core", "traitlets", "pandas", "matplotlib", "open3d.ml", "open3d._ml3d",
         "open3d.visualization.tensorboard_plugin", "open3d.web_visualizer", "notebook", "pyarrow",
-        # torch's Python modules stay whole: `import torch` reaches far (torch.utils.checkpoint imports
-        # torch.testing._internal, autograd reaches sympy); only its files that no import reads are dropped below
         # Qt modules PAAK Studio does not use (PySide6-Essentials has no WebEngine/3D/Multimedia, listed for safety)
         "PySide6.QtWebEngineCore", "PySide6.QtWebEngineWidgets", "PySide6.QtWebEngineQuick", "PySide6.Qt3DCore",
         "PySide6.Qt3DRender", "PySide6.Qt3DExtras", "PySide6.QtMultimedia", "PySide6.QtMultimediaWidgets",
@@ -73,11 +72,6 @@ if TRIM:
 
 # Files dropped from the collected TOCs (matched against the destination path inside _internal/).
 DROP = [
-    "torch/include/*", "torch/test/*", "torch/bin/*Test", "torch/bin/test_*", "torch/bin/protoc*",
-    "torch/bin/*.pt", "torch/bin/*.ptl", "torch/bin/upgrader_models/*",  # not torch_shm_manager: import torch needs it
-    "torch/share/*",
-    "torch/utils/tensorboard/*", "torch/lib/libjitbackend_test.so", "torch/lib/libtorchbind_test.so",
-    "torch/lib/libbackend_with_compiler.so", "torch/lib/libaoti_custom_ops.so", "torch/_inductor/codegen/*.cpp",
     "*.a", "*.pyi", "*.h", "*.hpp", "*.cuh", "*.cmake",
     "open3d/cpu/open3d_torch_ops.so", "open3d/examples/*", "open3d/labextension/*", "open3d/nbextension/*",
     "open3d/_ml3d/*", "open3d/ml/*",

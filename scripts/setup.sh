@@ -30,7 +30,9 @@ LOCK=(-c requirements-lock.txt)
 .venv/bin/python -m pip install --quiet "${LOCK[@]}" pip setuptools
 # torch first and pinned: an unpinned resolve would pull a multi-gigabyte CUDA build.
 .venv/bin/python -m pip install --quiet "${LOCK[@]}" torch
-.venv/bin/python -m pip install --quiet "${LOCK[@]}" -e ".[app,dev,batch,usd]"  # batch: Ray, for paak batch; usd: usd-core, for USDZ export; both for their tests
+# train: torch, for paak train and the tests; batch: Ray, for paak batch; usd: usd-core, for USDZ export; each for
+# its tests
+.venv/bin/python -m pip install --quiet "${LOCK[@]}" -e ".[app,dev,train,batch,usd]"
 # The Khronos glTF validator the export tests run, pinned by tools/gltf/package-lock.json.
 if command -v npm >/dev/null; then
     (cd tools/gltf && npm ci --no-audit --no-fund --silent)

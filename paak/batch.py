@@ -41,7 +41,7 @@ PLACE_FILES = ("placement.json", "placement.npz", "populated.glb")
 POPULATE_FILES = ("populate.json", "placement.npz", "populated.glb")
 USDZ_FILE = "populated.usdz"  # with --usdz
 METRICS = ("non_collision", "contact", "semantic_match", "foot_floor", "pass_through")
-CPUS_PER_JOB = 1  # torch threads per task too: the tasks of a node together use its CPUs, no more
+CPUS_PER_JOB = 1  # a placement runs on one core: the tasks of a node together use its CPUs, no more
 # Memory declared to Ray's scheduler per task, so a node runs no more tasks at once than its memory holds.
 JOB_MEMORY_BYTES = 3 * 512 * 1024**2  # a demo placement with its outputs peaked at 0.8 GB (ru_maxrss), and headroom
 ACTOR_MEMORY_BYTES = 512 * 1024**2  # per extra actor of a populate job (an estimate: its body and obstacle spheres)

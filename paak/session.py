@@ -33,8 +33,8 @@ from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
 from paak.transforms import transform_points
 
-# paak.placement imports torch (1-2 s): the functions that need it import it, so that the application can import
-# this module and draw a room before anything needs torch.
+# paak.placement's search is imported by the functions that place, so that the application can import this module
+# and draw a room before anything needs it.
 if TYPE_CHECKING:
     from paak.placement import Candidate, Obstacle, Progress, SearchSettings
 

@@ -50,7 +50,7 @@ def method_weights(
     elif method == "geometric":
         used = geometric.K_g.copy()
     else:
-        from paak.keyframes.active import active_weights  # torch is imported only when it is needed
+        from paak.keyframes.active import active_weights  # the network is loaded only when it is needed
 
         active = active_weights(body, interactions, geometric)
         used = active.K_a.copy()

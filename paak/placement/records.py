@@ -1,6 +1,7 @@
 """The search's plain data: its settings in, candidates, progress and results out, and its cancellation.
 
-Without torch: the application's window reads and sends these while the search runs in another process.
+Without the search's modules: the application's window reads and sends these while the search runs in another
+process.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ def local_ray():
 def six_jobs(local_ray, tmp_path_factory):
     """The 6-job batch over the demo room and the bedroom with 2 workers, one worker killed once, and among its
     jobs a corrupt scene and a missing clip; then the 6 placements by single ``paak place`` runs, two at a time on
-    the same instance (one torch thread each, as a job has)."""
+    the same instance (one CPU each, as a job has)."""
     folder = tmp_path_factory.mktemp("batch")
     (folder / "corrupt.glb").write_bytes(b"not a scene at all")
     bad_jobs = [{"id": "corrupt", "scene": "corrupt.glb", "clip": str(WALK)},  # relative to the manifest
@@ -73,6 +73,7 @@ def status_of(folder, job_id):
     return json.loads((folder / "out" / job_id / "status.json").read_text())
 
 
+@pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
 def test_six_jobs_equal_single_place_runs_with_their_seeds(six_jobs):
     folder, _, summary = six_jobs
     ok = {r.id: r for r in summary.results if r.ok}
@@ -96,6 +97,7 @@ def test_six_jobs_equal_single_place_runs_with_their_seeds(six_jobs):
     assert [line["status"] for line in lines] == ["ok"] * 3 + ["failed"] + ["ok"] * 3 + ["failed"]
 
 
+@pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
 def test_a_worker_killed_mid_job_is_retried(six_jobs):
     folder, _, summary = six_jobs
     assert (folder / "out" / f".{KILLED}.killed").exists()  # its first attempt's worker was SIGKILLed
@@ -113,6 +115,7 @@ def test_a_worker_killed_with_no_retries_left_fails_its_job_alone(local_ray, tmp
     assert status_of(tmp_path, "missing")["reason"].endswith("nowhere.npz: file not found")
 
 
+@pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
 def test_a_corrupt_scene_and_a_missing_clip_fail_their_jobs_alone_with_the_cli_errors(six_jobs, capsys):
     folder, _, summary = six_jobs
     assert [r.status for r in summary.results].count("failed") == 2
@@ -125,6 +128,7 @@ def test_a_corrupt_scene_and_a_missing_clip_fail_their_jobs_alone_with_the_cli_e
         assert sorted(p.name for p in (folder / "out" / job_id).iterdir()) == ["status.json"]
 
 
+@pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
 def test_a_rerun_skips_every_finished_job(six_jobs, capsys):
     folder, manifest, _ = six_jobs
     before = {job["id"]: (folder / "out" / job["id"] / "status.json").stat().st_mtime_ns for job in SIX_JOBS}

@@ -142,6 +142,17 @@ def test_bad_inputs_exit_2_with_one_line(capsys, tmp_path):
     _one_line_exit_2(capsys, "info", text)
 
 
+def test_train_without_torch_says_it_needs_it(capsys, tmp_path, monkeypatch):
+    """torch is the [train] extra (issue 27): without it ``paak train`` is one line and exit 2, nothing written."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "torch", None)  # as if not installed: ``import torch`` raises ImportError
+    assert main(["train", str(RESOURCES / "clips"), "--out", str(tmp_path / "net.npz")]) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and "paak train needs torch" in error and "[train]" in error
+    assert not (tmp_path / "net.npz").exists()
+
+
 def test_user_errors_of_every_kind_exit_2_with_one_line(capsys, tmp_path):
     import trimesh
 

@@ -41,7 +41,7 @@ PLACE_FILES = ("placement.json", "placement.npz", "populated.glb")
 POPULATE_FILES = ("populate.json", "placement.npz", "populated.glb")
 USDZ_FILE = "populated.usdz"  # with --usdz
 METRICS = ("non_collision", "contact", "semantic_match", "foot_floor", "pass_through")
-CPUS_PER_JOB = 1  # torch threads per task too: the tasks of a node together use its CPUs, no more
+CPUS_PER_JOB = 1  # a placement runs on one core: the tasks of a node together use its CPUs, no more
 # Memory declared to Ray's scheduler per task, so a node runs no more tasks at once than its memory holds.
 JOB_MEMORY_BYTES = 3 * 512 * 1024**2  # a demo placement with its outputs peaked at 0.8 GB (ru_maxrss), and headroom
 ACTOR_MEMORY_BYTES = 512 * 1024**2  # per extra actor of a populate job (an estimate: its body and obstacle spheres)
@@ -268,13 +268,10 @@ def load_scene_for_jobs(path: str, up: str | None = None) -> Scene | str:
 def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None) -> JobResult:
     """Run one job in a worker: ``paak place`` (or ``paak populate``) into a temporary folder, its files' bytes
     returned. ``scene`` is the shared scene, the reason it failed to load, or None to load it here."""
-    import torch
-
     from paak.cli import place_clip, populate_scene
 
     started = time.perf_counter()
     host = socket.gethostname()
-    torch.set_num_threads(CPUS_PER_JOB)  # paak.threads.threads_on_free_cores never raises it during the search
     if isinstance(scene, str):
         return JobResult(job.id, "failed", scene, {"total": time.perf_counter() - started}, host)
     killer = None

@@ -100,7 +100,7 @@ def _parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser("train", help="train the keyframe network on a directory of clips")
     train.add_argument("corpus_dir")
-    train.add_argument("--out", required=True)
+    train.add_argument("--out", required=True, help="the weights to write (.npz)")
     train.add_argument("--epochs", type=int, default=10)
     train.add_argument("--lr", type=float, default=1e-3)
     return parser
@@ -515,6 +515,10 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
+    try:
+        import torch  # noqa: F401 (only whether it is installed: nothing but training needs it)
+    except ImportError:
+        raise InputError(None, "paak train needs torch: pip install 'paak-studio[train]'") from None
     from tqdm import tqdm
 
     from paak.keyframes.train import train_network

@@ -1,6 +1,7 @@
 """The search's plain data: its settings in, candidates, progress and results out, and its cancellation.
 
-Without torch: the application's window reads and sends these while the search runs in another process.
+Without the search's modules: the application's window reads and sends these while the search runs in another
+process.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class SearchSettings:
     learning_rate: float = 0.02  # Adam's, on metres and radians
     duplicate_distance: float = 0.3  # metres: closer candidates with similar yaw are one
     duplicate_yaw_deg: float = 45.0
-    seed: int = 0  # shifts the grid's phase and seeds torch: the same seed gives the same result
+    seed: int = 0  # shifts the grid's phase and seeds the anchors' sampling: the same seed gives the same result
     # (translation [3] metres, yaw radians): refine this placement only, no search ("Refine from here" after a
     # designer moved the body by hand)
     refine_from: tuple[tuple[float, float, float], float] | None = None

@@ -298,9 +298,9 @@ def _hidden(geometry: _Faces, own: np.ndarray, up: np.ndarray) -> np.ndarray:
     order = np.argsort(cell_key, kind="stable")
     cell_key, face = cell_key[order], face[order]
     start, stop = np.searchsorted(cell_key, query_key), np.searchsorted(cell_key, query_key, side="right")
-    pairs_query = np.repeat(np.arange(len(up)), stop - start)
-    pairs_face = face[np.concatenate([np.arange(a, b) for a, b in zip(start, stop, strict=True)] or [[]])
-                      .astype(np.int64)]
+    found = stop - start
+    pairs_query = np.repeat(np.arange(len(up)), found)
+    pairs_face = face[np.repeat(start, found) + np.arange(found.sum()) - np.repeat(np.cumsum(found) - found, found)]
     low = corners[pairs_face][:, :, 2].min(axis=1)
     z = centres[pairs_query, 2]
     near = (low > z + 0.005) & (low < z + HIDDEN)

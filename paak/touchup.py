@@ -1,0 +1,432 @@
+"""Motion touch-up after a rigid placement: fit the clip to the furniture it was placed on (issue 26).
+
+A rigid placement is right only when the furniture matches the one the clip was recorded on. The touch-up
+keeps the placement and changes the motion a little: a per-frame vertical root offset puts the region each
+support expects (the buttocks on a seat, the back on a bed) on its surface; analytic two-bone IK on the
+SMPL-X legs and arms, each knee and elbow keeping its bending plane, holds the planted feet where the clip
+plants them and puts resting hands on the table. Every change ramps in over the approach and out over the
+release with a minimum-jerk profile (bounded root acceleration), is bounded (root and joint angle), and is
+re-posed through the body model, so the skeleton that GLB and BVH export and the vertices agree. When the fit
+would exceed a bound, leave a planted end unreached or add penetration or a pass-through to a frame, the
+stage says why and leaves the clip as placed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from paak.body import PART_INDEX, BodySequence, pose_clip
+from paak.interaction import Interactions
+from paak.io.clips import Clip
+from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
+from paak.metrics import Metrics, evaluate, placed_sdf
+from paak.posture import POSTURE_INDEX
+from paak.scene import Scene
+from paak.transforms import transform_points
+
+SUPPORT_QUANTILE = 10  # percent: the support gap is read on the lowest tenth of the contact vertices (robust)
+ALREADY_FITS = 0.005  # metres: a support gap below this is left alone (a matched placement is not touched)
+DEEP = 0.01  # metres inside the scene that a vertex counts as penetrating
+DEEP_SHARE_TOLERANCE = 0.002  # a frame gains penetration when its share of deep vertices grows by more
+REACH_TOLERANCE = 0.01  # metres a planted foot or resting hand may miss its target
+CONTACT = 0.5  # contact probability from which a sampled vertex is in contact
+TOUCHED = 1e-4  # metres or radians: a frame whose change is below this is untouched
+PLANT_HEIGHT = 0.01  # metres above the clip's floor a foot's lowest vertex may be and still be planted
+SOLE_TOUCH = 0.003  # metres above the clip's floor a sole vertex touches it (skating is measured on these)
+FIT_ROUNDS = 3  # fits at most, each closing what the one before left of the support gaps
+RESIDUAL = 0.002  # metres of support gap left that need no further round
+# The limbs as (upper joint, middle joint, end joint, the part whose contact plants the end).
+LIMBS: tuple[tuple[str, str, str, str], ...] = (
+    ("left_hip", "left_knee", "left_ankle", "foot_l"),
+    ("right_hip", "right_knee", "right_ankle", "foot_r"),
+    ("left_shoulder", "left_elbow", "left_wrist", "hand_l"),
+    ("right_shoulder", "right_elbow", "right_wrist", "hand_r"),
+)
+# The hinge axis of each middle joint in its parent's rest frame (SMPL-X rest: y up, z forward, x to the
+# left), signed so that a bend about it is the natural one: knees forward, elbows forward. Used only when a
+# limb is straight and its own plane is undefined.
+HINGE_AXES: dict[str, tuple[float, float, float]] = {
+    "left_knee": (1.0, 0.0, 0.0), "right_knee": (1.0, 0.0, 0.0),
+    "left_elbow": (0.0, -1.0, 0.0), "right_elbow": (0.0, 1.0, 0.0),
+}
+SEAT_PARTS = ("pelvis",)  # the buttocks: the thighs tilt when the knees bend, their gap is no measure
+LYING_PARTS = ("pelvis", "thigh_l", "thigh_r", "shin_l", "shin_r", "torso", "head")
+
+
+@dataclass(frozen=True)
+class TouchUpSettings:
+    """The bounds and timing of a touch-up."""
+
+    max_root_offset: float = 0.15  # metres
+    max_joint_change_deg: float = 30.0
+    ramp_s: float = 0.4  # seconds over which a change ramps in before a support and out after it
+
+
+@dataclass(frozen=True)
+class TouchUpReport:
+    """What a touch-up changed and how the placement measures before and after (``applied`` False: unchanged)."""
+
+    applied: bool
+    reason: str  # why it was not applied ("" when it was, or when nothing needed fitting)
+    frames_touched: int
+    largest_root_offset_m: float
+    largest_joint_change_deg: float
+    largest_root_acceleration: float  # m/s^2 of the root offset
+    support_gap_before_m: float  # the worst support's gap (buttocks to seat, back to bed, palms to table)
+    support_gap_after_m: float
+    foot_skating_before_m: float  # the worst slide of a planted foot over one planted stretch
+    foot_skating_after_m: float
+    metrics_before: Metrics
+    metrics_after: Metrics
+
+    def as_dict(self) -> dict:
+        """The ``touch_up`` of ``place --json``."""
+        record = dataclasses.asdict(self)
+        record["metrics_before"] = self.metrics_before.as_dict()
+        record["metrics_after"] = self.metrics_after.as_dict()
+        return record
+
+    def summary(self) -> str:
+        """One line for the terminal and the application."""
+        if not self.applied:
+            return f"touch-up: not applied ({self.reason})" if self.reason else "touch-up: nothing to fit"
+        return (f"touch-up: {self.frames_touched} frames, root moved up to {100 * self.largest_root_offset_m:.1f} cm, "
+                f"joints up to {self.largest_joint_change_deg:.0f} deg; support gap "
+                f"{100 * self.support_gap_before_m:.1f} -> {100 * self.support_gap_after_m:.1f} cm, foot skating "
+                f"{100 * self.foot_skating_before_m:.1f} -> {100 * self.foot_skating_after_m:.1f} cm, pass-through "
+                f"{self.metrics_before.pass_through:.3f} -> {self.metrics_after.pass_through:.3f}")
+
+
+@dataclass(frozen=True)
+class TouchUp:
+    """The touched-up clip and body (the placed ones when not applied) and the report."""
+
+    clip: Clip
+    body: BodySequence
+    report: TouchUpReport
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    return vectors / np.maximum(np.linalg.norm(vectors, axis=-1, keepdims=True), 1e-12)
+
+
+def _frame(axis: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] with columns (axis, normal, axis x normal); ``normal`` is orthogonal to it."""
+    return np.stack([axis, normal, np.cross(axis, normal)], axis=-1)
+
+
+def two_bone_ik(root: np.ndarray, mid: np.ndarray, end: np.ndarray, target: np.ndarray,
+                fallback_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Analytic two-bone IK, vectorised over ``...``: rotations [..., 3, 3] of the upper bone about ``root`` and of
+    the lower bone about the new middle joint, and the new middle joint [..., 3], that bring ``end`` onto
+    ``target`` (as near as the bone lengths allow) with the bending plane kept: its normal is the old one
+    made orthogonal to the root-target line (exactly the old plane when the target lies in it), and the middle
+    joint bends to the same side. ``fallback_normal`` [..., 3] is the bending normal of a straight limb."""
+    upper, lower = np.linalg.norm(mid - root, axis=-1), np.linalg.norm(end - mid, axis=-1)
+    normal = np.cross(mid - root, end - root)
+    straight = np.linalg.norm(normal, axis=-1) < 1e-6 * np.maximum(upper * (upper + lower), 1e-12)
+    normal = _unit(np.where(straight[..., None], fallback_normal, normal))
+    reach = target - root
+    distance = np.clip(np.linalg.norm(reach, axis=-1), np.abs(upper - lower) + 1e-9, upper + lower - 1e-9)
+    toward = _unit(reach)
+    new_normal = normal - np.sum(normal * toward, axis=-1, keepdims=True) * toward
+    # A target on the old normal's line leaves no plane to keep: any normal orthogonal to the reach will do.
+    lost = np.linalg.norm(new_normal, axis=-1) < 1e-6
+    spare = np.cross(toward, np.where(np.abs(toward[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]))
+    new_normal = _unit(np.where(lost[..., None], spare, new_normal))
+    cos_bend = np.clip((upper**2 + distance**2 - lower**2) / (2 * upper * distance), -1.0, 1.0)
+    sideways = np.cross(toward, new_normal)  # in the plane, toward the side the middle joint bends to
+    new_mid = root + upper[..., None] * (cos_bend[..., None] * toward
+                                         + np.sqrt(1 - cos_bend**2)[..., None] * sideways)
+    upper_rotation = _frame(_unit(new_mid - root), new_normal) @ np.swapaxes(_frame(_unit(mid - root), normal),
+                                                                            -1, -2)
+    turned_lower = np.einsum("...ab,...b->...a", upper_rotation, end - mid)
+    new_end = root + toward * distance[..., None]
+    lower_rotation = (_frame(_unit(new_end - new_mid), new_normal)
+                      @ np.swapaxes(_frame(_unit(turned_lower), new_normal), -1, -2))
+    return upper_rotation, lower_rotation, new_mid
+
+
+def rotation_angles(matrices: np.ndarray) -> np.ndarray:
+    """Angle in radians [...] of rotation matrices [..., 3, 3]."""
+    trace = np.trace(matrices, axis1=-2, axis2=-1)
+    return np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0))
+
+
+def ramp_weights(mask: np.ndarray, ramp_frames: int) -> np.ndarray:
+    """[T] 1 on the frames of ``mask``, rising and falling over ``ramp_frames`` frames before and after each
+    stretch by the minimum-jerk profile 10s^3 - 15s^4 + 6s^5 (zero velocity and acceleration at both ends)."""
+    frames = len(mask)
+    inside = np.flatnonzero(mask)
+    if not len(inside):
+        return np.zeros(frames)
+    # Frames from the nearest masked frame: 0 inside, growing outside.
+    index = np.arange(frames)
+    away = np.abs(index[:, None] - inside[None, :]).min(axis=1).astype(float)
+    s = np.clip(1.0 - away / max(ramp_frames, 1), 0.0, 1.0)
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def _stretches(mask: np.ndarray) -> list[slice]:
+    """The runs of True in ``mask``."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return [slice(int(start), int(stop)) for start, stop in zip(np.flatnonzero(edges == 1),
+                                                                np.flatnonzero(edges == -1), strict=True)]
+
+
+def _part_mask(parts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
+    return np.isin(parts, [PART_INDEX[name] for name in names])
+
+
+def _support_gaps(scene: Scene, placed: np.ndarray, interactions: Interactions, region: np.ndarray,
+                  frames: np.ndarray) -> np.ndarray:
+    """[T] per frame the low quantile of (sdf - expected gap) of the contact vertices in ``region`` (NaN where
+    the frame is not in ``frames`` or has none): how far the region hovers above (or sinks into) its support."""
+    gaps = np.full(len(placed), np.nan)
+    for t in np.flatnonzero(frames):
+        touching = region & (interactions.contact[t] > CONTACT)
+        if touching.any():
+            sdf = scene.sdf_at(placed[t, touching]) - interactions.contact_gap[t, touching]
+            gaps[t] = np.percentile(sdf, SUPPORT_QUANTILE)
+    return gaps
+
+
+@dataclass(frozen=True)
+class _Supports:
+    """Which frames rest on what, read from the interaction estimate on the sampled vertices."""
+
+    body: np.ndarray  # [T] bool: seated or lying (the root carries the fit)
+    seated: np.ndarray  # [T] bool
+    regions: tuple[np.ndarray, np.ndarray]  # the sampled vertices of the seated and the lying support
+    hands: dict[str, np.ndarray]  # part -> [T] bool: reaching (the hand may rest)
+
+
+def _supports(body: BodySequence, interactions: Interactions) -> _Supports:
+    parts = body.parts[body.sample]
+    posture = interactions.posture
+    seated, lying = posture == POSTURE_INDEX["sitting"], posture == POSTURE_INDEX["lying"]
+    reaching = posture == POSTURE_INDEX["reaching"]
+    return _Supports(seated | lying, seated, (_part_mask(parts, SEAT_PARTS), _part_mask(parts, LYING_PARTS)),
+                     {part: reaching for part in ("hand_l", "hand_r")})
+
+
+def _gap_tracks(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray,
+                supports: _Supports) -> dict[str, np.ndarray]:
+    """[T] gaps of the body's support ("body") and of each hand (NaN where a frame has no such support)."""
+    placed = transform_points(body.sampled_vertices, transform)
+    parts = body.parts[body.sample]
+    seat, lying = (_support_gaps(scene, placed, interactions, region, frames) for region, frames in
+                   zip(supports.regions, (supports.seated, supports.body & ~supports.seated), strict=True))
+    tracks = {"body": np.where(np.isnan(seat), lying, seat)}
+    for part, frames in supports.hands.items():
+        tracks[part] = _support_gaps(scene, placed, interactions, parts == PART_INDEX[part], frames)
+    return tracks
+
+
+def planted_feet(body: BodySequence, interactions: Interactions) -> dict[str, np.ndarray]:
+    """Per foot part [T] bool: the foot is in floor contact and its lowest vertex within ``PLANT_HEIGHT`` of the
+    clip's floor (a foot lifted for a shuffle is in soft contact but not planted)."""
+    sampled_parts = body.parts[body.sample]
+    planted = {}
+    for part in ("foot_l", "foot_r"):
+        contact = (interactions.contact[:, sampled_parts == PART_INDEX[part]] > CONTACT).any(axis=1)
+        lowest = body.vertices[:, body.parts == PART_INDEX[part], 2].min(axis=1)
+        planted[part] = contact & (lowest - interactions.floor_height <= PLANT_HEIGHT)
+    return planted
+
+
+def foot_skating(body: BodySequence, interactions: Interactions) -> float:
+    """Metres: the worst horizontal slide of a planted foot over one planted stretch. Per frame the foot's
+    vertices within ``SOLE_TOUCH`` of the clip's floor touch it; the vertices touching in two successive frames
+    add their median horizontal move (rolling over the sole adds nothing, sliding adds all)."""
+    worst = 0.0
+    for part, planted in planted_feet(body, interactions).items():
+        points = body.vertices[:, body.parts == PART_INDEX[part]]  # [T, F, 3]
+        touching = points[..., 2] <= interactions.floor_height + SOLE_TOUCH
+        for stretch in _stretches(planted):
+            slide = 0.0
+            for t in range(stretch.start + 1, stretch.stop):
+                both = touching[t] & touching[t - 1]
+                if both.any():
+                    slide += float(np.median(np.linalg.norm(points[t, both, :2] - points[t - 1, both, :2], axis=-1)))
+            worst = max(worst, slide)
+    return worst
+
+
+def _local_rotations(clip: Clip) -> np.ndarray:
+    """[T, 22, 3, 3] the body joints' local rotations of a parameter clip (joint 0: the global orientation)."""
+    from scipy.spatial.transform import Rotation
+
+    poses = clip.parameters()[0][:, : 3 * NUM_BODY_JOINTS].astype(np.float64)
+    return Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(len(poses), NUM_BODY_JOINTS, 3, 3)
+
+
+def _world_from_local(local: np.ndarray) -> np.ndarray:
+    """[T, 22, 3, 3] world rotations of the body joints from their local rotations."""
+    world = np.empty_like(local)
+    for joint, parent in enumerate(BODY_PARENTS):
+        world[:, joint] = local[:, joint] if parent < 0 else world[:, parent] @ local[:, joint]
+    return world
+
+
+def _stretch_offsets(gaps: np.ndarray) -> list[tuple[slice, float]]:
+    """Each stretch of support with the offset that closes its median gap."""
+    return [(stretch, -float(np.median(gaps[stretch]))) for stretch in _stretches(~np.isnan(gaps))]
+
+
+def _blend(offsets: list[tuple[slice, float]], frames: int, ramp: int) -> np.ndarray:
+    """[T] the stretches' offsets ramped in and out (where ramps overlap, their weighted mean)."""
+    total, weights = np.zeros(frames), np.zeros(frames)
+    for stretch, offset in offsets:
+        mask = np.zeros(frames, bool)
+        mask[stretch] = True
+        weight = ramp_weights(mask, ramp)
+        total += weight * offset
+        weights += weight
+    return total / np.maximum(weights, 1.0)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    clip: Clip
+    body: BodySequence
+    root_offset: np.ndarray  # [T] metres, vertical in the world
+    joint_change: np.ndarray  # [T, 22] radians of each body joint's local rotation change
+    miss: float  # metres the worst held end misses its target
+
+
+def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.ndarray,
+         hand_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], ramp: int,
+         body_model: str | os.PathLike[str] | None) -> _Fit:
+    """The clip with the root raised by ``root_offset`` [T] (world metres), the planted feet held where they were,
+    the hands moved by ``hand_offsets`` while they rest (and held there), re-posed through the body model."""
+    from scipy.spatial.transform import Rotation
+
+    frames = body.num_frames
+    up = np.zeros((frames, 3))
+    up[:, 2] = 1.0
+    to_clip = transform[:3, :3]  # rows @ R is R^T applied: a world direction in the clip frame
+    offset = (up * root_offset[:, None]) @ to_clip
+    local = _local_rotations(clip)
+    world = _world_from_local(local)
+    original = body.joints.astype(np.float64)
+    joints = original + offset[:, None]
+    new_local = local.copy()
+    miss = 0.0
+    for upper, middle, end, part in LIMBS:
+        i, j, k = JOINT[upper], JOINT[middle], JOINT[end]
+        if part in planted:
+            plant, correction = ramp_weights(planted[part], ramp), np.zeros((frames, 3))
+        else:  # a hand is held only while its own correction holds it
+            plant = ramp_weights(hand_offsets[part] != 0, ramp)
+            correction = (up * hand_offsets[part][:, None]) @ to_clip
+        target = original[:, k] + (1 - plant)[:, None] * offset + correction
+        fallback = np.einsum("tab,b->ta", world[:, i], np.asarray(HINGE_AXES[middle]))
+        upper_turn, lower_turn, _ = two_bone_ik(joints[:, i], joints[:, j], joints[:, k], target, fallback)
+        upper_world = upper_turn @ world[:, i]
+        middle_world = lower_turn @ upper_turn @ world[:, j]
+        new_local[:, i] = np.swapaxes(world[:, BODY_PARENTS[i]], -1, -2) @ upper_world
+        new_local[:, j] = np.swapaxes(upper_world, -1, -2) @ middle_world
+        new_local[:, k] = np.swapaxes(middle_world, -1, -2) @ world[:, k]  # the foot or hand keeps its orientation
+        reached = _limb_end(joints, i, j, k, upper_turn, lower_turn)
+        held = plant > 0.999
+        if held.any():
+            miss = max(miss, float(np.linalg.norm(reached[held] - target[held], axis=-1).max()))
+    poses, trans, _ = clip.parameters()
+    poses = poses.copy()
+    rotvecs = Rotation.from_matrix(new_local.reshape(-1, 3, 3)).as_rotvec().reshape(frames, -1)
+    poses[:, : 3 * NUM_BODY_JOINTS] = rotvecs.astype(poses.dtype)
+    fitted = dataclasses.replace(clip, poses=poses, trans=(trans + offset).astype(trans.dtype))
+    change = rotation_angles(np.swapaxes(local, -1, -2) @ new_local)
+    return _Fit(fitted, pose_clip(fitted, body_model), root_offset, change, miss)
+
+
+def _limb_end(joints: np.ndarray, i: int, j: int, k: int, upper_turn: np.ndarray,
+              lower_turn: np.ndarray) -> np.ndarray:
+    """Where the end joint lands after the two turns."""
+    new_mid = joints[:, i] + np.einsum("tab,tb->ta", upper_turn, joints[:, j] - joints[:, i])
+    return new_mid + np.einsum("tab,tb->ta", lower_turn @ upper_turn, joints[:, k] - joints[:, j])
+
+
+def _worst_gap(tracks: dict[str, np.ndarray]) -> float:
+    """The largest |median gap| over the support stretches of every track (0 when there is none)."""
+    return max((abs(offset) for track in tracks.values() for _, offset in _stretch_offsets(track)), default=0.0)
+
+
+def _deep_share(scene: Scene, body: BodySequence, transform: np.ndarray) -> np.ndarray:
+    """[T] the share of each frame's vertices deeper than ``DEEP`` in the scene."""
+    _, sdf = placed_sdf(scene, body.vertices, transform)
+    return (sdf < -DEEP).mean(axis=1)
+
+
+def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
+             metrics_before: Metrics | None = None, body_model: str | os.PathLike[str] | None = None,
+             settings: TouchUpSettings = TouchUpSettings()) -> TouchUp:
+    """Fit the clip placed by ``transform`` (clip -> world) to the scene (see the module docstring);
+    ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again."""
+    before = metrics_before if metrics_before is not None else evaluate(scene, body, interactions, transform)
+    skating_before = foot_skating(body, interactions)
+    supports = _supports(body, interactions)
+    tracks = _gap_tracks(scene, body, interactions, transform, supports)
+    gap_before = _worst_gap(tracks)
+
+    def unchanged(reason: str = "") -> TouchUp:
+        return TouchUp(clip, body, TouchUpReport(
+            applied=False, reason=reason, frames_touched=0, largest_root_offset_m=0.0, largest_joint_change_deg=0.0,
+            largest_root_acceleration=0.0, support_gap_before_m=gap_before, support_gap_after_m=gap_before,
+            foot_skating_before_m=skating_before, foot_skating_after_m=skating_before, metrics_before=before,
+            metrics_after=before))
+
+    if body.skeleton is None or clip.kind != "smplx":
+        return unchanged("a mesh sequence has no skeleton to adjust")
+    offsets = {name: [(stretch, offset) for stretch, offset in _stretch_offsets(track)
+                      if abs(offset) >= ALREADY_FITS] for name, track in tracks.items()}
+    too_far = max((abs(offset) for pieces in offsets.values() for _, offset in pieces), default=0.0)
+    if too_far > settings.max_root_offset:
+        return unchanged(f"a support is {100 * too_far:.0f} cm from where the clip expects it, more than "
+                         f"{100 * settings.max_root_offset:.0f} cm")
+    if not any(offsets.values()):
+        return unchanged()
+    frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
+    planted = planted_feet(body, interactions)
+    fit = None
+    for _ in range(FIT_ROUNDS):
+        fit = _fit(clip, body, transform, _blend(offsets["body"], frames, ramp),
+                   {part: _blend(offsets[part], frames, ramp) for part in supports.hands}, planted, ramp, body_model)
+        # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
+        residual = _gap_tracks(scene, fit.body, interactions, transform, supports)
+        left = {name: [(stretch, offset + -float(np.median(residual[name][stretch])))
+                       for stretch, offset in pieces] for name, pieces in offsets.items()}
+        if all(abs(new - old) < RESIDUAL for name in offsets
+               for (_, new), (_, old) in zip(left[name], offsets[name], strict=True)):
+            break
+        offsets = left
+    assert fit is not None
+    largest_change = float(np.degrees(fit.joint_change.max()))
+    if largest_change > settings.max_joint_change_deg:
+        return unchanged(f"a joint would turn {largest_change:.0f} deg, more than {settings.max_joint_change_deg:.0f}")
+    if fit.miss > REACH_TOLERANCE:
+        return unchanged(f"a planted foot or resting hand would miss its place by {100 * fit.miss:.1f} cm")
+    largest_offset = float(np.abs(fit.root_offset).max())
+    if largest_offset > settings.max_root_offset:
+        return unchanged(f"the root would move {100 * largest_offset:.0f} cm, more than "
+                         f"{100 * settings.max_root_offset:.0f} cm")
+    gained = _deep_share(scene, fit.body, transform) > _deep_share(scene, body, transform) + DEEP_SHARE_TOLERANCE
+    if gained.any():
+        return unchanged(f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})")
+    after = evaluate(scene, fit.body, interactions, transform)
+    if after.pass_through > before.pass_through:
+        return unchanged("a bone would pass through furniture in more frames")
+    touched = (np.abs(fit.root_offset) > TOUCHED) | (fit.joint_change.max(axis=1) > TOUCHED)
+    acceleration = np.abs(np.diff(fit.root_offset, 2)).max() * body.fps**2 if frames > 2 else 0.0
+    return TouchUp(fit.clip, fit.body, TouchUpReport(
+        applied=True, reason="", frames_touched=int(touched.sum()), largest_root_offset_m=largest_offset,
+        largest_joint_change_deg=largest_change, largest_root_acceleration=float(acceleration),
+        support_gap_before_m=gap_before,
+        support_gap_after_m=_worst_gap(_gap_tracks(scene, fit.body, interactions, transform, supports)),
+        foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(fit.body, interactions),
+        metrics_before=before, metrics_after=after))

@@ -28,13 +28,15 @@ from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
 from paak.transforms import transform_points
 
-SUPPORT_QUANTILE = 10  # percent: the support gap is read on the lowest tenth of the contact vertices (robust)
 ALREADY_FITS = 0.005  # metres: a support gap below this is left alone (a matched placement is not touched)
 DEEP = 0.01  # metres inside the scene that a vertex counts as penetrating
 DEEP_SHARE_TOLERANCE = 0.002  # a frame gains penetration when its share of deep vertices grows by more
 REACH_TOLERANCE = 0.01  # metres a planted foot or resting hand may miss its target
 CONTACT = 0.5  # contact probability from which a sampled vertex is in contact
 TOUCHED = 1e-4  # metres or radians: a frame whose change is below this is untouched
+REGION_BAND = 0.02  # metres above a region's lowest vertex its resting vertices are
+PROBE = 0.2  # metres up and down from a contact vertex its support's top is looked for
+PROBE_STEP = 0.005
 PLANT_HEIGHT = 0.01  # metres above the clip's floor a foot's lowest vertex may be and still be planted
 SOLE_TOUCH = 0.003  # metres above the clip's floor a sole vertex touches it (skating is measured on these)
 FIT_ROUNDS = 3  # fits at most, each closing what the one before left of the support gaps
@@ -182,48 +184,75 @@ def _part_mask(parts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return np.isin(parts, [PART_INDEX[name] for name in names])
 
 
-def _support_gaps(scene: Scene, placed: np.ndarray, interactions: Interactions, region: np.ndarray,
-                  frames: np.ndarray) -> np.ndarray:
-    """[T] per frame the low quantile of (sdf - expected gap) of the contact vertices in ``region`` (NaN where
-    the frame is not in ``frames`` or has none): how far the region hovers above (or sinks into) its support."""
+def vertical_gaps(scene: Scene, points: np.ndarray) -> np.ndarray:
+    """Metres [N] each point lies above the top of the surface under it (negative: below the top of the solid it
+    is in), found along the vertical within ``PROBE`` of the point: where the sdf turns from inside below to
+    outside above. The sdf itself is the distance to the nearest face, which inside a seat may be its side."""
+    steps = np.arange(-PROBE, PROBE + 1e-9, PROBE_STEP)
+    column = points[:, None, :] + steps[None, :, None] * np.array([0.0, 0.0, 1.0])
+    sdf = scene.sdf_at(column.reshape(-1, 3)).reshape(len(points), len(steps))
+    rises = (sdf[:, :-1] < 0) & (sdf[:, 1:] >= 0)  # a top between step k and k + 1
+    crossing = steps[:-1] + PROBE_STEP * sdf[:, :-1] / np.where(rises, sdf[:, :-1] - sdf[:, 1:], 1.0)
+    nearest = np.where(rises, np.abs(crossing), np.inf).argmin(axis=1)
+    found = rises[np.arange(len(points)), nearest]
+    gaps = -crossing[np.arange(len(points)), nearest]
+    # No top within reach: far above anything (the sdf says how far) or deep inside (beyond any fit).
+    return np.where(found, gaps, np.where(sdf[:, len(steps) // 2] >= 0, np.maximum(sdf[:, len(steps) // 2], PROBE),
+                                          -np.inf))
+
+
+def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """[T] per frame of ``frames`` the least vertical gap of the region's lowest vertices (``placed`` [T, N, 3] at
+    full resolution, ``region`` [N]) to the surface under them (NaN in other frames): how far the region's lowest
+    point hovers above (or sinks into) its support."""
     gaps = np.full(len(placed), np.nan)
-    for t in np.flatnonzero(frames):
-        touching = region & (interactions.contact[t] > CONTACT)
-        if touching.any():
-            sdf = scene.sdf_at(placed[t, touching]) - interactions.contact_gap[t, touching]
-            gaps[t] = np.percentile(sdf, SUPPORT_QUANTILE)
+    chosen = np.flatnonzero(frames)
+    if not len(chosen):
+        return gaps
+    heights = placed[chosen][:, region, 2]
+    lowest = heights <= heights.min(axis=1, keepdims=True) + REGION_BAND
+    points = placed[chosen][:, region][lowest]
+    each = vertical_gaps(scene, points)
+    frame_of = np.repeat(np.arange(len(chosen)), lowest.sum(axis=1))
+    least = np.full(len(chosen), np.inf)
+    np.minimum.at(least, frame_of, each)
+    gaps[chosen] = least
     return gaps
 
 
 @dataclass(frozen=True)
 class _Supports:
-    """Which frames rest on what, read from the interaction estimate on the sampled vertices."""
+    """Which frames rest on what (from the interaction estimate) and the full-resolution vertices that rest."""
 
-    body: np.ndarray  # [T] bool: seated or lying (the root carries the fit)
-    seated: np.ndarray  # [T] bool
-    regions: tuple[np.ndarray, np.ndarray]  # the sampled vertices of the seated and the lying support
-    hands: dict[str, np.ndarray]  # part -> [T] bool: reaching (the hand may rest)
+    seated: np.ndarray  # [T] bool: the root carries the fit on a seat...
+    lying: np.ndarray  # [T] bool: ...or on a bed
+    hands: dict[str, np.ndarray]  # part -> [T] bool: reaching with that hand in contact
+    seat_region: np.ndarray  # [N] bool
+    lying_region: np.ndarray  # [N] bool
 
 
 def _supports(body: BodySequence, interactions: Interactions) -> _Supports:
-    parts = body.parts[body.sample]
+    sampled = body.parts[body.sample]
     posture = interactions.posture
-    seated, lying = posture == POSTURE_INDEX["sitting"], posture == POSTURE_INDEX["lying"]
-    reaching = posture == POSTURE_INDEX["reaching"]
-    return _Supports(seated | lying, seated, (_part_mask(parts, SEAT_PARTS), _part_mask(parts, LYING_PARTS)),
-                     {part: reaching for part in ("hand_l", "hand_r")})
+
+    def touching(names: tuple[str, ...]) -> np.ndarray:
+        return (interactions.contact[:, _part_mask(sampled, names)] > CONTACT).any(axis=1)
+
+    return _Supports(
+        seated=(posture == POSTURE_INDEX["sitting"]) & touching(SEAT_PARTS),
+        lying=(posture == POSTURE_INDEX["lying"]) & touching(LYING_PARTS),
+        hands={part: (posture == POSTURE_INDEX["reaching"]) & touching((part,)) for part in ("hand_l", "hand_r")},
+        seat_region=_part_mask(body.parts, SEAT_PARTS), lying_region=_part_mask(body.parts, LYING_PARTS))
 
 
-def _gap_tracks(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray,
-                supports: _Supports) -> dict[str, np.ndarray]:
+def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, supports: _Supports) -> dict[str, np.ndarray]:
     """[T] gaps of the body's support ("body") and of each hand (NaN where a frame has no such support)."""
-    placed = transform_points(body.sampled_vertices, transform)
-    parts = body.parts[body.sample]
-    seat, lying = (_support_gaps(scene, placed, interactions, region, frames) for region, frames in
-                   zip(supports.regions, (supports.seated, supports.body & ~supports.seated), strict=True))
+    placed = transform_points(body.vertices, transform)
+    seat = _support_gaps(scene, placed, supports.seat_region, supports.seated)
+    lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
     for part, frames in supports.hands.items():
-        tracks[part] = _support_gaps(scene, placed, interactions, parts == PART_INDEX[part], frames)
+        tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames)
     return tracks
 
 
@@ -371,7 +400,7 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     before = metrics_before if metrics_before is not None else evaluate(scene, body, interactions, transform)
     skating_before = foot_skating(body, interactions)
     supports = _supports(body, interactions)
-    tracks = _gap_tracks(scene, body, interactions, transform, supports)
+    tracks = _gap_tracks(scene, body, transform, supports)
     gap_before = _worst_gap(tracks)
 
     def unchanged(reason: str = "") -> TouchUp:
@@ -398,7 +427,7 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
         fit = _fit(clip, body, transform, _blend(offsets["body"], frames, ramp),
                    {part: _blend(offsets[part], frames, ramp) for part in supports.hands}, planted, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
-        residual = _gap_tracks(scene, fit.body, interactions, transform, supports)
+        residual = _gap_tracks(scene, fit.body, transform, supports)
         left = {name: [(stretch, offset + -float(np.median(residual[name][stretch])))
                        for stretch, offset in pieces] for name, pieces in offsets.items()}
         if all(abs(new - old) < RESIDUAL for name in offsets
@@ -427,6 +456,6 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
         applied=True, reason="", frames_touched=int(touched.sum()), largest_root_offset_m=largest_offset,
         largest_joint_change_deg=largest_change, largest_root_acceleration=float(acceleration),
         support_gap_before_m=gap_before,
-        support_gap_after_m=_worst_gap(_gap_tracks(scene, fit.body, interactions, transform, supports)),
+        support_gap_after_m=_worst_gap(_gap_tracks(scene, fit.body, transform, supports)),
         foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(fit.body, interactions),
         metrics_before=before, metrics_after=after))

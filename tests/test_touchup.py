@@ -1,0 +1,201 @@
+"""The touch-up stage (issue 26): two-bone IK against exact answers on generated chains, the ramps, and the stage
+fitting a sit-down recorded on a 0.43 m seat to seats 5 cm higher and lower in a generated room."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from paak import synth
+from paak.body import PART_INDEX, pose_clip
+from paak.interaction import estimate_interactions
+from paak.io.clips import load_clip
+from paak.metrics import evaluate
+from paak.scene import load_scene
+from paak.touchup import foot_skating, planted_feet, ramp_weights, rotation_angles, touch_up, two_bone_ik
+from tests.rooms import slab_room
+
+CLIP_SEAT = 0.43
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    axis = axis / np.linalg.norm(axis)
+    cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+
+
+unit_vectors = st.tuples(*[st.floats(-1, 1)] * 3).map(np.array).filter(lambda v: np.linalg.norm(v) > 0.3).map(
+    lambda v: v / np.linalg.norm(v))
+
+
+@st.composite
+def chains(draw: st.DrawFn, in_plane: bool) -> tuple[np.ndarray, ...]:
+    """A bent two-bone chain (root, mid, end), its bending normal and a reachable target (in its plane if asked)."""
+    root = np.array(draw(st.tuples(*[st.floats(-2, 2)] * 3)))
+    upper, lower = draw(st.floats(0.15, 0.5)), draw(st.floats(0.15, 0.5))
+    first = draw(unit_vectors)
+    side = draw(unit_vectors)
+    normal = np.cross(first, side)
+    if np.linalg.norm(normal) < 0.2:
+        normal = np.cross(first, [1.0, 0.0, 0.0] if abs(first[0]) < 0.9 else [0.0, 1.0, 0.0])
+    normal /= np.linalg.norm(normal)
+    bend = np.radians(draw(st.floats(10, 170)))
+    mid = root + upper * first
+    end = mid + lower * (_rotation(normal, -bend) @ first)  # bent to the side of first x normal's opposite
+    low, high = abs(upper - lower) + 0.01, upper + lower - 0.01
+    distance = draw(st.floats(low, high))
+    if in_plane:
+        angle = np.radians(draw(st.floats(0, 360)))
+        direction = _rotation(normal, angle) @ first
+    else:
+        direction = draw(unit_vectors)
+    return root, mid, end, root + distance * direction, normal
+
+
+def _apply(root, mid, end, upper_turn, lower_turn):
+    new_mid = root + upper_turn @ (mid - root)
+    return new_mid, new_mid + lower_turn @ upper_turn @ (end - mid)
+
+
+@given(chains(in_plane=False))
+def test_two_bone_ik_reaches_the_target_keeping_the_bone_lengths(chain: tuple[np.ndarray, ...]) -> None:
+    root, mid, end, target, _ = chain
+    upper_turn, lower_turn, new_mid = two_bone_ik(root, mid, end, target, np.array([1.0, 0.0, 0.0]))
+    for turn in (upper_turn, lower_turn):
+        np.testing.assert_allclose(turn @ turn.T, np.eye(3), atol=1e-9)
+        assert np.linalg.det(turn) == pytest.approx(1.0, abs=1e-9)
+    moved_mid, moved_end = _apply(root, mid, end, upper_turn, lower_turn)
+    np.testing.assert_allclose(moved_mid, new_mid, atol=1e-9)
+    np.testing.assert_allclose(moved_end, target, atol=1e-7)
+    assert np.linalg.norm(moved_mid - root) == pytest.approx(np.linalg.norm(mid - root), abs=1e-9)
+    assert np.linalg.norm(moved_end - moved_mid) == pytest.approx(np.linalg.norm(end - mid), abs=1e-9)
+
+
+@given(chains(in_plane=False))
+def test_two_bone_ik_keeps_the_bending_plane_as_near_as_the_target_allows(chain: tuple[np.ndarray, ...]) -> None:
+    """The new plane holds the root and the target, its normal is the old one made orthogonal to the reach, and the
+    middle joint bends to the same side."""
+    root, mid, end, target, _ = chain
+    old_normal = np.cross(mid - root, end - root)
+    old_normal /= np.linalg.norm(old_normal)
+    upper_turn, lower_turn, new_mid = two_bone_ik(root, mid, end, target, np.array([1.0, 0.0, 0.0]))
+    reach = (target - root) / np.linalg.norm(target - root)
+    expected = old_normal - (old_normal @ reach) * reach
+    if np.linalg.norm(expected) < 1e-3:  # the target on the old normal's line: no plane to keep
+        return
+    expected /= np.linalg.norm(expected)
+    new_normal = np.cross(new_mid - root, target - root)
+    assert np.linalg.norm(new_normal) > 1e-9
+    np.testing.assert_allclose(new_normal / np.linalg.norm(new_normal), expected, atol=1e-6)
+
+
+@given(chains(in_plane=True))
+def test_a_target_in_the_plane_keeps_the_middle_joint_in_it_on_the_same_side(chain: tuple[np.ndarray, ...]) -> None:
+    root, mid, end, target, normal = chain
+    old_normal = np.cross(mid - root, end - root)
+    old_normal /= np.linalg.norm(old_normal)
+    _, _, new_mid = two_bone_ik(root, mid, end, target, np.array([1.0, 0.0, 0.0]))
+    assert abs((new_mid - root) @ normal) < 1e-9
+    new_normal = np.cross(new_mid - root, target - root)
+    assert new_normal @ old_normal > 0  # bent the same way round
+
+
+def test_a_target_out_of_reach_straightens_the_limb_toward_it() -> None:
+    root, mid, end = np.zeros(3), np.array([0.0, 0.0, -0.4]), np.array([0.1, 0.0, -0.75])
+    target = np.array([0.0, 0.3, -1.5])
+    upper_turn, lower_turn, _ = two_bone_ik(root, mid, end, target, np.array([1.0, 0.0, 0.0]))
+    moved_mid, moved_end = _apply(root, mid, end, upper_turn, lower_turn)
+    length = 0.4 + np.linalg.norm(end - mid)
+    np.testing.assert_allclose(moved_end, target / np.linalg.norm(target) * length, atol=1e-6)
+
+
+def test_a_straight_limb_bends_about_its_fallback_normal() -> None:
+    root, mid, end = np.zeros(3), np.array([0.0, 0.0, -0.4]), np.array([0.0, 0.0, -0.8])
+    target = np.array([0.0, 0.0, -0.6])
+    _, _, new_mid = two_bone_ik(root, mid, end, target, np.array([1.0, 0.0, 0.0]))
+    # Bending about +x puts the middle joint on the side of reach x normal: (0, 0, -1) x (1, 0, 0) = (0, -1, 0).
+    assert new_mid[1] < -0.1 and abs(new_mid[0]) < 1e-9
+
+
+@given(st.integers(2, 40), st.integers(0, 30), st.integers(1, 30))
+def test_ramps_are_one_on_the_stretch_and_smooth_around_it(ramp: int, start: int, length: int) -> None:
+    mask = np.zeros(100, bool)
+    mask[start + 10: start + 10 + length] = True
+    weights = ramp_weights(mask, ramp)
+    assert (weights[mask] == 1).all()
+    assert ((weights >= 0) & (weights <= 1)).all()
+    assert (weights[: max(0, start + 10 - ramp)] == 0).all()
+    # The minimum-jerk profile's largest acceleration is 10 / sqrt(3) per ramp squared.
+    assert np.abs(np.diff(weights, 2)).max() <= 10 / np.sqrt(3) / ramp**2 + 1e-9
+
+
+def test_rotation_angles() -> None:
+    assert rotation_angles(_rotation(np.array([1.0, 2.0, 3.0]), 0.7)) == pytest.approx(0.7)
+
+
+# ---- the stage on a generated room: a seat box under the clip's seated pelvis ---------------------------------
+
+
+@pytest.fixture(scope="module")
+def sit_clip(tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("clip") / "sit.npz"
+    synth.sit_down(synth.MotionParams(seat_height=CLIP_SEAT, seed=3)).save(path)
+    clip = load_clip(path)
+    body = pose_clip(clip)
+    return clip, body, estimate_interactions(body)
+
+
+def _room_with_seat(folder: Path, body, seat: float):
+    room = slab_room(0.1)
+    buttocks = body.vertices[-1, body.parts == PART_INDEX["pelvis"]]
+    x, y = buttocks[:, 0].mean(), buttocks[:, 1].mean()
+    # The synth clips face +x: the seat runs from behind the buttocks to short of the knees.
+    room.add_box("chair", np.array([x - 0.05, y, seat / 2]), np.array([0.4, 0.5, seat]))
+    folder.mkdir(parents=True, exist_ok=True)
+    room.write_obj(folder / "room.obj", 1.0, False)
+    return load_scene(folder / "room.obj", cache_dir=folder / "cache")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("difference", [0.05, -0.05])
+def test_a_sit_on_a_seat_5_cm_off_is_fitted(sit_clip, tmp_path: Path, difference: float) -> None:
+    clip, body, interactions = sit_clip
+    scene = _room_with_seat(tmp_path, body, CLIP_SEAT + difference)
+    transform = np.eye(4)
+    fitted = touch_up(scene, clip, body, interactions, transform)
+    report = fitted.report
+    assert report.applied, report.reason
+    assert report.support_gap_before_m == pytest.approx(abs(difference), abs=0.015)
+    assert report.support_gap_after_m <= 0.01
+    assert report.largest_root_offset_m == pytest.approx(abs(difference), abs=0.015)
+    seated = fitted.body.joints[-1, 0, 2] - body.joints[-1, 0, 2]
+    assert seated == pytest.approx(difference, abs=0.015)  # raised onto the higher seat, lowered onto the lower
+    assert report.largest_joint_change_deg <= 30
+    assert report.foot_skating_after_m <= report.foot_skating_before_m + 0.01
+    # Planted feet stay where the clip plants them.
+    feet = body.parts == PART_INDEX["foot_l"]
+    planted = planted_feet(body, interactions)["foot_l"]
+    moved = np.linalg.norm(fitted.body.vertices[planted][:, feet] - body.vertices[planted][:, feet], axis=-1)
+    assert moved.max() < 0.01
+    # The skeleton that export writes and the vertices agree.
+    assert fitted.body.skeleton is not None
+    np.testing.assert_allclose(fitted.body.skeleton.skinned_vertices(), fitted.body.vertices, atol=1e-4)
+    after = evaluate(scene, fitted.body, interactions, transform)
+    assert after == report.metrics_after and after.pass_through <= report.metrics_before.pass_through
+    # Smooth: the root offset's acceleration stays that of a minimum-jerk ramp over 0.4 s.
+    assert report.largest_root_acceleration <= 10 / np.sqrt(3) * abs(difference) / 0.4**2 * 1.2
+
+
+@pytest.mark.slow
+def test_a_matched_seat_is_left_alone_and_a_far_one_refused(sit_clip, tmp_path: Path) -> None:
+    clip, body, interactions = sit_clip
+    matched = touch_up(_room_with_seat(tmp_path / "matched", body, CLIP_SEAT), clip, body, interactions, np.eye(4))
+    assert not matched.report.applied and matched.report.reason == ""
+    assert matched.body is body
+    far = touch_up(_room_with_seat(tmp_path / "far", body, CLIP_SEAT + 0.2), clip, body, interactions, np.eye(4))
+    assert not far.report.applied and "more than 15 cm" in far.report.reason
+    assert far.body is body and foot_skating(far.body, interactions) == far.report.foot_skating_after_m

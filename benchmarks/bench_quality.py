@@ -1,7 +1,7 @@
 """Placement quality on the validation set (rooms and clips nobody tuned on), judged apart from the objective.
 
 Run: .venv/bin/python benchmarks/bench_quality.py [--methods uniform geometric active] [--cases PATTERN]
-     [--json OUT.json] [--variants [FOLDER]]
+     [--families matched mismatched real] [--touch-up] [--json OUT.json] [--variants [FOLDER]]
 
 Every case of paak/resources/validation/cases.json (a clip of paak/resources/validation/clips/ in a room of
 paak/resources/rooms/) is placed with each method and judged by ``paak.validation`` on the meshes (Open3D
@@ -15,6 +15,10 @@ With ``--variants`` (issue 25) the cases in the six named rooms are placed in ea
 (``paak.validation.VARIANTS``: names stripped, a y-up OBJ, one y-up PLY mesh, a y-up OBJ in centimetres, written
 into FOLDER), each loaded as a user would (no --up, no --scale), judged by the named room's judge; then the
 success per variant beside the named room's.
+
+With ``--touch-up`` every placement is also touched up (``paak.touchup``) and judged again, and a table per
+case family (matched heights, mismatched heights, real recordings) gives success rigid vs touched up, foot skating
+and the largest change. A real recording has no authored postures: the judge reads the interaction estimate's.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ from paak.io.scenes import load_scene_mesh
 from paak.pipeline import prepare_clip, run_placement, weigh
 from paak.posture_training import confusion_markdown
 from paak.scene import load_scene
+from paak.touchup import touch_up
 from paak.validation import VARIANTS, MeshJudge, authored_postures, judge, load_cases, write_variant
 
 NAMED_ROOMS = ("living", "bedroom", "kitchen", "dining", "office", "cluttered")
@@ -41,11 +46,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--methods", nargs="+", default=["uniform", "geometric", "active"])
     parser.add_argument("--cases", default="*", help="fnmatch pattern over room/clip names")
+    parser.add_argument("--families", nargs="+", default=["matched", "mismatched", "real"])
+    parser.add_argument("--touch-up", action="store_true", help="also judge each placement touched up")
     parser.add_argument("--json", help="write every row here")
     parser.add_argument("--variants", nargs="?", const="/tmp/paak-variants", metavar="FOLDER",
                         help="place the named rooms' cases in each variant of their room (written here)")
     args = parser.parse_args()
-    cases = [case for case in load_cases() if fnmatch.fnmatch(case.name, args.cases)]
+    cases = [case for case in load_cases()
+             if fnmatch.fnmatch(case.name, args.cases) and case.family in args.families]
     if args.variants:
         variants(cases, args.methods, Path(args.variants), args.json)
         return
@@ -59,7 +67,8 @@ def main() -> None:
         if case.clip not in clips:
             clips[case.clip] = prepare_clip(case.clip)
         scene, prepared = scenes[case.room], clips[case.clip]
-        postures = authored_postures(case.clip, prepared.clip.source_frames)
+        postures = (authored_postures(case.clip, prepared.clip.source_frames) if case.clip.suffix == ".npz"
+                    else np.asarray(prepared.interactions.posture_names))
         for method in args.methods:
             started = time.perf_counter()
             outcome = run_placement(scene, prepared, weigh(prepared, method))
@@ -71,7 +80,19 @@ def main() -> None:
                    "touch": verdict.touch, "feet_on_floor": verdict.feet_on_floor,
                    "collision_free": verdict.collision_free, "judge_pass_through_frames": verdict.pass_through_frames,
                    "worst_depth_m": verdict.worst_depth, "time_s": seconds, "failed": list(verdict.reasons),
-                   "transform": outcome.transform.tolist()}
+                   "transform": outcome.transform.tolist(), "family": case.family}
+            if args.touch_up:
+                fitted = touch_up(scene, prepared.clip, prepared.body, prepared.interactions, outcome.transform,
+                                  outcome.metrics)
+                touched = judge(judges[case.room], fitted.body, outcome.transform, postures, case.rule)
+                row["touch_up"] = {**fitted.report.as_dict(), "success": touched.success,
+                                   "failed": list(touched.reasons), "touch": touched.touch}
+                after = fitted.report.metrics_after
+                print(f"{'':<40} {'touch-up':<10} {'yes' if touched.success else 'NO':>7} "
+                      f"{after.non_collision:>8.3f} {after.foot_floor:>7.3f} {after.pass_through:>8.3f} "
+                      f"{touched.touch:>6.2f} "
+                      f"{touched.collision_free:>9.2f}         {fitted.report.summary()}; "
+                      f"{'; '.join(touched.reasons)}", flush=True)
             rows.append(row)
             print(f"{case.name:<40} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
                   f"{m.foot_floor:>7.3f} {m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} "
@@ -88,8 +109,28 @@ def main() -> None:
               f"{np.mean([r['touch'] for r in mine]):>6.2f} "
               f"{np.mean([r['collision_free'] for r in mine]):>9.2f} {np.mean([r['time_s'] for r in mine]):>6.2f}  "
               f"{max([r['pass_through'] for r in won], default=0.0):.3f}")
+    if args.touch_up:
+        print()
+        print(f"{'family':<11} {'method':<10} {'rigid':>7} {'touched':>7} {'worse':>5} {'applied':>7} "
+              f"{'skating before/after (cm)':>26} {'root (cm)':>9} {'joint (deg)':>11}")
+        for family in args.families:
+            for method in args.methods:
+                mine = [row for row in rows if row["method"] == method and row["family"] == family]
+                if not mine:
+                    continue
+                fits = [row["touch_up"] for row in mine]
+                worse = sum(row["success"] and not row["touch_up"]["success"] for row in mine)
+                print(f"{family:<11} {method:<10} {sum(r['success'] for r in mine):>3}/{len(mine):<3} "
+                      f"{sum(f['success'] for f in fits):>3}/{len(mine):<3} {worse:>5} "
+                      f"{sum(f['applied'] for f in fits):>3}/{len(mine):<3} "
+                      f"{100 * max(f['foot_skating_before_m'] for f in fits):>12.1f} / "
+                      f"{100 * max(f['foot_skating_after_m'] for f in fits):<11.1f} "
+                      f"{100 * max(f['largest_root_offset_m'] for f in fits):>9.1f} "
+                      f"{max(f['largest_joint_change_deg'] for f in fits):>11.1f}")
     table = np.zeros((len(POSTURES), len(POSTURES)), np.int64)
     for path, prepared in clips.items():
+        if path.suffix != ".npz":
+            continue
         truth = authored_postures(path, prepared.clip.source_frames)
         np.add.at(table, ([POSTURE_INDEX[name] for name in truth], prepared.interactions.posture), 1)
     print()

@@ -72,6 +72,7 @@ class Case:
     rule_name: str
     rule: Rule
     scale: float = 1.0  # the room file's units in metres (a room in centimetres: 0.01)
+    family: str = "matched"  # "matched" furniture heights, "mismatched" (2-10 cm off the clip's), "real" recordings
 
     @property
     def name(self) -> str:
@@ -98,7 +99,9 @@ ROOMS = resource("rooms")
 def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
     """The validation set: cases of ``cases.json`` with rooms in ``paak/resources/rooms`` and clips beside it.
 
-    A case is [room, clip, rule] or [room, clip, rule, {"scale": s}]; a room named without a suffix is a GLB."""
+    A case is [room, clip, rule] or [room, clip, rule, {"scale": s, "family": f}]; a room named without a suffix
+    is a GLB, a clip without one an .npz of the clips folder (a clip with one, such as a real BVH recording, is a
+    path from that folder)."""
     data = read_json(path)
     rules = {}
     for name, spec in data["rules"].items():
@@ -110,7 +113,8 @@ def load_cases(path: str | Path = VALIDATION / "cases.json") -> list[Case]:
     cases = []
     for room, clip, rule, *options in data["cases"]:
         room_path = ROOMS / (room if Path(room).suffix else f"{room}.glb")
-        cases.append(Case(room_path, clips / f"{clip}.npz", rule, rules[rule], **(options[0] if options else {})))
+        clip_path = clips / (clip if Path(clip).suffix else f"{clip}.npz")
+        cases.append(Case(room_path, clip_path, rule, rules[rule], **(options[0] if options else {})))
     return cases
 
 

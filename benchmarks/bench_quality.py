@@ -81,6 +81,10 @@ def main() -> None:
                    "collision_free": verdict.collision_free, "judge_pass_through_frames": verdict.pass_through_frames,
                    "worst_depth_m": verdict.worst_depth, "time_s": seconds, "failed": list(verdict.reasons),
                    "transform": outcome.transform.tolist(), "family": case.family}
+            print(f"{case.name:<40} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
+                  f"{m.foot_floor:>7.3f} {m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} "
+                  f"{seconds:>6.2f}  "
+                  f"{'; '.join(verdict.reasons)}", flush=True)
             if args.touch_up:
                 fitted = touch_up(scene, prepared.clip, prepared.body, prepared.interactions, outcome.transform,
                                   outcome.metrics)
@@ -94,10 +98,6 @@ def main() -> None:
                       f"{touched.collision_free:>9.2f}         {fitted.report.summary()}; "
                       f"{'; '.join(touched.reasons)}", flush=True)
             rows.append(row)
-            print(f"{case.name:<40} {method:<10} {'yes' if verdict.success else 'NO':>7} {m.non_collision:>8.3f} "
-                  f"{m.foot_floor:>7.3f} {m.pass_through:>8.3f} {verdict.touch:>6.2f} {verdict.collision_free:>9.2f} "
-                  f"{seconds:>6.2f}  "
-                  f"{'; '.join(verdict.reasons)}", flush=True)
     print()
     print(f"{'method':<10} {'success':>9} {'non-coll':>8} {'foot-fl':>7} {'pass-thr':>8} {'touch':>6} {'coll-free':>9} "
           f"{'time':>6}  pass-through on successes")

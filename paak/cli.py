@@ -8,6 +8,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -71,6 +72,7 @@ def _parser() -> argparse.ArgumentParser:
     populate.add_argument("--usdz", dest="usdz_out", help="the same as USDZ (Apple AR Quick Look; needs usd-core)")
     populate.add_argument("--usda", dest="usda_out", help="the same as a USD text layer (needs usd-core)")
     populate.add_argument("--project", dest="project_out", help="a project (.paak.json) PAAK Studio opens")
+    _touch_up_argument(populate)
 
     batch = commands.add_parser("batch", help="run a manifest of place/populate jobs on Ray (local or a cluster)")
     batch.add_argument("manifest", help="JSON Lines (or .csv): id, scene, clip or clips, count, method, seed")
@@ -82,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument("--seed", type=int, default=0, help="for jobs that give none")
     batch.add_argument("--retries", type=int, default=2, help="attempts after a job raises or its worker dies")
     batch.add_argument("--usdz", action="store_true", help="every job also writes populated.usdz (needs usd-core)")
+    _touch_up_argument(batch)
 
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
@@ -133,6 +136,15 @@ def _scene_frame_arguments(parser: argparse.ArgumentParser) -> None:
                                                     "size; 0.01 for centimetres)")
     parser.add_argument("--up", choices=UP_AXES, help="the scene file's up axis (default: detected for OBJ and PLY; "
                                                       "glTF is y up)")
+    _touch_up_argument(parser)
+
+
+def _touch_up_argument(parser: argparse.ArgumentParser) -> None:
+    from paak.touchup import TOUCH_UP_DEFAULT
+
+    parser.add_argument("--touch-up", action=argparse.BooleanOptionalAction, default=TOUCH_UP_DEFAULT,
+                        help="fit the placed motion to the furniture: root height, planted feet, hands "
+                             f"(default: {'on' if TOUCH_UP_DEFAULT else 'off'}; docs/placement.md)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -269,10 +281,18 @@ def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, k
                scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
                glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
                usda_out: str | Path | None = None, body_only: bool = False,
-               show_progress: bool = True) -> tuple[dict, PlacementOutcome]:
-    """Place one clip and write the outputs asked for (``paak place``; ``paak batch`` passes its shared ``scene``):
-    the design-5 record and the outcome."""
-    from paak.pipeline import placed_vertices, placement_record, prepare_clip, run_placement, weigh
+               show_progress: bool = True, touch_up: bool = False) -> tuple[dict, PlacementOutcome]:
+    """Place one clip (touched up if asked) and write the outputs asked for (``paak place``; ``paak batch`` passes
+    its shared ``scene``): the design-5 record and the outcome (its metrics the touched-up body's)."""
+    from paak.pipeline import (
+        placed_vertices,
+        placement_record,
+        prepare_clip,
+        run_placement,
+        touch_up_placement,
+        touch_up_record,
+        weigh,
+    )
     from paak.placement import SearchSettings
 
     _check_usd_outputs(usdz_out, usda_out)
@@ -296,8 +316,16 @@ def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, k
         "search": outcome.timings_s["search"],
         "refine": outcome.timings_s["refine"],
     }
+    touched = None
+    if touch_up:
+        prepared, report = touch_up_placement(scene, prepared, outcome.transform, outcome.metrics, body_model)
+        outcome = replace(outcome, metrics=report.metrics_after)
+        timings["touch_up"] = prepared.timings_s["touch_up"]
+        touched = touch_up_record(prepared, report)
     timings["total"] = time.perf_counter() - started
     record = placement_record(scene_path, prepared, outcome, timings)
+    if touched is not None:
+        record["touch_up"] = touched
     if json_out:
         write_json(json_out, record)
     if npz_out:
@@ -342,7 +370,7 @@ def _place(args: argparse.Namespace) -> int:
     record, outcome = place_clip(args.scene, args.clip, method=args.method, seed=args.seed, keyframes=args.keyframes,
                                  body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                                  npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
-                                 usda_out=args.usda_out, body_only=args.body_only)
+                                 usda_out=args.usda_out, body_only=args.body_only, touch_up=args.touch_up)
     best = outcome.result.best
     metrics = outcome.metrics
     print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
@@ -351,6 +379,8 @@ def _place(args: argparse.Namespace) -> int:
     print(f"metrics: non-collision {metrics.non_collision:.3f}  contact {metrics.contact:.3f}  "
           f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
           f"pass-through {metrics.pass_through:.3f}  ({record['timings_s']['total']:.2f} s)")
+    if "touch_up" in record:
+        print(_touch_up_line(record["touch_up"]))
     found = doubts(metrics)
     for doubt in found:
         sys.stderr.write(f"paak: warning: {doubt}\n")
@@ -359,15 +389,27 @@ def _place(args: argparse.Namespace) -> int:
     return 0
 
 
+def _touch_up_line(record: dict) -> str:
+    """The touch-up report of a record as the terminal's line."""
+    from paak.metrics import Metrics
+    from paak.touchup import TouchUpReport
+
+    fields = {key: value for key, value in record.items() if key != "motion"}
+    fields["metrics_before"], fields["metrics_after"] = (Metrics(**fields[key]) for key in
+                                                         ("metrics_before", "metrics_after"))
+    return TouchUpReport(**fields).summary()
+
+
 def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1, method: str, seed: int = 0,
                    body_model: str | None = None, scale: float | None = None, up: str | None = None,
                    scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
                    glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
                    usda_out: str | Path | None = None, project_out: str | Path | None = None,
-                   show_progress: bool = True, report: Callable[[str], None] = print) -> dict:
-    """Place ``count`` actors per clip, each clear of the others, write the outputs asked for (``paak populate``;
-    ``paak batch`` passes its shared ``scene``) and give the populate record; ``report`` gets a line per actor."""
-    from paak.pipeline import placed_vertices, placement_record, prepare_clip
+                   show_progress: bool = True, report: Callable[[str], None] = print, touch_up: bool = False) -> dict:
+    """Place ``count`` actors per clip, each clear of the others (each touched up if asked, before the next is
+    placed), write the outputs asked for (``paak populate``; ``paak batch`` passes its shared ``scene``) and give
+    the populate record; ``report`` gets a line per actor."""
+    from paak.pipeline import placed_vertices, placement_record, prepare_clip, touch_up_placement, touch_up_record
     from paak.session import Config, Session, write_project
 
     if count < 1:
@@ -389,15 +431,24 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
         finally:
             if bar is not None:
                 bar.close()
+        touched = {}
+        if touch_up:
+            actor.prepared, fitted = touch_up_placement(scene, actor.ready, outcome.transform, outcome.metrics,
+                                                        body_model)
+            actor.metrics = fitted.metrics_after
+            outcome = replace(outcome, metrics=fitted.metrics_after)
+            touched = {"touch_up": touch_up_record(actor.ready, fitted)}
         seconds = time.perf_counter() - begun
         records[actor.name] = {**placement_record(scene_path, actor.ready, outcome,
                                                   {**outcome.timings_s, "total": seconds}),
-                               "name": actor.name, "start_frame": actor.start_frame}
+                               "name": actor.name, "start_frame": actor.start_frame, **touched}
         best, m = outcome.result.best, outcome.metrics
         report(f"{actor.name}: {Path(actor.clip_path).name} at {np.round(best.translation[:2], 2).tolist()} "
                f"yaw {best.yaw_deg:.0f} deg  non-collision {m.non_collision:.3f}  contact {m.contact:.3f}  "
                f"semantic {m.semantic_match:.3f}  foot-floor {m.foot_floor:.3f}  pass-through {m.pass_through:.3f}  "
                f"({seconds:.1f} s)")
+        if touched:
+            report(f"{actor.name}: {_touch_up_line(touched['touch_up'])}")
     record = {"version": __version__, "scene": str(scene_path), "actors": [records[a.name] for a in session.actors],
               "metrics": {"inter_actor": session.inter_actor()}}
     if json_out:
@@ -424,7 +475,7 @@ def _populate(args: argparse.Namespace) -> int:
     record = populate_scene(args.scene, args.clips, count=args.count, method=args.method, seed=args.seed,
                             body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                             npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
-                            usda_out=args.usda_out, project_out=args.project_out)
+                            usda_out=args.usda_out, project_out=args.project_out, touch_up=args.touch_up)
     inter = record["metrics"]["inter_actor"]
     print(f"{len(record['actors'])} actors in {Path(args.scene).name}: closest approach between bodies "
           f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames "
@@ -495,20 +546,40 @@ def _export_bvh(args: argparse.Namespace) -> int:
     clip = load_clip(clip_path)
     if clip.kind != "smplx":
         raise InputError(clip_path, "a mesh sequence has no skeleton to write as BVH")
+    clip = _touched_up(args.placement, clip)
     write_bvh(args.out, clip, transform)
     print(f"wrote {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, 22 SMPL-X joints, y up, centimetres")
     return 0
 
 
+def _touched_up(placement_path: str, clip):
+    """The clip with a placement record's touched-up motion, when it has one (``place --touch-up``)."""
+    motion = read_json(placement_path).get("touch_up", {}).get("motion")
+    if motion is None:
+        return clip
+    poses, trans, _ = clip.parameters()
+    try:
+        body_pose, root = np.asarray(motion["body_pose"], np.float32), np.asarray(motion["trans"], np.float32)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(placement_path, '"touch_up" "motion" needs "body_pose" and "trans" arrays') from None
+    if body_pose.shape != (len(poses), 66) or root.shape != (len(poses), 3):
+        raise InputError(placement_path, f'"touch_up" motion has shapes {body_pose.shape} and {root.shape}, '
+                                         f"expected ({len(poses)}, 66) and ({len(poses)}, 3) for the clip")
+    poses = poses.copy()
+    poses[:, :66] = body_pose
+    return replace(clip, poses=poses, trans=root)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from paak.keyframes.weights import DEFAULT_METHOD
     from paak.pipeline import DEMO_CLIP, DEMO_SCENE
+    from paak.touchup import TOUCH_UP_DEFAULT
 
     out = Path(args.out)
     return _place(argparse.Namespace(
         scene=str(DEMO_SCENE), clip=str(DEMO_CLIP), method=DEFAULT_METHOD, keyframes=None, seed=0,
         body_model=None, scale=1.0, up=None, json_out=str(out / "placement.json"), npz_out=None,
-        glb_out=str(out / "populated.glb"), usdz_out=None, usda_out=None, body_only=False,
+        glb_out=str(out / "populated.glb"), usdz_out=None, usda_out=None, body_only=False, touch_up=TOUCH_UP_DEFAULT,
     ))
 
 

@@ -19,6 +19,7 @@ from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyfram
 from paak.metrics import Metrics, evaluate
 from paak.resources import resource
 from paak.scene import Scene
+from paak.touchup import TouchUpReport, touch_up
 from paak.transforms import transform_points
 
 # ``run_placement`` imports the search (paak.placement's objective and search modules, scipy.ndimage) where it is
@@ -99,6 +100,26 @@ def run_placement(
                    DEFAULT_SETTINGS if settings is None else settings, progress, cancel, obstacles, start_frame)
     metrics = evaluate(scene, prepared.body, prepared.interactions, result.best.transform)
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
+
+
+def touch_up_placement(scene: Scene, prepared: PreparedClip, transform: np.ndarray, metrics: Metrics,
+                       body_model: str | Path | None = None) -> tuple[PreparedClip, TouchUpReport]:
+    """The placed clip touched up (``paak.touchup``): the fitted clip and body with the clip's interaction
+    estimate (what the clip expects does not change), and what changed."""
+    started = time.perf_counter()
+    fitted = touch_up(scene, prepared.clip, prepared.body, prepared.interactions, transform, metrics, body_model)
+    timings = {**prepared.timings_s, "touch_up": time.perf_counter() - started}
+    return PreparedClip(fitted.clip, fitted.body, prepared.interactions, timings), fitted.report
+
+
+def touch_up_record(prepared: PreparedClip, report: TouchUpReport) -> dict:
+    """The ``touch_up`` of ``place --json``: the report and, when applied, the fitted motion (body pose [T, 66]
+    and root translation [T, 3] in the clip's frame) that ``export-bvh`` writes."""
+    record = report.as_dict()
+    if report.applied:
+        poses, trans, _ = prepared.clip.parameters()
+        record["motion"] = {"body_pose": np.round(poses[:, :66], 6).tolist(), "trans": np.round(trans, 6).tolist()}
+    return record
 
 
 def placed_vertices(body: BodySequence, transform: np.ndarray) -> np.ndarray:

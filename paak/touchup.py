@@ -55,6 +55,7 @@ HINGE_AXES: dict[str, tuple[float, float, float]] = {
     "left_knee": (1.0, 0.0, 0.0), "right_knee": (1.0, 0.0, 0.0),
     "left_elbow": (0.0, -1.0, 0.0), "right_elbow": (0.0, 1.0, 0.0),
 }
+TOUCH_UP_DEFAULT = False  # measured in benchmarks/bench_quality.py --touch-up: docs/placement.md
 SEAT_PARTS = ("pelvis",)  # the buttocks: the thighs tilt when the knees bend, their gap is no measure
 LYING_PARTS = ("pelvis", "thigh_l", "thigh_r", "shin_l", "shin_r", "torso", "head")
 
@@ -227,6 +228,7 @@ class _Supports:
     seated: np.ndarray  # [T] bool: the root carries the fit on a seat...
     lying: np.ndarray  # [T] bool: ...or on a bed
     hands: dict[str, np.ndarray]  # part -> [T] bool: reaching with that hand in contact
+    feet: dict[str, np.ndarray]  # part -> [T] bool: the foot planted
     seat_region: np.ndarray  # [N] bool
     lying_region: np.ndarray  # [N] bool
 
@@ -236,22 +238,24 @@ def _supports(body: BodySequence, interactions: Interactions) -> _Supports:
     posture = interactions.posture
 
     def touching(names: tuple[str, ...]) -> np.ndarray:
-        return (interactions.contact[:, _part_mask(sampled, names)] > CONTACT).any(axis=1)
+        return np.asarray((interactions.contact[:, _part_mask(sampled, names)] > CONTACT).any(axis=1))
 
     return _Supports(
         seated=(posture == POSTURE_INDEX["sitting"]) & touching(SEAT_PARTS),
         lying=(posture == POSTURE_INDEX["lying"]) & touching(LYING_PARTS),
         hands={part: (posture == POSTURE_INDEX["reaching"]) & touching((part,)) for part in ("hand_l", "hand_r")},
+        feet=planted_feet(body, interactions),
         seat_region=_part_mask(body.parts, SEAT_PARTS), lying_region=_part_mask(body.parts, LYING_PARTS))
 
 
 def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, supports: _Supports) -> dict[str, np.ndarray]:
-    """[T] gaps of the body's support ("body") and of each hand (NaN where a frame has no such support)."""
+    """[T] gaps of the body's support ("body"), of each hand to its table and of each planted foot to the floor
+    (NaN where a frame has no such support)."""
     placed = transform_points(body.vertices, transform)
     seat = _support_gaps(scene, placed, supports.seat_region, supports.seated)
     lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
-    for part, frames in supports.hands.items():
+    for part, frames in {**supports.hands, **supports.feet}.items():
         tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames)
     return tracks
 
@@ -329,10 +333,11 @@ class _Fit:
 
 
 def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.ndarray,
-         hand_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], ramp: int,
+         end_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], ramp: int,
          body_model: str | os.PathLike[str] | None) -> _Fit:
-    """The clip with the root raised by ``root_offset`` [T] (world metres), the planted feet held where they were,
-    the hands moved by ``hand_offsets`` while they rest (and held there), re-posed through the body model."""
+    """The clip with the root raised by ``root_offset`` [T] (world metres), the planted feet held where they were
+    (moved by their ``end_offsets`` onto the floor), the hands moved by theirs while they rest (and held there),
+    re-posed through the body model."""
     from scipy.spatial.transform import Rotation
 
     frames = body.num_frames
@@ -348,11 +353,9 @@ def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.
     miss = 0.0
     for upper, middle, end, part in LIMBS:
         i, j, k = JOINT[upper], JOINT[middle], JOINT[end]
-        if part in planted:
-            plant, correction = ramp_weights(planted[part], ramp), np.zeros((frames, 3))
-        else:  # a hand is held only while its own correction holds it
-            plant = ramp_weights(hand_offsets[part] != 0, ramp)
-            correction = (up * hand_offsets[part][:, None]) @ to_clip
+        # A foot is held while planted, a hand only while its own correction holds it.
+        plant = ramp_weights(planted[part] if part in planted else end_offsets[part] != 0, ramp)
+        correction = (up * end_offsets[part][:, None]) @ to_clip
         target = original[:, k] + (1 - plant)[:, None] * offset + correction
         fallback = np.einsum("tab,b->ta", world[:, i], np.asarray(HINGE_AXES[middle]))
         upper_turn, lower_turn, _ = two_bone_ik(joints[:, i], joints[:, j], joints[:, k], target, fallback)
@@ -421,11 +424,11 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     if not any(offsets.values()):
         return unchanged()
     frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
-    planted = planted_feet(body, interactions)
     fit = None
     for _ in range(FIT_ROUNDS):
         fit = _fit(clip, body, transform, _blend(offsets["body"], frames, ramp),
-                   {part: _blend(offsets[part], frames, ramp) for part in supports.hands}, planted, ramp, body_model)
+                   {part: _blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
+                   supports.feet, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
         residual = _gap_tracks(scene, fit.body, transform, supports)
         left = {name: [(stretch, offset + -float(np.median(residual[name][stretch])))

@@ -111,6 +111,7 @@ class BatchOptions:
     retries: int = 2  # attempts after the first when a task raises or its worker dies
     share_grids: bool = True  # False: every job loads its scene itself (benchmarks/bench_batch.py)
     show_progress: bool = True
+    touch_up: bool = False  # every placement touched up (``paak batch --touch-up``)
 
 
 @dataclass(frozen=True)
@@ -265,7 +266,7 @@ def load_scene_for_jobs(path: str, up: str | None = None) -> Scene | str:
         return str(error)
 
 
-def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None) -> JobResult:
+def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None, touch_up: bool = False) -> JobResult:
     """Run one job in a worker: ``paak place`` (or ``paak populate``) into a temporary folder, its files' bytes
     returned. ``scene`` is the shared scene, the reason it failed to load, or None to load it here."""
     from paak.cli import place_clip, populate_scene
@@ -287,7 +288,8 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
                                         up=job.up, scene=scene, json_out=paths["populate.json"],
                                         npz_out=paths["placement.npz"], glb_out=paths["populated.glb"],
                                         usdz_out=paths.get(USDZ_FILE),
-                                        show_progress=False, report=lambda line: None)
+                                        show_progress=False, report=lambda line: None,
+                                        touch_up=touch_up)
                 placing = sum(actor["timings_s"]["total"] for actor in record["actors"])
                 metrics = {name: sum(a["metrics"][name] for a in record["actors"]) / len(record["actors"])
                            for name in METRICS}
@@ -295,7 +297,7 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None)
                 record, _ = place_clip(job.scene, job.clips[0], method=job.method, seed=job.seed, up=job.up,
                                        scene=scene, json_out=paths["placement.json"], npz_out=paths["placement.npz"],
                                        glb_out=paths["populated.glb"], usdz_out=paths.get(USDZ_FILE),
-                                       show_progress=False)
+                                       show_progress=False, touch_up=touch_up)
                 placing = record["timings_s"]["total"]
                 metrics = {name: record["metrics"][name] for name in METRICS}
             files = {name: path.read_bytes() for name, path in paths.items()}
@@ -385,7 +387,7 @@ def _submit(jobs: list[Job], options: BatchOptions) -> dict[Any, Job]:
             num_cpus=CPUS_PER_JOB, memory=JOB_MEMORY_BYTES + ACTOR_MEMORY_BYTES * _extra_actors(job),
             max_retries=options.retries, retry_exceptions=True)
         marker = str(options.out / f".{job.id}.killed") if job.id == kill_once else None
-        pending[task.remote(job, scenes.get((job.scene, job.up)), marker)] = job
+        pending[task.remote(job, scenes.get((job.scene, job.up)), marker, options.touch_up)] = job
     return pending
 
 

@@ -501,7 +501,7 @@ def _batch(args: argparse.Namespace) -> int:
 
     jobs = read_manifest(args.manifest, method=args.method, seed=args.seed, usdz=args.usdz)
     summary = run_batch(jobs, BatchOptions(out=Path(args.out), workers=args.workers, address=args.address,
-                                           retries=args.retries))
+                                           retries=args.retries, touch_up=args.touch_up))
     print(summary_table(summary))
     if summary.interrupted:
         sys.stderr.write(f"paak: interrupted; the finished jobs are kept in {args.out}: run the same command to "
@@ -538,6 +538,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _export_bvh(args: argparse.Namespace) -> int:
     from paak.io.bvh_export import write_bvh
     from paak.io.clips import load_clip
+    from paak.pipeline import touched_up_clip
 
     transform = _read_placement(args.placement)
     clip_path = read_json(args.placement).get("clip")
@@ -546,28 +547,10 @@ def _export_bvh(args: argparse.Namespace) -> int:
     clip = load_clip(clip_path)
     if clip.kind != "smplx":
         raise InputError(clip_path, "a mesh sequence has no skeleton to write as BVH")
-    clip = _touched_up(args.placement, clip)
+    clip = touched_up_clip(args.placement, clip)
     write_bvh(args.out, clip, transform)
     print(f"wrote {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, 22 SMPL-X joints, y up, centimetres")
     return 0
-
-
-def _touched_up(placement_path: str, clip):
-    """The clip with a placement record's touched-up motion, when it has one (``place --touch-up``)."""
-    motion = read_json(placement_path).get("touch_up", {}).get("motion")
-    if motion is None:
-        return clip
-    poses, trans, _ = clip.parameters()
-    try:
-        body_pose, root = np.asarray(motion["body_pose"], np.float32), np.asarray(motion["trans"], np.float32)
-    except (KeyError, TypeError, ValueError):
-        raise InputError(placement_path, '"touch_up" "motion" needs "body_pose" and "trans" arrays') from None
-    if body_pose.shape != (len(poses), 66) or root.shape != (len(poses), 3):
-        raise InputError(placement_path, f'"touch_up" motion has shapes {body_pose.shape} and {root.shape}, '
-                                         f"expected ({len(poses)}, 66) and ({len(poses)}, 3) for the clip")
-    poses = poses.copy()
-    poses[:, :66] = body_pose
-    return replace(clip, poses=poses, trans=root)
 
 
 def _demo(args: argparse.Namespace) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -120,6 +120,27 @@ def touch_up_record(prepared: PreparedClip, report: TouchUpReport) -> dict:
         poses, trans, _ = prepared.clip.parameters()
         record["motion"] = {"body_pose": np.round(poses[:, :66], 6).tolist(), "trans": np.round(trans, 6).tolist()}
     return record
+
+
+def touched_up_clip(placement_path: str | Path, clip: Clip) -> Clip:
+    """The clip with a placement record's touched-up motion when it has one (``place --touch-up``), else as is."""
+    from paak.errors import InputError
+    from paak.io.json_file import read_json
+
+    motion = read_json(placement_path).get("touch_up", {}).get("motion")
+    if motion is None:
+        return clip
+    poses, trans, _ = clip.parameters()
+    try:
+        body_pose, root = np.asarray(motion["body_pose"], np.float32), np.asarray(motion["trans"], np.float32)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(placement_path, '"touch_up" "motion" needs "body_pose" and "trans" arrays') from None
+    if body_pose.shape != (len(poses), 66) or root.shape != (len(poses), 3):
+        raise InputError(placement_path, f'"touch_up" motion has shapes {body_pose.shape} and {root.shape}, '
+                                         f"expected ({len(poses)}, 66) and ({len(poses)}, 3) for the clip")
+    poses = poses.copy()
+    poses[:, :66] = body_pose
+    return replace(clip, poses=poses, trans=root)
 
 
 def placed_vertices(body: BodySequence, transform: np.ndarray) -> np.ndarray:

@@ -25,8 +25,9 @@ import numpy as np
 from app.camera import OrbitCamera
 from app.geometry import ActorFrame, BodyArrays, Frame, SceneArrays, ViewOptions
 from app.render_process import _Content
+from paak.body import pose_clip
 from paak.io.json_file import read_json
-from paak.pipeline import prepare_clip
+from paak.pipeline import PreparedClip, prepare_clip, touched_up_clip
 from paak.scene import load_scene
 from paak.session import actor_colour
 from paak.transforms import transform_points
@@ -50,7 +51,11 @@ def main() -> int:
     records = record.get("actors", [record])
     looked_at = next((i for i, r in enumerate(records) if r.get("name") == args.actor), 0)
     scene = load_scene(args.scene)
+    # A touched-up record (place --touch-up) carries its fitted motion: drawn as exported.
     prepared = [prepare_clip(r["clip"]) for r in records]
+    if "touch_up" in record:
+        fitted = touched_up_clip(args.placement, prepared[0].clip)
+        prepared[0] = PreparedClip(fitted, pose_clip(fitted), prepared[0].interactions, {})
     bodies = {index: BodyArrays.of(p.body, p.interactions) for index, p in enumerate(prepared)}
     versions = {"scene": 1, **{index: 1 for index in bodies}}
     transforms = [np.asarray(r["transform"], float) for r in records]

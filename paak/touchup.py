@@ -229,6 +229,7 @@ class _Supports:
     lying: np.ndarray  # [T] bool: ...or on a bed
     hands: dict[str, np.ndarray]  # part -> [T] bool: reaching with that hand in contact
     feet: dict[str, np.ndarray]  # part -> [T] bool: the foot planted
+    standing: np.ndarray  # [T] bool: on planted feet, neither seated nor lying (the feet carry the root)
     seat_region: np.ndarray  # [N] bool
     lying_region: np.ndarray  # [N] bool
 
@@ -240,23 +241,29 @@ def _supports(body: BodySequence, interactions: Interactions) -> _Supports:
     def touching(names: tuple[str, ...]) -> np.ndarray:
         return np.asarray((interactions.contact[:, _part_mask(sampled, names)] > CONTACT).any(axis=1))
 
+    seated = (posture == POSTURE_INDEX["sitting"]) & touching(SEAT_PARTS)
+    lying = (posture == POSTURE_INDEX["lying"]) & touching(LYING_PARTS)
+    feet = planted_feet(body, interactions)
     return _Supports(
-        seated=(posture == POSTURE_INDEX["sitting"]) & touching(SEAT_PARTS),
-        lying=(posture == POSTURE_INDEX["lying"]) & touching(LYING_PARTS),
+        seated=seated, lying=lying,
         hands={part: (posture == POSTURE_INDEX["reaching"]) & touching((part,)) for part in ("hand_l", "hand_r")},
-        feet=planted_feet(body, interactions),
+        feet=feet, standing=(feet["foot_l"] | feet["foot_r"]) & ~seated & ~lying,
         seat_region=_part_mask(body.parts, SEAT_PARTS), lying_region=_part_mask(body.parts, LYING_PARTS))
 
 
 def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, supports: _Supports) -> dict[str, np.ndarray]:
-    """[T] gaps of the body's support ("body"), of each hand to its table and of each planted foot to the floor
-    (NaN where a frame has no such support)."""
+    """[T] gaps of the body's support ("body": seat or bed), of the feet while standing ("standing": the lower
+    planted foot), of each hand to its table and of each planted foot to the floor (NaN where a frame has no such
+    support)."""
     placed = transform_points(body.vertices, transform)
     seat = _support_gaps(scene, placed, supports.seat_region, supports.seated)
     lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
     for part, frames in {**supports.hands, **supports.feet}.items():
         tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames)
+    feet = np.stack([tracks["foot_l"], tracks["foot_r"]])
+    lower = np.where(np.isnan(feet), np.inf, feet).min(axis=0)
+    tracks["standing"] = np.where(supports.standing & np.isfinite(lower), lower, np.nan)
     return tracks
 
 
@@ -426,7 +433,7 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
     fit = None
     for _ in range(FIT_ROUNDS):
-        fit = _fit(clip, body, transform, _blend(offsets["body"], frames, ramp),
+        fit = _fit(clip, body, transform, _blend(offsets["body"] + offsets["standing"], frames, ramp),
                    {part: _blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
                    supports.feet, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.

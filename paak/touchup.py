@@ -29,8 +29,12 @@ from paak.scene import Scene
 from paak.transforms import transform_points
 
 ALREADY_FITS = 0.005  # metres: a support gap below this is left alone (a matched placement is not touched)
-DEEP = 0.01  # metres inside the scene that a vertex counts as penetrating
-DEEP_SHARE_TOLERANCE = 0.002  # a frame gains penetration when its share of deep vertices grows by more
+# A frame gains penetration when its share of vertices deeper than DEEP grows by more than DEEP_SHARE or its
+# deepest vertex goes past MAX_DEPTH deeper than before: the validation judge's collision rule, as a cushion gives
+# (the clips themselves, recorded on their own seat, sink the thighs' undersides up to 3 cm into it).
+DEEP = 0.015
+DEEP_SHARE = 0.01
+MAX_DEPTH = 0.04
 REACH_TOLERANCE = 0.01  # metres a planted foot or resting hand may miss its target
 CONTACT = 0.5  # contact probability from which a sampled vertex is in contact
 TOUCHED = 1e-4  # metres or radians: a frame whose change is below this is untouched
@@ -187,8 +191,9 @@ def _part_mask(parts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
 
 def vertical_gaps(scene: Scene, points: np.ndarray) -> np.ndarray:
     """Metres [N] each point lies above the top of the surface under it (negative: below the top of the solid it
-    is in), found along the vertical within ``PROBE`` of the point: where the sdf turns from inside below to
-    outside above. The sdf itself is the distance to the nearest face, which inside a seat may be its side."""
+    is in; NaN deeper than ``PROBE``), found along the vertical within ``PROBE`` of the point: where the sdf
+    turns from inside below to outside above. The sdf itself is the distance to the nearest face, which inside a
+    seat may be its side."""
     steps = np.arange(-PROBE, PROBE + 1e-9, PROBE_STEP)
     column = points[:, None, :] + steps[None, :, None] * np.array([0.0, 0.0, 1.0])
     sdf = scene.sdf_at(column.reshape(-1, 3)).reshape(len(points), len(steps))
@@ -197,9 +202,10 @@ def vertical_gaps(scene: Scene, points: np.ndarray) -> np.ndarray:
     nearest = np.where(rises, np.abs(crossing), np.inf).argmin(axis=1)
     found = rises[np.arange(len(points)), nearest]
     gaps = -crossing[np.arange(len(points)), nearest]
-    # No top within reach: far above anything (the sdf says how far) or deep inside (beyond any fit).
+    # No top within reach: far above anything (the sdf says how far), or deep inside a solid: NaN, no support to
+    # fit to (a foot the rigid placement left inside a seat is not put on the seat's top).
     return np.where(found, gaps, np.where(sdf[:, len(steps) // 2] >= 0, np.maximum(sdf[:, len(steps) // 2], PROBE),
-                                          -np.inf))
+                                          np.nan))
 
 
 def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -215,8 +221,8 @@ def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: 
     points = placed[chosen][:, region][lowest]
     each = vertical_gaps(scene, points)
     frame_of = np.repeat(np.arange(len(chosen)), lowest.sum(axis=1))
-    least = np.full(len(chosen), np.inf)
-    np.minimum.at(least, frame_of, each)
+    least = np.full(len(chosen), np.nan)
+    np.fmin.at(least, frame_of, each)  # NaN (deep inside) only where every resting vertex is
     gaps[chosen] = least
     return gaps
 
@@ -396,10 +402,10 @@ def _worst_gap(tracks: dict[str, np.ndarray]) -> float:
     return max((abs(offset) for track in tracks.values() for _, offset in _stretch_offsets(track)), default=0.0)
 
 
-def _deep_share(scene: Scene, body: BodySequence, transform: np.ndarray) -> np.ndarray:
-    """[T] the share of each frame's vertices deeper than ``DEEP`` in the scene."""
+def _penetration(scene: Scene, body: BodySequence, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[T] the share of each frame's vertices deeper than ``DEEP`` in the scene and [T] its deepest vertex's depth."""
     _, sdf = placed_sdf(scene, body.vertices, transform)
-    return (sdf < -DEEP).mean(axis=1)
+    return (sdf < -DEEP).mean(axis=1), np.maximum(-sdf.min(axis=1), 0.0)
 
 
 def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
@@ -454,7 +460,8 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     if largest_offset > settings.max_root_offset:
         return unchanged(f"the root would move {100 * largest_offset:.0f} cm, more than "
                          f"{100 * settings.max_root_offset:.0f} cm")
-    gained = _deep_share(scene, fit.body, transform) > _deep_share(scene, body, transform) + DEEP_SHARE_TOLERANCE
+    (share, depth), (share_before, depth_before) = (_penetration(scene, b, transform) for b in (fit.body, body))
+    gained = (share > share_before + DEEP_SHARE) | (depth > np.maximum(depth_before, MAX_DEPTH))
     if gained.any():
         return unchanged(f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})")
     after = evaluate(scene, fit.body, interactions, transform)

@@ -3,6 +3,7 @@ fitting a sit-down recorded on a 0.43 m seat to seats 5 cm higher and lower in a
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from paak.body import PART_INDEX, pose_clip
 from paak.interaction import estimate_interactions
 from paak.io.clips import load_clip
 from paak.metrics import evaluate
+from paak.pipeline import touched_up_clip
 from paak.scene import load_scene
 from paak.touchup import foot_skating, planted_feet, ramp_weights, rotation_angles, touch_up, two_bone_ik
 from tests.rooms import slab_room
@@ -199,3 +201,49 @@ def test_a_matched_seat_is_left_alone_and_a_far_one_refused(sit_clip, tmp_path: 
     far = touch_up(_room_with_seat(tmp_path / "far", body, CLIP_SEAT + 0.2), clip, body, interactions, np.eye(4))
     assert not far.report.applied and "more than 15 cm" in far.report.reason
     assert far.body is body and foot_skating(far.body, interactions) == far.report.foot_skating_after_m
+
+
+# ---- the command line: --touch-up on place, its record, export-bvh of it ---------------------------------------
+
+
+@pytest.mark.slow
+def test_place_touch_up_records_the_fit_and_export_bvh_writes_the_fitted_motion(sit_clip, tmp_path: Path,
+                                                                                capsys) -> None:
+    from paak.cli import main
+    from paak.io.bvh import import_bvh
+
+    clip, body, _ = sit_clip
+    _room_with_seat(tmp_path, body, CLIP_SEAT + 0.05)
+    placement = tmp_path / "placement.json"
+    assert main(["place", str(tmp_path / "room.obj"), clip.path, "--touch-up", "--json", str(placement)]) == 0
+    out = capsys.readouterr().out
+    record = json.loads(placement.read_text())
+    fit = record["touch_up"]
+    assert "touch-up:" in out and fit["applied"], out
+    assert fit["support_gap_after_m"] <= 0.01 and record["metrics"] == fit["metrics_after"]
+    assert np.shape(fit["motion"]["body_pose"]) == (clip.num_frames, 66)
+    # The BVH of the record is the touched-up motion: its pelvis where the fitted clip puts it, not the rigid one's.
+    assert main(["export-bvh", str(placement), str(tmp_path / "placed.bvh")]) == 0
+    back = pose_clip(import_bvh(tmp_path / "placed.bvh").clip).joints
+    transform = np.asarray(record["transform"])
+    fitted = pose_clip(touched_up_clip(placement, clip)).joints @ transform[:3, :3].T + transform[:3, 3]
+    rigid = body.joints @ transform[:3, :3].T + transform[:3, 3]
+    assert np.linalg.norm(back - fitted, axis=-1).max() < 0.01
+    assert np.linalg.norm(back[:, 0] - rigid[:, 0], axis=-1).max() > 0.03
+    # Without the flag nothing is touched.
+    assert main(["place", str(tmp_path / "room.obj"), clip.path, "--no-touch-up", "--json", str(placement)]) == 0
+    assert "touch_up" not in json.loads(placement.read_text())
+
+
+def test_a_record_with_a_damaged_motion_is_an_input_error_naming_it(sit_clip, tmp_path: Path, capsys) -> None:
+    from paak.cli import main
+
+    clip, _, _ = sit_clip
+    placement = tmp_path / "placement.json"
+    motion = {"body_pose": np.zeros((3, 66)).tolist(), "trans": np.zeros((3, 3)).tolist()}
+    record = {"clip": clip.path, "transform": np.eye(4).tolist(), "touch_up": {"motion": motion}}
+    placement.write_text(json.dumps(record))
+    assert main(["export-bvh", str(placement), str(tmp_path / "out.bvh")]) == 2
+    err = capsys.readouterr().err
+    assert "placement.json" in err and "expected" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out.bvh").exists()

@@ -42,6 +42,7 @@ REGION_BAND = 0.02  # metres above a region's lowest vertex its resting vertices
 PROBE = 0.2  # metres up and down from a contact vertex its support's top is looked for
 PROBE_STEP = 0.005
 PLANT_HEIGHT = 0.01  # metres above the clip's floor a foot's lowest vertex may be and still be planted
+PLANT_SPEED = 0.1  # metres per second the stillest vertex of a planted foot moves at most
 SOLE_TOUCH = 0.003  # metres above the clip's floor a sole vertex touches it (skating is measured on these)
 FIT_ROUNDS = 3  # fits at most, each closing what the one before left of the support gaps
 RESIDUAL = 0.002  # metres of support gap left that need no further round
@@ -274,32 +275,38 @@ def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, support
 
 
 def planted_feet(body: BodySequence, interactions: Interactions) -> dict[str, np.ndarray]:
-    """Per foot part [T] bool: the foot is in floor contact and its lowest vertex within ``PLANT_HEIGHT`` of the
-    clip's floor (a foot lifted for a shuffle is in soft contact but not planted)."""
+    """Per foot part [T] bool: the foot is in floor contact, its lowest vertex within ``PLANT_HEIGHT`` of the
+    clip's floor and some vertex of it nearly still (``PLANT_SPEED``: the heel, the ball or the toe it pivots on).
+    A foot lifted for a shuffle is in soft contact but not planted, nor is a walk's foot swinging low."""
     sampled_parts = body.parts[body.sample]
     planted = {}
     for part in ("foot_l", "foot_r"):
         contact = (interactions.contact[:, sampled_parts == PART_INDEX[part]] > CONTACT).any(axis=1)
-        lowest = body.vertices[:, body.parts == PART_INDEX[part], 2].min(axis=1)
-        planted[part] = contact & (lowest - interactions.floor_height <= PLANT_HEIGHT)
+        foot = body.vertices[:, body.parts == PART_INDEX[part]]
+        lowest = foot[..., 2].min(axis=1)
+        speed = np.linalg.norm(np.gradient(foot[..., :2], axis=0), axis=-1).min(axis=1) * body.fps if len(foot) > 1 \
+            else np.zeros(len(foot))
+        planted[part] = contact & (lowest - interactions.floor_height <= PLANT_HEIGHT) & (speed <= PLANT_SPEED)
     return planted
 
 
 def foot_skating(body: BodySequence, interactions: Interactions) -> float:
-    """Metres: the worst horizontal slide of a planted foot over one planted stretch. Per frame the foot's
-    vertices within ``SOLE_TOUCH`` of the clip's floor touch it; the vertices touching in two successive frames
-    add their median horizontal move (rolling over the sole adds nothing, sliding adds all)."""
+    """Metres: the worst horizontal slide of a planted foot within one planted stretch. The foot's vertices within
+    ``SOLE_TOUCH`` of the clip's floor touch it; per frame, the median distance of the touching vertices from where
+    each first touched in the stretch (rolling over the sole moves no touching vertex; a slide moves them all;
+    mocap jitter does not add up)."""
     worst = 0.0
     for part, planted in planted_feet(body, interactions).items():
-        points = body.vertices[:, body.parts == PART_INDEX[part]]  # [T, F, 3]
-        touching = points[..., 2] <= interactions.floor_height + SOLE_TOUCH
+        points = body.vertices[:, body.parts == PART_INDEX[part], :2]  # [T, F, 2]
+        touching = body.vertices[:, body.parts == PART_INDEX[part], 2] <= interactions.floor_height + SOLE_TOUCH
         for stretch in _stretches(planted):
-            slide = 0.0
-            for t in range(stretch.start + 1, stretch.stop):
-                both = touching[t] & touching[t - 1]
-                if both.any():
-                    slide += float(np.median(np.linalg.norm(points[t, both, :2] - points[t - 1, both, :2], axis=-1)))
-            worst = max(worst, slide)
+            first = np.full(points.shape[1:], np.nan)
+            for t in range(stretch.start, stretch.stop):
+                new = touching[t] & np.isnan(first[:, 0])
+                first[new] = points[t, new]
+                if touching[t].any():
+                    moved = np.linalg.norm(points[t, touching[t]] - first[touching[t]], axis=-1)
+                    worst = max(worst, float(np.median(moved)))
     return worst
 
 

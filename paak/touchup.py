@@ -290,16 +290,18 @@ def planted_feet(body: BodySequence, interactions: Interactions) -> dict[str, np
     return planted
 
 
-def foot_skating(body: BodySequence, interactions: Interactions) -> float:
+def foot_skating(body: BodySequence, planted: dict[str, np.ndarray]) -> float:
     """Metres: the worst horizontal slide of a planted foot within one planted stretch. The foot's vertices within
-    ``SOLE_TOUCH`` of the clip's floor touch it; per frame, the median distance of the touching vertices from where
-    each first touched in the stretch (rolling over the sole moves no touching vertex; a slide moves them all;
-    mocap jitter does not add up)."""
+    ``SOLE_TOUCH`` of its lowest point over the stretch touch the floor (a touch-up may have moved the feet onto
+    the scene's floor, off the clip's); per frame, the median distance of the touching vertices from where each
+    first touched in the stretch (rolling over the sole moves no touching vertex; a slide moves them all; mocap
+    jitter does not add up). ``planted`` is ``planted_feet`` of the clip as recorded (before any touch-up)."""
     worst = 0.0
-    for part, planted in planted_feet(body, interactions).items():
+    for part, frames in planted.items():
         points = body.vertices[:, body.parts == PART_INDEX[part], :2]  # [T, F, 2]
-        touching = body.vertices[:, body.parts == PART_INDEX[part], 2] <= interactions.floor_height + SOLE_TOUCH
-        for stretch in _stretches(planted):
+        heights = body.vertices[:, body.parts == PART_INDEX[part], 2]
+        for stretch in _stretches(frames):
+            touching = heights <= heights[stretch].min() + SOLE_TOUCH
             first = np.full(points.shape[1:], np.nan)
             for t in range(stretch.start, stretch.stop):
                 new = touching[t] & np.isnan(first[:, 0])
@@ -421,8 +423,8 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     """Fit the clip placed by ``transform`` (clip -> world) to the scene (see the module docstring);
     ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again."""
     before = metrics_before if metrics_before is not None else evaluate(scene, body, interactions, transform)
-    skating_before = foot_skating(body, interactions)
     supports = _supports(body, interactions)
+    skating_before = foot_skating(body, supports.feet)
     tracks = _gap_tracks(scene, body, transform, supports)
     gap_before = _worst_gap(tracks)
 
@@ -481,5 +483,5 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
         largest_joint_change_deg=largest_change, largest_root_acceleration=float(acceleration),
         support_gap_before_m=gap_before,
         support_gap_after_m=_worst_gap(_gap_tracks(scene, fit.body, transform, supports)),
-        foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(fit.body, interactions),
+        foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(fit.body, supports.feet),
         metrics_before=before, metrics_after=after))

@@ -3,6 +3,7 @@ fitting a sit-down recorded on a 0.43 m seat to seats 5 cm higher and lower in a
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -18,6 +19,7 @@ from paak.io.clips import load_clip
 from paak.metrics import evaluate
 from paak.pipeline import touched_up_clip
 from paak.scene import load_scene
+from paak.touchup import _stretches as _runs
 from paak.touchup import foot_skating, planted_feet, ramp_weights, rotation_angles, touch_up, two_bone_ik
 from tests.rooms import slab_room
 
@@ -200,7 +202,8 @@ def test_a_matched_seat_is_left_alone_and_a_far_one_refused(sit_clip, tmp_path: 
     assert matched.body is body
     far = touch_up(_room_with_seat(tmp_path / "far", body, CLIP_SEAT + 0.2), clip, body, interactions, np.eye(4))
     assert not far.report.applied and "more than 15 cm" in far.report.reason
-    assert far.body is body and foot_skating(far.body, interactions) == far.report.foot_skating_after_m
+    assert far.body is body
+    assert foot_skating(far.body, planted_feet(body, interactions)) == far.report.foot_skating_after_m
 
 
 # ---- the command line: --touch-up on place, its record, export-bvh of it ---------------------------------------
@@ -247,3 +250,17 @@ def test_a_record_with_a_damaged_motion_is_an_input_error_naming_it(sit_clip, tm
     err = capsys.readouterr().err
     assert "placement.json" in err and "expected" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out.bvh").exists()
+
+
+def test_foot_skating_reads_a_slide_of_a_planted_foot(sit_clip) -> None:
+    _, body, interactions = sit_clip
+    planted = planted_feet(body, interactions)
+    still = foot_skating(body, planted)
+    assert still < 0.01  # the generated sit-down rolls its feet without slipping
+    stretch = max(_runs(planted["foot_l"]), key=lambda run: run.stop - run.start)
+    slide = np.zeros(body.num_frames)
+    slide[stretch] = np.linspace(0.0, 0.05, stretch.stop - stretch.start)
+    slide[stretch.stop:] = 0.05
+    vertices = body.vertices.copy()
+    vertices[:, body.parts == PART_INDEX["foot_l"], 0] += slide[:, None].astype(np.float32)
+    assert foot_skating(dataclasses.replace(body, vertices=vertices), planted) == pytest.approx(0.05, abs=still + 1e-3)

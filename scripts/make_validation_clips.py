@@ -36,6 +36,16 @@ CLIPS = {
     "walk": (synth.walk, synth.MotionParams(betas=TALL, fps=60.0, seed=17), {"steps": 4.0, "turn": 0.0}),
     "walk_short": (synth.walk, synth.MotionParams(betas=SLIM, seed=20), {"steps": 2.0, "turn": 0.0}),
     "jump_arms_up": (synth.jump, synth.MotionParams(betas=SLIM, seed=18), {"height": 0.25}),
+    # Recorded on furniture 4-8 cm off the rooms' (issue 26: the touch-up's mismatched family).
+    "sit_chair_s40": (synth.sit_down, synth.MotionParams(seat_height=0.40, betas=TALL, duration_scale=1.1, seed=21),
+                      {}),
+    "sit_chair_s50": (synth.sit_down, synth.MotionParams(seat_height=0.50, betas=TALL, duration_scale=1.1, seed=22),
+                      {}),
+    "sit_chair_s38": (synth.sit_down, synth.MotionParams(seat_height=0.38, betas=SLIM, seed=23), {}),
+    "sit_chair_s53": (synth.sit_down, synth.MotionParams(seat_height=0.53, betas=SLIM, seed=24), {}),
+    "lie_down_b45": (synth.lie_back, synth.MotionParams(bed_height=0.45, betas=SLIM, duration_scale=1.15, seed=25), {}),
+    "reach_table_t66": (synth.reach, synth.MotionParams(table_height=0.66, betas=TALL, seed=26), {}),
+    "reach_table_t79": (synth.reach, synth.MotionParams(table_height=0.79, betas=TALL, seed=27), {}),
 }
 
 

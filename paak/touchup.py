@@ -209,10 +209,12 @@ def vertical_gaps(scene: Scene, points: np.ndarray) -> np.ndarray:
                                           np.nan))
 
 
-def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: np.ndarray) -> np.ndarray:
+def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: np.ndarray,
+                  floor: bool = False) -> np.ndarray:
     """[T] per frame of ``frames`` the least vertical gap of the region's lowest vertices (``placed`` [T, N, 3] at
-    full resolution, ``region`` [N]) to the surface under them (NaN in other frames): how far the region's lowest
-    point hovers above (or sinks into) its support."""
+    full resolution, ``region`` [N]) to the surface under them, or with ``floor`` to the walkable floor under them
+    (a foot rests on the floor, not on the top of a table it walks through; NaN in other frames): how far the
+    region's lowest point hovers above (or sinks into) its support."""
     gaps = np.full(len(placed), np.nan)
     chosen = np.flatnonzero(frames)
     if not len(chosen):
@@ -220,7 +222,7 @@ def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: 
     heights = placed[chosen][:, region, 2]
     lowest = heights <= heights.min(axis=1, keepdims=True) + REGION_BAND
     points = placed[chosen][:, region][lowest]
-    each = vertical_gaps(scene, points)
+    each = points[:, 2] - scene.floor_height_at(points[:, :2]) if floor else vertical_gaps(scene, points)
     frame_of = np.repeat(np.arange(len(chosen)), lowest.sum(axis=1))
     least = np.full(len(chosen), np.nan)
     np.fmin.at(least, frame_of, each)  # NaN (deep inside) only where every resting vertex is
@@ -266,8 +268,10 @@ def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, support
     seat = _support_gaps(scene, placed, supports.seat_region, supports.seated)
     lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
-    for part, frames in {**supports.hands, **supports.feet}.items():
+    for part, frames in supports.hands.items():
         tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames)
+    for part, frames in supports.feet.items():
+        tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames, floor=True)
     feet = np.stack([tracks["foot_l"], tracks["foot_r"]])
     lower = np.where(np.isnan(feet), np.inf, feet).min(axis=0)
     tracks["standing"] = np.where(supports.standing & np.isfinite(lower), lower, np.nan)

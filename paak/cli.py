@@ -129,6 +129,7 @@ def _placement_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--body-model", help="folder or file of real SMPL-X model files")
     _scene_frame_arguments(parser)
+    _touch_up_argument(parser)
 
 
 def _scene_frame_arguments(parser: argparse.ArgumentParser) -> None:
@@ -136,7 +137,6 @@ def _scene_frame_arguments(parser: argparse.ArgumentParser) -> None:
                                                     "size; 0.01 for centimetres)")
     parser.add_argument("--up", choices=UP_AXES, help="the scene file's up axis (default: detected for OBJ and PLY; "
                                                       "glTF is y up)")
-    _touch_up_argument(parser)
 
 
 def _touch_up_argument(parser: argparse.ArgumentParser) -> None:

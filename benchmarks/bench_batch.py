@@ -20,8 +20,9 @@ import time
 from pathlib import Path
 
 from paak.batch import BatchOptions, Job, run_batch
+from paak.grid_cache import wait_for_cache_writes
 from paak.pipeline import DEMO_SCENE, RESOURCES
-from paak.scene import load_scene, wait_for_cache_writes
+from paak.scene import load_scene
 
 ROOMS = (str(DEMO_SCENE), str(RESOURCES / "rooms" / "bedroom.glb"))
 CLIPS = (str(RESOURCES / "validation" / "clips" / "walk_short.npz"), str(RESOURCES / "clips" / "sit_down.npz"))

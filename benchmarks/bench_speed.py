@@ -33,8 +33,9 @@ from collections.abc import Callable
 from contextlib import ExitStack, nullcontext
 from pathlib import Path
 
+from paak.grid_cache import wait_for_cache_writes
 from paak.pipeline import DEMO_CLIP, DEMO_SCENE, prepare_clip, run_placement, weigh
-from paak.scene import load_scene, wait_for_cache_writes
+from paak.scene import load_scene
 
 CLIPS = ("sit_down", "walk", "reach_table", "lie_back")
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""The ``paak`` command (design 5): info, weights, place, populate, batch, evaluate, export-bvh, demo."""
+"""The ``paak`` command (design 5): info, weights, place, populate, batch, cache, evaluate, export-bvh, demo."""
 
 from __future__ import annotations
 
@@ -85,6 +85,11 @@ def _parser() -> argparse.ArgumentParser:
     batch.add_argument("--retries", type=int, default=2, help="attempts after a job raises or its worker dies")
     batch.add_argument("--usdz", action="store_true", help="every job also writes populated.usdz (needs usd-core)")
     _touch_up_argument(batch)
+    batch.add_argument("--retry-failed", action="store_true",
+                       help="run again the jobs that failed on bad input that has not changed since")
+
+    cache = commands.add_parser("cache", help="the grid cache: what it holds (info), or empty it (clear)")
+    cache.add_argument("action", choices=("info", "clear"))
 
     evaluate = commands.add_parser("evaluate", help="metrics of a placement")
     evaluate.add_argument("scene")
@@ -153,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:  # --help, --version, or a usage error already reported on one line
         return int(exit_.code or 0)
     handlers = {"info": _info, "weights": _weights, "place": _place, "populate": _populate, "batch": _batch,
-                "evaluate": _evaluate, "export-bvh": _export_bvh, "demo": _demo, "train": _train}
+                "cache": _cache, "evaluate": _evaluate, "export-bvh": _export_bvh, "demo": _demo, "train": _train}
     try:
         return handlers[args.command](args)
     except InputError as error:
@@ -508,6 +513,22 @@ def _batch(args: argparse.Namespace) -> int:
                          "resume\n")
         return 130
     return 1 if summary.count("failed") else 0
+
+
+def _cache(args: argparse.Namespace) -> int:
+    from paak.grid_cache import MAX_GB_ENV, cache_info, clear_cache
+
+    if args.action == "clear":
+        removed, freed = clear_cache()
+        print(f"removed {removed} cached grid file{'s' if removed != 1 else ''} ({freed / 1e9:.2f} GB)")
+    info = cache_info()
+    print(f"grid cache: {info.folder} (PAAK_CACHE_DIR)")
+    print(f"entries: {info.entries}, {info.entry_bytes / 1e9:.2f} GB of at most {info.max_bytes / 1e9:.2f} GB "
+          f"({MAX_GB_ENV}; the least recently used are removed beyond it)")
+    if info.temporaries:
+        print(f"temporaries: {info.temporaries}, {info.temporary_bytes / 1e9:.2f} GB (being written, or left by a "
+              "killed process: removed once a day old)")
+    return 0
 
 
 def _read_placement(path: str) -> np.ndarray:

@@ -3,25 +3,20 @@
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import os
-import threading
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from paak import grid_cache
 from paak.errors import InputError
-from paak.io.atomic import write_npz
 from paak.io.scenes import SceneMesh, load_scene_mesh
 from paak.trilinear import interpolate_growing
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 BYTES_PER_CELL = 16  # a grid build's peak per cell, with a margin over the 11-12 measured (docs/architecture.md)
 MEMORY_SHARE = 0.8  # of the free memory a build may take
-GRID_VERSION = 6  # bump whenever the grid computation changes: it is part of the cache key
 
 ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
 
@@ -125,32 +120,59 @@ def check_grid_size(mesh: SceneMesh, shape: tuple[int, int, int], cell: float) -
 
 def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
                 cache_dir: str | Path | None = None, progress: ReportLoading | None = None) -> Scene:
-    """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk.
+    """Grids for a scene mesh over its bounding box padded by `padding` metres, cached on disk (``paak.grid_cache``).
 
     Whether built or read from the cache, the grids are checked against exact queries near the surfaces
-    (``paak.grid_check``). A cache file that fails is reported (in ``Scene.grid_warnings`` and the progress),
-    removed and rebuilt; grids built here that fail are rebuilt with every sign near a surface its own (slower),
-    and a failure after that is reported, not hidden."""
-    from paak.grid_check import check_grids  # libigl (0.2 s to import), which a cold build imports anyway
-
+    (``paak.grid_check``). A cache file that cannot be read or fails is reported (in ``Scene.grid_warnings`` and the
+    progress), removed and rebuilt; grids built here that fail are rebuilt with every sign near a surface its own
+    (slower), and a failure after that is reported, not hidden. Another process building the same grids is waited
+    for, and its result read."""
     report = progress or (lambda fraction, message: None)
     lo, shape = grid_box(mesh, cell, padding)
     check_grid_size(mesh, shape, cell)
-    path = cache_path(mesh, cell, padding, cache_dir)
-    grids = _read_cache(path, shape)
+    path = grid_cache.cache_path(mesh, cell, padding, cache_dir)
     said: list[str] = []
 
     def say(message: str) -> None:
         said.append(message)
         report(0.0, message)
 
-    if grids is not None:
-        check = check_grids(mesh, lo, cell, grids[0], grids[3])
-        if check.passed:
-            report(1.0, "loaded grids from cache")
-            return Scene(mesh, lo, cell, *grids[:3])
-        say(f"the cached grids {path} failed their check ({check}): removed and rebuilt")
-        _remove_cache(path)
+    grids = _checked_cache(mesh, lo, cell, path, shape, say)
+    if grids is None:
+        with grid_cache.building(path, lambda: report(0.0, "waiting for another process building these grids")) \
+                as lock:
+            grids = _checked_cache(mesh, lo, cell, path, shape, say)  # the grids of the process waited for
+            if grids is None:
+                grids = _compute_checked(mesh, lo, cell, shape, report, say)
+                grid_cache.write_behind(path, grids, lock)
+                report(1.0, "grids built")
+                return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
+    report(1.0, "loaded grids from cache")
+    return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
+
+
+def _checked_cache(mesh: SceneMesh, lo: np.ndarray, cell: float, path: Path, shape: tuple[int, int, int],
+                   say: Callable[[str], None]) -> grid_cache.Grids | None:
+    """The cached grids if they are there, readable and pass their check; a problem is said and the file removed."""
+    from paak.grid_check import check_grids  # libigl (0.2 s to import), which a cold build imports anyway
+
+    grids, problem = grid_cache.read_cache(path, shape)
+    if problem:
+        say(problem)
+    if grids is None:
+        return None
+    check = check_grids(mesh, lo, cell, grids[0], grids[3])
+    if check.passed:
+        return grids
+    say(f"the cached grids {path} failed their check ({check}): removed and rebuilt")
+    grid_cache.remove_entry(path)
+    return None
+
+
+def _compute_checked(mesh: SceneMesh, lo: np.ndarray, cell: float, shape: tuple[int, int, int],
+                     report: ReportLoading, say: Callable[[str], None]) -> grid_cache.Grids:
+    """Build the grids and check them; rebuilt with exact signs if they fail."""
+    from paak.grid_check import check_grids
     from paak.grids import compute_grids  # Open3D and libigl (about 2 s to import) only when grids are built
 
     grids = compute_grids(mesh, lo, cell, shape, report)
@@ -162,89 +184,4 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
         if not check.passed:
             say(f"the grids rebuilt with exact signs still fail their check ({check}): "
                 "placements in this scene may be wrong")
-    _write_cache_behind(path, grids)
-    report(1.0, "grids built")
-    return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
-
-
-# ---------------------------------------------------------------- cache
-
-
-def cache_dir_default() -> Path:
-    """`$PAAK_CACHE_DIR` if set, else ~/.cache/paak/grids."""
-    env = os.environ.get("PAAK_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "paak" / "grids"
-
-
-def cache_path(mesh: SceneMesh, cell: float, padding: float, cache_dir: str | Path | None = None) -> Path:
-    """Cache file of a mesh's grids: keyed by file digest, mesh arrays, grid parameters and GRID_VERSION."""
-    key = hashlib.sha256(f"{GRID_VERSION}|{float(cell)!r}|{float(padding)!r}|{mesh.digest}".encode())
-    for array in (mesh.vertices, mesh.faces, mesh.face_class, mesh.face_object):
-        key.update(np.ascontiguousarray(array).tobytes())
-    root = Path(cache_dir) if cache_dir is not None else cache_dir_default()
-    return root / f"{key.hexdigest()}.npz"
-
-
-Grids = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sdf, classes, floor_height, floor_top
-GRID_KEYS = ("sdf", "classes", "floor_height", "floor_top")
-
-
-def _read_cache(path: Path, shape: tuple[int, int, int]) -> Grids | None:
-    """Cached grids (``GRID_KEYS``), or None if missing, unreadable (damaged: then removed) or of another shape."""
-    wait_for_cache_writes(path)
-    try:
-        with np.load(path) as data:
-            grids = tuple(data[key] for key in GRID_KEYS)
-    except FileNotFoundError:
-        return None
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError):  # damaged on disk: a copy, rebuilt
-        _remove_cache(path)
-        return None
-    sdf, classes, floor_height, floor_top = grids
-    return (sdf, classes, floor_height, floor_top) if sdf.shape == shape else None
-
-
-_writing: dict[Path, threading.Thread] = {}  # cache files being written, by path
-_writing_lock = threading.Lock()
-
-
-def _write_cache_behind(path: Path, grids: Grids) -> None:
-    """Write the cache in a thread of its own, so the grids are ready before the disk has them.
-
-    The demo's 96 MB took 0.1-1.2 s to write into fresh page cache on this machine, up to a fifth of a cold
-    load. The thread is not a daemon: the interpreter waits for it at exit, and the atomic write leaves no
-    partial file."""
-
-    def write() -> None:
-        try:
-            _write_cache(path, grids)
-        finally:
-            with _writing_lock:
-                if _writing.get(path) is threading.current_thread():
-                    del _writing[path]
-
-    thread = threading.Thread(target=write, name=f"paak cache {path.stem[:8]}")
-    with _writing_lock:
-        _writing[path] = thread
-    thread.start()
-
-
-def wait_for_cache_writes(path: Path | None = None) -> None:
-    """Wait until the cache file at ``path`` (or every one this process is writing) is on disk."""
-    with _writing_lock:
-        threads = [thread for written, thread in _writing.items() if path in (None, written)]
-    for thread in threads:
-        thread.join()
-
-
-def _write_cache(path: Path, grids: Grids) -> None:
-    """Write the grids atomically; an unwritable cache only costs a rebuild next time."""
-    sdf, classes, floor_height, floor_top = grids  # under GRID_KEYS
-    with contextlib.suppress(OSError):
-        write_npz(path, sdf=sdf, classes=classes, floor_height=floor_height, floor_top=floor_top)
-
-
-def _remove_cache(path: Path) -> None:
-    """Remove a damaged or wrong cache file; one that cannot be removed is rebuilt over (or read again) later."""
-    with contextlib.suppress(OSError):
-        path.unlink(missing_ok=True)
+    return grids

@@ -27,8 +27,9 @@ from rooms import Room, slab_room
 
 import paak.grids
 from paak.classes import CLASS_INDEX
+from paak.grid_cache import wait_for_cache_writes
 from paak.open3d_import import import_open3d
-from paak.scene import Scene, load_scene, wait_for_cache_writes
+from paak.scene import Scene, load_scene
 
 import_open3d()
 import open3d as o3d  # noqa: E402 (after import_open3d)

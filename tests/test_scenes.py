@@ -16,6 +16,7 @@ import open3d as o3d
 import pytest
 import trimesh
 
+import paak.grid_cache
 import paak.grids
 import paak.scene
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR
@@ -267,7 +268,7 @@ def test_cache_is_used_and_identical(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
     monkeypatch.setattr(paak.grids, "compute_grids", no_rebuild)
     second = build_scene(mesh, cell=0.04, cache_dir=tmp_path)  # waits for the first one's cache file, if need be
-    assert [file.name for file in tmp_path.iterdir() if file.suffix == ".npz"] == [paak.scene.cache_path(
+    assert [file.name for file in tmp_path.iterdir() if file.suffix == ".npz"] == [paak.grid_cache.cache_path(
         mesh, 0.04, 0.3, tmp_path).name]  # and no temporary file left
     for name in ("sdf", "classes", "floor_height", "origin"):
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
@@ -280,18 +281,18 @@ def test_the_cache_is_written_behind_the_grids(tmp_path: Path, monkeypatch: pyte
     trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
     mesh = load_scene_mesh(path)
     disk_free = threading.Event()
-    write = paak.scene._write_cache
+    write = paak.grid_cache.write_cache
 
     def slow_disk(*args: Any) -> None:
         assert disk_free.wait(30)
         write(*args)
 
-    monkeypatch.setattr(paak.scene, "_write_cache", slow_disk)
+    monkeypatch.setattr(paak.grid_cache, "write_cache", slow_disk)
     scene = build_scene(mesh, cell=0.04, cache_dir=tmp_path)  # returns while the disk is still busy
-    cached = paak.scene.cache_path(mesh, 0.04, 0.3, tmp_path)
+    cached = paak.grid_cache.cache_path(mesh, 0.04, 0.3, tmp_path)
     assert scene.sdf.shape == paak.scene.grid_box(mesh, 0.04)[1] and not cached.exists()
     disk_free.set()
-    paak.scene.wait_for_cache_writes()
+    paak.grid_cache.wait_for_cache_writes()
     with np.load(cached) as data:
         np.testing.assert_array_equal(data["sdf"], scene.sdf)
 
@@ -301,12 +302,12 @@ def test_a_process_that_built_grids_leaves_their_cache_file_when_it_ends(tmp_pat
     trimesh.creation.box((0.4, 0.4, 0.45)).export(path)
     build = f"from paak.scene import load_scene; load_scene({str(path)!r}, cell=0.04, cache_dir={str(tmp_path)!r})"
     subprocess.run([sys.executable, "-c", build], check=True, timeout=120)
-    assert paak.scene.cache_path(load_scene_mesh(path), 0.04, 0.3, tmp_path).is_file()
+    assert paak.grid_cache.cache_path(load_scene_mesh(path), 0.04, 0.3, tmp_path).is_file()
 
 
 def test_cache_dir_from_environment(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PAAK_CACHE_DIR", str(tmp_path))
-    assert paak.scene.cache_path(load_scene_mesh(DEMO), 0.02, 0.3).parent == tmp_path
+    assert paak.grid_cache.cache_path(load_scene_mesh(DEMO), 0.02, 0.3).parent == tmp_path
 
 
 def test_small_box_floor_and_ply_labels(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ half-written job behind. Ray is imported only here, and only when a batch runs.
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import logging
 import os
@@ -89,6 +90,8 @@ class JobResult:
     host: str = ""
     metrics: dict[str, float] = field(default_factory=dict)  # the placement's (populate: the mean over actors)
     files: dict[str, bytes] = field(default_factory=dict, repr=False)
+    bad_input: bool = False  # failed on an InputError: the same inputs fail the same way (``input_digests``)
+    inputs: dict[str, str] = field(default_factory=dict)  # ``input_digests`` of the job when it ran
 
     @property
     def ok(self) -> bool:
@@ -98,7 +101,7 @@ class JobResult:
     def status_record(self) -> dict[str, Any]:
         """The ``status.json`` document."""
         return {"status": self.status, "reason": self.reason, "timings_s": self.timings_s, "host": self.host,
-                "id": self.id, "metrics": self.metrics}
+                "id": self.id, "metrics": self.metrics, "bad_input": self.bad_input, "inputs": self.inputs}
 
 
 @dataclass(frozen=True)
@@ -112,6 +115,7 @@ class BatchOptions:
     share_grids: bool = True  # False: every job loads its scene itself (benchmarks/bench_batch.py)
     show_progress: bool = True
     touch_up: bool = False  # every placement touched up (``paak batch --touch-up``)
+    retry_failed: bool = False  # run again the jobs that failed on bad input that has not changed since
 
 
 @dataclass(frozen=True)
@@ -119,7 +123,7 @@ class BatchSummary:
     """A run's results, one per job of the manifest in its order (skipped jobs read back from their folder)."""
 
     results: list[JobResult]
-    skipped: set[str]
+    skipped: set[str]  # ok in an earlier run, or failed there on bad input that has not changed since
     seconds: float
     interrupted: bool
     cpus: int
@@ -274,7 +278,7 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None,
     started = time.perf_counter()
     host = socket.gethostname()
     if isinstance(scene, str):
-        return JobResult(job.id, "failed", scene, {"total": time.perf_counter() - started}, host)
+        return JobResult(job.id, "failed", scene, {"total": time.perf_counter() - started}, host, bad_input=True)
     killer = None
     if kill_marker is not None and not Path(kill_marker).exists():
         Path(kill_marker).touch()
@@ -302,7 +306,8 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None,
                 metrics = {name: record["metrics"][name] for name in METRICS}
             files = {name: path.read_bytes() for name, path in paths.items()}
     except InputError as error:
-        return JobResult(job.id, "failed", str(error), {"total": time.perf_counter() - started}, host)
+        return JobResult(job.id, "failed", str(error), {"total": time.perf_counter() - started}, host,
+                         bad_input=True)
     finally:
         if killer is not None:
             killer.cancel()
@@ -323,7 +328,11 @@ def run_batch(jobs: list[Job], options: BatchOptions) -> BatchSummary:
     out.mkdir(parents=True, exist_ok=True)
     for leftover in out.glob(f".*{PARTIAL_SUFFIX}"):  # what a run killed in the middle of a commit left
         shutil.rmtree(leftover, ignore_errors=True)
-    done = {job.id: result for job in jobs if (result := _recorded(out / job.id, job)) is not None and result.ok}
+    digests = _Digests()
+    inputs = {job.id: digests.of(job) for job in jobs}
+    done = {job.id: result for job in jobs
+            if (result := _recorded(out / job.id, job)) is not None
+            and (result.ok or (result.bad_input and result.inputs == inputs[job.id] and not options.retry_failed))}
     skipped = set(done)
     todo = [job for job in jobs if job.id not in done]
     interrupted = False
@@ -336,7 +345,8 @@ def run_batch(jobs: list[Job], options: BatchOptions) -> BatchSummary:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
                 for ref in ready:
-                    result = _collect(ref, pending.pop(ref), options.retries)
+                    job = pending.pop(ref)
+                    result = replace(_collect(ref, job, options.retries), inputs=inputs[job.id])
                     _commit(out, result)
                     done[result.id] = result
                 progress.update(done, len(pending))
@@ -414,6 +424,33 @@ def _collect(ref: Any, job: Job, retries: int) -> JobResult:
     return JobResult(job.id, "failed", f"{first_line} (after {attempts} attempt{'s' if attempts > 1 else ''})")
 
 
+class _Digests:
+    """``input_digests`` of jobs, each file read once a run."""
+
+    def __init__(self) -> None:
+        self._files: dict[str, str] = {}
+
+    def of(self, job: Job) -> dict[str, str]:
+        """The job's inputs as they are now: its settings, and the SHA-256 of its scene, the scene's labels sidecar
+        and its clips ("missing" or "unreadable" for a file that is not there or cannot be read)."""
+        from paak.io.labels import sidecar_path
+
+        files = [job.scene, str(sidecar_path(Path(job.scene))), *job.clips]
+        return {"settings": f"count {job.count}, method {job.method}, seed {job.seed}",
+                **{path: self._file(path) for path in files}}
+
+    def _file(self, path: str) -> str:
+        if path not in self._files:
+            try:
+                with open(path, "rb") as stream:
+                    self._files[path] = hashlib.file_digest(stream, "sha256").hexdigest()
+            except FileNotFoundError:
+                self._files[path] = "missing"
+            except OSError:
+                self._files[path] = "unreadable"
+        return self._files[path]
+
+
 def _recorded(folder: Path, job: Job) -> JobResult | None:
     """The job's result read back from its folder (an ok one only if its outputs are all there), else None."""
     try:
@@ -424,8 +461,10 @@ def _recorded(folder: Path, job: Job) -> JobResult | None:
         return None
     if status["status"] == "ok" and not all((folder / name).is_file() for name in job.outputs):
         return None
+    inputs = status.get("inputs")
     return JobResult(job.id, status["status"], status.get("reason", ""), status.get("timings_s", {}),
-                     status.get("host", ""), status.get("metrics", {}))
+                     status.get("host", ""), status.get("metrics", {}), bad_input=status.get("bad_input") is True,
+                     inputs=inputs if isinstance(inputs, dict) else {})
 
 
 def _commit(out: Path, result: JobResult) -> None:
@@ -490,5 +529,7 @@ def summary_table(summary: BatchSummary) -> str:
             if all(name in r.metrics for r in scored)))
     if ran_ok:
         lines.append(f"time per job: {sum(r.timings_s['total'] for r in ran_ok) / len(ran_ok):.1f} s in a worker")
-    lines += [f"failed {r.id}: {r.reason}" for r in summary.results if r.status == "failed"]
+    lines += [f"failed {r.id}: {r.reason}" + (" (an earlier run's: its inputs have not changed; --retry-failed "
+                                             "runs it again)" if r.id in summary.skipped else "")
+              for r in summary.results if r.status == "failed"]
     return "\n".join(lines)

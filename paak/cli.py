@@ -506,7 +506,8 @@ def _batch(args: argparse.Namespace) -> int:
 
     jobs = read_manifest(args.manifest, method=args.method, seed=args.seed, usdz=args.usdz)
     summary = run_batch(jobs, BatchOptions(out=Path(args.out), workers=args.workers, address=args.address,
-                                           retries=args.retries, touch_up=args.touch_up))
+                                           retries=args.retries, touch_up=args.touch_up,
+                                           retry_failed=args.retry_failed))
     print(summary_table(summary))
     if summary.interrupted:
         sys.stderr.write(f"paak: interrupted; the finished jobs are kept in {args.out}: run the same command to "

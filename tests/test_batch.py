@@ -1,5 +1,6 @@
 """``paak batch`` on a local Ray instance (issue 13): outputs equal to ``paak place``, resume, failures, retries."""
 
+import dataclasses
 import json
 import os
 
@@ -113,6 +114,12 @@ def test_a_worker_killed_with_no_retries_left_fails_its_job_alone(local_ray, tmp
     assert [(r.status, r.reason) for r in summary.results][0] == ("failed", "its worker died (after 1 attempt)")
     assert status_of(tmp_path, "killed")["reason"] == "its worker died (after 1 attempt)"
     assert status_of(tmp_path, "missing")["reason"].endswith("nowhere.npz: file not found")
+    assert status_of(tmp_path, "killed")["bad_input"] is False and status_of(tmp_path, "missing")["bad_input"]
+    # A rerun runs the job that failed for another reason than bad input (the kill hook fires once only), and
+    # skips the one that failed on a clip still missing.
+    again = run_batch(read_manifest(tmp_path / "jobs.jsonl", "active", 0),
+                      BatchOptions(out=tmp_path / "out", workers=2, retries=0, show_progress=False))
+    assert [r.id for r in again.ran] == ["killed"] and [r.status for r in again.results] == ["ok", "failed"]
 
 
 @pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
@@ -129,19 +136,44 @@ def test_a_corrupt_scene_and_a_missing_clip_fail_their_jobs_alone_with_the_cli_e
 
 
 @pytest.mark.slow  # the six jobs and their six references: twelve placements on Ray (make test-all)
-def test_a_rerun_skips_every_finished_job(six_jobs, capsys):
+def test_a_rerun_skips_every_finished_job_and_the_failures_on_unchanged_bad_input(six_jobs, capsys):
     folder, manifest, _ = six_jobs
-    before = {job["id"]: (folder / "out" / job["id"] / "status.json").stat().st_mtime_ns for job in SIX_JOBS}
+    ids = [job["id"] for job in SIX_JOBS] + ["corrupt", "missing"]
+    before = {job_id: (folder / "out" / job_id / "status.json").stat().st_mtime_ns for job_id in ids}
     code = main(["batch", str(manifest), "--out", str(folder / "out"), "--workers", "2"])
     out = capsys.readouterr().out
-    assert code == 1  # the two bad jobs are tried again, and fail again
-    assert out.splitlines()[1].split()[:5] == ["8", "6", "2", "6", "0"]  # jobs, ok, failed, skipped, not run
-    assert "failed corrupt: " in out and "failed missing: " in out
-    after = {job["id"]: (folder / "out" / job["id"] / "status.json").stat().st_mtime_ns for job in SIX_JOBS}
+    assert code == 1  # the two bad jobs are still failed, from the first run
+    assert out.splitlines()[1].split()[:5] == ["8", "6", "2", "8", "0"]  # jobs, ok, failed, skipped, not run
+    assert "failed corrupt: " in out and "failed missing: " in out and "--retry-failed runs it again" in out
+    after = {job_id: (folder / "out" / job_id / "status.json").stat().st_mtime_ns for job_id in ids}
     assert after == before
     lines = [json.loads(line) for line in (folder / "out" / "summary.jsonl").read_text().splitlines()]
-    assert [line["skipped"] for line in lines] == [True] * 3 + [False] + [True] * 3 + [False]
-    assert all(line["metrics"] for line in lines if line["skipped"])
+    assert [line["skipped"] for line in lines] == [True] * 8
+    assert all(line["metrics"] for line in lines if line["status"] == "ok")
+
+
+def test_a_job_failed_on_bad_input_runs_again_when_asked_or_when_its_inputs_change(local_ray, tmp_path):
+    """The rerun rule (issue 28): a job that failed on bad input is skipped on a rerun while its inputs are unchanged,
+    run again with ``retry_failed`` or once one of its files (or its settings) changed."""
+    (tmp_path / "corrupt.glb").write_bytes(b"not a scene at all")
+    jobs = [{"id": "corrupt", "scene": "corrupt.glb", "clip": str(WALK)},
+            {"id": "missing", "scene": str(BEDROOM), "clip": "nowhere.npz"}]
+    manifest = write_manifest(tmp_path / "jobs.jsonl", jobs)
+    options = BatchOptions(out=tmp_path / "out", workers=2, show_progress=False)
+
+    def run(**changes):
+        summary = run_batch(read_manifest(manifest, "active", 0), dataclasses.replace(options, **changes))
+        assert [r.status for r in summary.results] == ["failed", "failed"]
+        return {r.id for r in summary.ran}
+
+    assert run() == {"corrupt", "missing"}
+    assert status_of(tmp_path, "missing")["bad_input"] is True
+    assert run() == set()  # both unchanged: neither runs, and Ray is not needed
+    assert run(retry_failed=True) == {"corrupt", "missing"}
+    (tmp_path / "corrupt.glb").write_bytes(b"still not a scene")
+    assert run() == {"corrupt"}
+    write_manifest(manifest, [jobs[0], {**jobs[1], "seed": 7}])
+    assert run() == {"missing"}
 
 
 @pytest.mark.parametrize(("name", "content", "expected"), [

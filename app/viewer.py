@@ -10,11 +10,13 @@ to the widget); a full frame follows once the hand rests for ``REST_MS``, playba
 
 from __future__ import annotations
 
+import multiprocessing.process
 import sys
 import threading
 import time
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from multiprocessing.connection import Connection
 
 import numpy as np
 from PySide6.QtCore import QPoint, QPointF, QRect, QSize, Qt, QThread, QTimer, Signal
@@ -44,6 +46,7 @@ CLICK_PX = 4  # a press and release closer than this is a click (pick), not a dr
 TURN_DEG_PER_NOTCH = 5.0  # Ctrl+wheel turns the placed body this much per wheel notch
 EXCLUDED_HEIGHT = 0.5  # metres: how high the outline of an excluded area is drawn
 WHEEL_GESTURE_S = 0.5  # Ctrl+wheel notches closer together than this are one undo step
+RESTARTS = 3  # render processes in a row that may die before drawing a frame; after them the view gives up
 
 
 class Drag(Enum):
@@ -81,12 +84,14 @@ class RenderThread(QThread):
 
     rendered = Signal(QImage, object, float)  # image, the RenderState drawn, seconds spent
     failed = Signal(str)
+    restarted = Signal(str)  # the render process died (killed, crashed) and a new one took over: what happened
 
     def __init__(self) -> None:
         super().__init__()
         self._wake = threading.Condition()
         self._pending: RenderState | None = None
         self._stopping = False
+        self.process: multiprocessing.process.BaseProcess | None = None  # the render process now serving
 
     def request(self, state: RenderState) -> None:
         """Render ``state`` as soon as the renderer is free, replacing any request not yet started."""
@@ -102,8 +107,9 @@ class RenderThread(QThread):
         self.wait()
 
     def run(self) -> None:
-        process, ours = take_or_start()
+        process, ours = self._serving(take_or_start())
         size, sent_scene, sent_bodies = None, None, {}
+        deaths = 0  # render processes in a row that died before drawing a frame
         try:
             while True:
                 with self._wake:
@@ -117,38 +123,67 @@ class RenderThread(QThread):
                     # An Open3D renderer's size is fixed, and one it has let go of keeps its memory (about
                     # 75 MB at this size): a new size gets a new process rather than a new renderer.
                     stop_child(process, ours)
-                    process, ours = start_child(serve, "paak-render")
+                    process, ours = self._serving(start_child(serve, "paak-render"))
                     sent_scene, sent_bodies = None, {}
                 size = state.request.size
-                if state.scene is not sent_scene:
-                    send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
-                    sent_scene = state.scene
-                for key in [key for key in sent_bodies if key not in state.bodies]:
-                    ours.send(("body", key, None))
-                    del sent_bodies[key]
-                for key, (body, interactions) in state.bodies.items():
-                    if sent_bodies.get(key) is not body:
-                        send_large(ours, ("body", key, geometry.BodyArrays.of(body, interactions)))
-                        sent_bodies[key] = body  # held, so that its key (an id) is not reused while sent
-                ours.send(("render", state.request))
-                pixels = ours.recv()
+                try:
+                    pixels = self._draw(ours, state, sent_bodies, sent_scene)
+                except (EOFError, OSError) as error:  # the process died: killed, out of memory, a crash
+                    stop_child(process, ours)
+                    deaths += 1
+                    ended = f"exit code {process.exitcode}" if (process.exitcode or 0) >= 0 else \
+                        f"killed by signal {-(process.exitcode or 0)}"
+                    print(f"paak-studio: the render process stopped ({error!r}, {ended})", file=sys.stderr)
+                    if deaths > RESTARTS:
+                        self.failed.emit(f"the 3D view's render process stopped ({ended}), {RESTARTS} times in a "
+                                         "row: the view is not drawn any more; save your work and restart")
+                        return
+                    process, ours = self._serving(start_child(serve, "paak-render"))
+                    sent_scene, sent_bodies = None, {}
+                    with self._wake:  # the frame it did not draw, unless a newer one is waiting
+                        self._pending = self._pending or state
+                    self.restarted.emit(f"The 3D view's render process stopped ({ended}): a new one took over")
+                    continue
+                sent_scene = state.scene
                 if isinstance(pixels, str):  # the renderer failed on this frame; it keeps serving
                     self.failed.emit(pixels)
                     continue
+                deaths = 0
                 height, width = pixels.shape[:2]
                 image = QImage(pixels.data, width, height, 3 * width, QImage.Format.Format_RGB888).copy()
                 self.rendered.emit(image, state, time.perf_counter() - started)
-        except (EOFError, OSError) as error:
-            print(f"paak-studio: the render process stopped ({error!r})", file=sys.stderr)
-            self.failed.emit(f"the 3D view's render process stopped ({type(error).__name__})")
         finally:
             stop_child(process, ours)
+
+    def _serving(self, child: tuple[multiprocessing.process.BaseProcess, Connection]
+                 ) -> tuple[multiprocessing.process.BaseProcess, Connection]:
+        """The render process now serving (``process`` says which)."""
+        self.process = child[0]
+        return child
+
+    @staticmethod
+    def _draw(ours: Connection, state: RenderState, sent_bodies: dict, sent_scene: SceneMesh | None
+              ) -> np.ndarray | str:
+        """Send the render process what changed since the last frame and the request; its image (or why not).
+        ``sent_bodies`` is updated as bodies go."""
+        if state.scene is not sent_scene:
+            send_large(ours, ("scene", None if state.scene is None else geometry.SceneArrays.of(state.scene)))
+        for key in [key for key in sent_bodies if key not in state.bodies]:
+            ours.send(("body", key, None))
+            del sent_bodies[key]
+        for key, (body, interactions) in state.bodies.items():
+            if sent_bodies.get(key) is not body:
+                send_large(ours, ("body", key, geometry.BodyArrays.of(body, interactions)))
+                sent_bodies[key] = body  # held, so that its key (an id) is not reused while sent
+        ours.send(("render", state.request))
+        return ours.recv()
 
 
 class ViewWidget(QWidget):
     """Shows the rendered scene; left drag orbits, right/middle or shift drag pans, wheel zooms, F fits."""
 
     frameShown = Signal(int)  # serial of the state just painted
+    renderRestarted = Signal(str)  # the render process died and a new one took over: what happened
     contextRequested = Signal(QPoint)  # a right click (not a drag) at this global position, after picking there
 
     def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
@@ -174,6 +209,7 @@ class ViewWidget(QWidget):
         self.render_thread = RenderThread()
         self.render_thread.rendered.connect(self._on_rendered)
         self.render_thread.failed.connect(self._on_failed)
+        self.render_thread.restarted.connect(self.renderRestarted)
         self._failure = ""
         self.render_thread.start()
         self._live = QTimer(self, singleShot=True, interval=LIVE_REDRAW_MS, timeout=self._live_due)

@@ -112,6 +112,7 @@ class MainWindow(QMainWindow):
         model.pickedChanged.connect(self._picked)
         model.exclusionsChanged.connect(lambda: self.clear_exclusions_action.setEnabled(bool(model.session.exclude)))
         self.view.frameShown.connect(self._room_drawn)
+        self.view.renderRestarted.connect(lambda message: self.statusBar().showMessage(message, 10_000))
         self._picked()
         self._update_title()
 

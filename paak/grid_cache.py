@@ -7,7 +7,7 @@ A cache entry is a copy: anything wrong with it (damaged, of another shape, or g
 - ``<key>.npz``: an entry (``GRID_KEYS``, uncompressed; zip's CRC-32 of every member is checked as it is read);
 - ``<key>.lock``: empty, ``flock``ed by the process building the entry's grids until the entry is on disk;
 - ``.<key>.npz.<random>.npz``: a temporary being written (``paak.io.atomic``), renamed into the entry when whole;
-  one older than ``STALE_TEMPORARY_S`` was left by a killed writer and is removed.
+  one older than ``paak.io.atomic.STALE_TEMPORARY_S`` (a day) was left by a killed writer and is removed.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import fcntl
 import hashlib
 import os
 import threading
-import time
 import zipfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -26,13 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from paak.errors import InputError
-from paak.io.atomic import write_npz
+from paak.io.atomic import remove_stale_temporaries, write_npz
 from paak.io.scenes import SceneMesh
 
 GRID_VERSION = 6  # bump whenever the grid computation changes: it is part of the cache key
 MAX_GB_ENV = "PAAK_CACHE_MAX_GB"
 DEFAULT_MAX_GB = 4.0  # about 40 rooms of 60-100 MB
-STALE_TEMPORARY_S = 24 * 3600  # a temporary this old is no write in progress: its writer was killed
 LOCK_SUFFIX = ".lock"
 
 Grids = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sdf, classes, floor_height, floor_top
@@ -256,23 +254,11 @@ def _temporaries(folder: Path) -> list[tuple[Path, os.stat_result]]:
     return found
 
 
-def remove_stale_temporaries(folder: Path, older_than_s: float = STALE_TEMPORARY_S) -> int:
-    """Remove the temporaries killed writers left (older than ``older_than_s``); how many were removed."""
-    removed = 0
-    cutoff = time.time() - older_than_s
-    for path, stat in _temporaries(folder):
-        if stat.st_mtime < cutoff:
-            with contextlib.suppress(OSError):
-                path.unlink()
-                removed += 1
-    return removed
-
-
 def enforce_bound(folder: Path, keep: Path | None = None, limit: int | None = None) -> list[Path]:
     """Remove stale temporaries, then the least recently used entries (never ``keep``, the one just written) until
     the folder's entries fit ``limit`` (default ``max_bytes()``); the entries evicted."""
     limit = max_bytes() if limit is None else limit
-    remove_stale_temporaries(folder)
+    remove_stale_temporaries(folder, ".*.npz")
     entries = _entries(folder)
     total = sum(stat.st_size for _, stat in entries)
     evicted = []
@@ -303,7 +289,7 @@ def clear_cache(folder: Path | None = None) -> tuple[int, int]:
     entries = _entries(folder)
     for path, _ in entries:
         remove_entry(path)
-    remove_stale_temporaries(folder)
+    remove_stale_temporaries(folder, ".*.npz")
     for path in folder.glob(f"*{LOCK_SUFFIX}"):
         _remove_lock_if_free(path)
     return len(entries), sum(stat.st_size for _, stat in entries)

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import glob
 import json
 import os
 import shutil
+import time
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -14,6 +17,7 @@ from typing import IO, Any
 import numpy as np
 
 PARTIAL_SUFFIX = ".partial"  # the temporary folders of atomic_directory (what a killed writer leaves behind)
+STALE_TEMPORARY_S = 24 * 3600  # a temporary file this old is no write in progress: its writer was killed
 
 
 @contextmanager
@@ -21,7 +25,9 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     """Yield a temporary path in the target's folder; on success it replaces ``path``.
 
     The temporary file is created with mode 0o666 less the user's umask, as any program's output is
-    (``tempfile.mkstemp`` would leave the result readable by its owner only)."""
+    (``tempfile.mkstemp`` would leave the result readable by its owner only). A process killed while it writes
+    leaves its temporary (hidden, never read as the target); the next write of the target removes those older than
+    ``STALE_TEMPORARY_S``."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     temporary = target.parent / f".{target.name}.{uuid.uuid4().hex[:12]}{suffix or target.suffix}"
@@ -32,6 +38,20 @@ def atomic_path(path: str | Path, suffix: str = "") -> Iterator[Path]:
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+    remove_stale_temporaries(target.parent, f".{glob.escape(target.name)}.*")
+
+
+def remove_stale_temporaries(folder: Path, pattern: str, older_than_s: float = STALE_TEMPORARY_S) -> int:
+    """Remove the files matching ``pattern`` in ``folder`` older than ``older_than_s`` (temporaries of killed
+    writers); how many were removed."""
+    removed = 0
+    cutoff = time.time() - older_than_s
+    for path in folder.glob(pattern):
+        with contextlib.suppress(OSError):
+            if path.is_file() and path.stat().st_mtime < cutoff:
+                path.unlink()
+                removed += 1
+    return removed
 
 
 @contextmanager

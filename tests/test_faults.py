@@ -32,9 +32,13 @@ from paak.scene import grid_box
 ROOT = Path(__file__).resolve().parents[1]
 PAAK = "import sys; from paak.cli import main; sys.exit(main(sys.argv[1:]))"
 CELL = 0.02  # the default: the command line builds these grids
-BUILD = ("import sys, json; from paak.scene import load_scene; said = []; "
-         "scene = load_scene(sys.argv[1], progress=lambda f, m: said.append(m)); "
-         "print(json.dumps({'said': said, 'warnings': scene.grid_warnings, 'sdf': float(scene.sdf.sum())}))")
+BUILD = """
+import sys, json
+from paak.scene import load_scene
+said = []
+scene = load_scene(sys.argv[1], progress=lambda fraction, message: said.append(message))
+print(json.dumps({"said": said, "warnings": scene.grid_warnings, "sdf": float(scene.sdf.sum())}))
+"""
 
 
 def _environment(cache: Path, **more: str) -> dict[str, str]:
@@ -114,12 +118,29 @@ def test_a_cache_file_with_4_kb_zeroed_is_reported_in_one_line_removed_and_rebui
     assert again.returncode == 0 and again.stderr == ""
 
 
+BUILD_TOGETHER = """
+import sys, time
+from pathlib import Path
+import paak.grids, paak.scene  # the imports (seconds) before the start line: the two loads begin together
+ready, go = Path(sys.argv[2]), Path(sys.argv[3])
+ready.touch()
+while not go.exists():
+    time.sleep(0.005)
+""" + BUILD
+
+
 def test_two_builders_of_one_new_room_build_its_grids_once(tmp_path: Path) -> None:
     """Issue 28, item 3: two processes loading the same new room at once; the second waits for the first's lock and
     reads its grids."""
-    scene, cache = _room(tmp_path, width=4.0), tmp_path / "cache"
-    children = [subprocess.Popen([sys.executable, "-c", BUILD, str(scene)], env=_environment(cache), cwd=ROOT,
-                                 stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    scene, cache, go = _room(tmp_path, width=4.0), tmp_path / "cache", tmp_path / "go"
+    ready = [tmp_path / f"ready{k}" for k in range(2)]
+    children = [subprocess.Popen([sys.executable, "-c", BUILD_TOGETHER, str(scene), str(ready[k]), str(go)],
+                                 env=_environment(cache), cwd=ROOT, stdout=subprocess.PIPE, text=True)
+                for k in range(2)]
+    deadline = time.monotonic() + 120
+    while not all(path.exists() for path in ready) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    go.touch()
     outputs = [json.loads(child.communicate(timeout=300)[0]) for child in children]
     built = [out for out in outputs if "grids built" in out["said"]]
     loaded = [out for out in outputs if "loaded grids from cache" in out["said"]]

@@ -8,7 +8,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from PySide6.QtCore import QObject, QRunnable, QThreadPool, Signal
+from PySide6.QtCore import QObject, QRunnable, QThreadPool, QTimer, Signal
 
 # A job receives report(payload) and cancelled() -> bool, and returns its result.
 Job = Callable[[Callable[[Any], None], Callable[[], bool]], Any]
@@ -81,6 +81,14 @@ def _is_cancelled(error: Exception) -> bool:
     return records is not None and isinstance(error, records.Cancelled)
 
 
+def _disconnect(task: Task, signals: set[str]) -> None:
+    """Drop an ended task's connections. Its callbacks close over the task itself (and over what they use: an opened
+    project's session with its scene), a cycle through Qt's connections that Python's collector cannot see; kept,
+    every task lived as long as the process (issue 28: 120-170 MB a project opened, measured)."""
+    for name in signals:
+        getattr(task, name).disconnect()
+
+
 class TaskRunner(QObject):
     """Starts jobs on its own pool and keeps their handles alive until they end."""
 
@@ -97,10 +105,13 @@ class TaskRunner(QObject):
         task = Task(kind)
         self._running.add(task)
         task.ended.connect(lambda: self._running.discard(task))  # first: an ``ended`` callback sees it gone
-        for signal, slot in ((task.succeeded, succeeded), (task.failed, failed), (task.progressed, progressed),
-                             (task.cancelled, cancelled), (task.ended, ended)):
+        connected = {"ended"}
+        for name, slot in (("succeeded", succeeded), ("failed", failed), ("progressed", progressed),
+                           ("cancelled", cancelled), ("ended", ended)):
             if slot is not None:
-                signal.connect(slot)
+                getattr(task, name).connect(slot)
+                connected.add(name)
+        task.ended.connect(lambda: QTimer.singleShot(0, lambda: _disconnect(task, connected)))  # last, once it ran
         self.pool.start(_Runnable(task, job))
         return task
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import pickle
 import threading
+import weakref
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
 from typing import TYPE_CHECKING
@@ -99,7 +100,9 @@ class PlacementProcess:
         self._process = None
         self._connection: Connection | None = None
         self._cancel = SPAWN.Event()
-        self._scene: Scene | None = None
+        # The scene the child holds, by a weak reference: a strong one kept the last room's grids (100 MB) alive here
+        # after a project or scene replaced it, until the next Run (a scene freed reads as None: sent again).
+        self._scene: weakref.ref[Scene] | None = None
         # The clips the child holds, by key. Holding them here keeps each key (an id) from being reused.
         self._clips: dict[int, PreparedClip] = {}
 
@@ -137,9 +140,9 @@ class PlacementProcess:
         self._ensure_started()
         connection = self._connection
         try:
-            if scene is not None and scene is not self._scene:
+            if scene is not None and (self._scene is None or scene is not self._scene()):
                 send_large(connection, ("scene", scene))
-                self._scene = scene
+                self._scene = weakref.ref(scene)
             for prepared in clips:
                 if id(prepared) not in self._clips:
                     send_large(connection, ("clip", id(prepared), prepared))

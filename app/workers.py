@@ -58,9 +58,12 @@ class _Runnable(QRunnable):
         self.task, self.job = task, job
 
     def run(self) -> None:
-        task = self.task
+        task, job = self.task, self.job
+        # PySide's QThreadPool keeps every runnable it started (its Python object) for as long as the pool lives:
+        # let go of the job and the task, and so of what the job holds (a scene, an opened project's session).
+        del self.task, self.job
         try:
-            result = self.job(task.progressed.emit, task.is_cancelled)
+            result = job(task.progressed.emit, task.is_cancelled)
         except Exception as error:
             if _is_cancelled(error):
                 task.cancelled.emit()

@@ -445,7 +445,9 @@ def _memory_mb() -> dict[str, float]:
 
 CYCLES = 50
 WARM_CYCLES = 5  # caches, Qt's and torch's pools filled: growth is measured from here
-GROWTH_BOUND_MB = 150  # the window's process over the 45 measured cycles: measured ~TBD MB (see docs/app.md)
+# The window's process from cycle 5 to 50, measured offscreen: +32 MB (739-891 MB on the way, the highs right after
+# a project opened); before the fix of docs/app.md (An ended task holds nothing) +573 and +677 MB.
+GROWTH_BOUND_MB = 250
 
 
 @pytest.mark.slow

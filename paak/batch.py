@@ -436,7 +436,7 @@ class _Digests:
         from paak.io.labels import sidecar_path
 
         files = [job.scene, str(sidecar_path(Path(job.scene))), *job.clips]
-        return {"settings": f"count {job.count}, method {job.method}, seed {job.seed}",
+        return {"settings": f"count {job.count}, method {job.method}, seed {job.seed}, up {job.up or 'detected'}",
                 **{path: self._file(path) for path in files}}
 
     def _file(self, path: str) -> str:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from rooms import slab_room
 
 from paak import synth
 from paak.body import PART_INDEX, pose_clip
@@ -21,7 +22,6 @@ from paak.pipeline import touched_up_clip
 from paak.scene import load_scene
 from paak.touchup import _stretches as _runs
 from paak.touchup import foot_skating, planted_feet, ramp_weights, rotation_angles, touch_up, two_bone_ik
-from tests.rooms import slab_room
 
 CLIP_SEAT = 0.43
 

@@ -141,8 +141,10 @@ def main() -> None:
 
 
 def variants(cases: list, methods: list[str], folder: Path, json_out: str | None) -> None:
-    """Each named room's cases in every variant of the room, judged by the named room's judge."""
-    cases = [case for case in cases if case.room.stem in NAMED_ROOMS and case.room.suffix == ".glb"]
+    """Each named room's cases of furniture its clips fit (the matched family: what the variants must not change),
+    in every variant of the room, judged by the named room's judge."""
+    cases = [case for case in cases
+             if case.room.stem in NAMED_ROOMS and case.room.suffix == ".glb" and case.family == "matched"]
     judges, clips, rows = {}, {}, []
     print(f"{'case':<28} {'variant':<13} {'method':<9} {'success':>7} {'foot-fl':>7} {'touch':>6} {'coll-free':>9} "
           f"{'load':>6}  failed")

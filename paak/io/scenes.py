@@ -233,7 +233,7 @@ def _classed_by_shape(path: Path, mesh: SceneMesh) -> SceneMesh:
         else:  # a scan or a merged export: its faces carry the classes, the object as a whole is none of them
             sources[index] = ClassSource("geometry", min(r.label.confidence for r in regions),
                                          f"{len(regions)} regions")
-    warnings = [w for w in mesh.warnings if "match no label rule" not in w]
+    warnings = list(mesh.warnings)
     names = [mesh.object_names[i] for i in np.flatnonzero(unknown)]
     shown = ", ".join(repr(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
     warnings.append(f"{path.name}: {len(names)} object(s) match no label rule and are classed from their "
@@ -471,16 +471,7 @@ def _traverse_gltf(path: Path, gltf: _Gltf, rules: LabelRules) -> SceneMesh:
     for p in parts:
         p.object_index = remap.get(p.object_index, -1)
     names, classes = [names[i] for i in used], [classes[i] for i in used]
-    return _assemble(parts, names, classes, materials,
-                     _unlabelled_warning(path, [n for n, c in zip(names, classes, strict=True) if c is None]))
-
-
-def _unlabelled_warning(path: Path, names: list[str]) -> list[str]:
-    """One warning naming (the first few of) the objects no label rule matched."""
-    if not names:
-        return []
-    shown = ", ".join(repr(n) for n in names[:5]) + (", ..." if len(names) > 5 else "")
-    return [f"{path.name}: {len(names)} object(s) match no label rule and are 'misc': {shown}"]
+    return _assemble(parts, names, classes, materials, [])
 
 
 def _mesh_parts(path: Path, gltf: _Gltf, buffers: dict[int, bytes], mesh: dict, world: np.ndarray, owner: int,
@@ -679,8 +670,7 @@ def _read_obj(path: Path, data: bytes, rules: LabelRules) -> SceneMesh:
             raise InputError(path, f"object {name!r}: face index out of range")
         parts.append(_Part(points, faces, 0, None, i))
     classes = [rules.match([name]) for name in names]
-    return _assemble(parts, names, classes, [Material("default")],
-                     _unlabelled_warning(path, [n for n, c in zip(names, classes, strict=True) if c is None]))
+    return _assemble(parts, names, classes, [Material("default")], [])
 
 
 _DECODERS = {".glb": _read_gltf, ".gltf": _read_gltf, ".ply": _read_ply, ".obj": _read_obj}  # every scene suffix

@@ -105,8 +105,7 @@ class MannequinBody:
     def __init__(self, betas: np.ndarray | None = None) -> None:
         from mannequin import Mannequin
 
-        shape = np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32)[:10]
-        self.model = Mannequin("wooden", shape=shape, flat_hand_mean=True)
+        self.model = Mannequin("wooden", shape=_shape(betas), flat_hand_mean=True)
         skin = mannequin_skin(self.model)
         self.hand_mean = skin.hand_mean
         self.skin_joints = skin.skin_joints
@@ -171,9 +170,29 @@ def pose_clip(clip: Clip, body_model: str | os.PathLike[str] | None = None) -> B
     return _smplx_sequence(clip, smplx.load_smplx_model(body_model, clip.gender))
 
 
+@lru_cache(maxsize=4)
+def _shaped_mannequin(betas: bytes) -> MannequinBody:
+    """The mannequin of one shape (``betas``: float32 bytes), made once per process: its skin and weights take
+    0.15-0.3 s to build, and a command poses a clip (and samples the mean shape) more than once."""
+    body = MannequinBody(np.frombuffer(betas, np.float32))
+    for shared in (body.bind_vertices, body.inverse_bind, body.skin_joints, body.skin_weights, body.hand_mean):
+        shared.flags.writeable = False  # one body serves every caller
+    return body
+
+
+def mannequin_body(betas: np.ndarray | None = None) -> MannequinBody:
+    """The mannequin for these shape parameters (default: the mean shape), shared within the process."""
+    return _shaped_mannequin(np.ascontiguousarray(_shape(betas)).tobytes())
+
+
+def _shape(betas: np.ndarray | None) -> np.ndarray:
+    """The mannequin's 10 shape parameters from a clip's betas (None: the mean shape)."""
+    return np.zeros(10, np.float32) if betas is None else np.asarray(betas, np.float32)[:10]
+
+
 def _mannequin_sequence(clip: Clip) -> BodySequence:
     poses, trans, betas = clip.parameters()
-    body = MannequinBody(betas)
+    body = mannequin_body(betas)
     transforms = body.transforms(poses, trans)
     rest = body.bind_vertices
     return BodySequence(
@@ -191,7 +210,7 @@ def _mannequin_sequence(clip: Clip) -> BodySequence:
 @lru_cache(maxsize=1)
 def _mannequin_sample() -> np.ndarray:
     # Sampled once on the mean-shape rest mesh so every mannequin clip shares the same vertex set.
-    return farthest_point_sample(MannequinBody().bind_vertices)
+    return farthest_point_sample(mannequin_body().bind_vertices)
 
 
 def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:

@@ -21,8 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR
 from paak.io.orientation import cell_keys, pieces
@@ -204,6 +202,10 @@ def _wall_faces(geometry: _Faces, own: np.ndarray, base: float) -> np.ndarray:
 
 def _touching_groups(geometry: _Faces, own: np.ndarray) -> list[np.ndarray]:
     """Faces of ``own`` grouped into pieces of furniture: welded pieces, joined where their surfaces touch."""
+    # Here: every scene load imports this module, and scipy.sparse costs 0.2 s that a cached, named room does without.
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     if len(own) == 0:
         return []
     piece = pieces(geometry.vertices, geometry.faces[own], np.zeros(len(own), np.int64))

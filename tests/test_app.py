@@ -1051,6 +1051,7 @@ def test_export_usdz_from_the_file_menu_in_a_worker(qtbot, placed_window, tmp_pa
 # --- errors and unsaved work --------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["turn.gif", "turn.png"])
 def test_a_turntable_video_is_written_with_every_frame(qtbot, placed_window, tmp_path, name):
     from PIL import Image, ImageSequence
@@ -1200,6 +1201,7 @@ def test_every_control_says_what_it_means_and_help_lists_the_shortcuts(window, m
 # --- the command line and settings ------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_screenshot_command(tmp_path):
     """The real window on this run's platform (offscreen, or xcb on Xvfb in ``make test-x11``), and a quiet
     terminal: no Qt warnings, no renderer chatter, no XDG_RUNTIME_DIR complaint, unless --verbose."""

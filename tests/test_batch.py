@@ -105,6 +105,7 @@ def test_a_worker_killed_mid_job_is_retried(six_jobs):
     assert next(r for r in summary.results if r.id == KILLED).ok
 
 
+@pytest.mark.slow
 def test_a_worker_killed_with_no_retries_left_fails_its_job_alone(local_ray, tmp_path, monkeypatch):
     jobs = [{"id": "killed", "scene": str(BEDROOM), "clip": str(WALK)},
             {"id": "missing", "scene": str(BEDROOM), "clip": "nowhere.npz"}]

@@ -145,6 +145,7 @@ def _synthetic_smplx(path: Path, pose_scale: float) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_smplx_path_on_synthetic_model(tmp_path: Path) -> None:
     model_path = _synthetic_smplx(tmp_path / "SMPLX_NEUTRAL.npz", pose_scale=0.0)
     clip = load_clip(CLIPS / "sit_down.npz")

@@ -181,6 +181,7 @@ def test_a_process_killed_while_it_builds_or_writes_the_cache_leaves_no_half_fil
     assert not [p for p in cache.iterdir() if p.name.startswith(".")]
 
 
+@pytest.mark.slow
 def test_the_cache_keeps_to_its_bound_evicting_the_least_recently_used(tmp_path: Path) -> None:
     """Three rooms' entries under a bound that holds two: the least recently used one goes, the one just read
     stays; a fresh temporary is left (a write in progress), a day-old one removed."""

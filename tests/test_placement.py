@@ -8,6 +8,7 @@ import pytest
 from paak.body.parts import PART_INDEX, PART_NAMES
 from paak.classes import CLASS_INDEX
 from paak.errors import InputError
+from paak.grid_cache import wait_for_cache_writes
 from paak.interaction import LIE_DISTRIBUTION, POSTURE_INDEX, SEAT_DISTRIBUTION
 from paak.pipeline import DEMO_SCENE, RESOURCES, prepare_clip, run_placement, weigh
 from paak.placement import Cancelled, SearchSettings, place
@@ -253,7 +254,8 @@ def test_adam_follows_torch_adam():
 
 def test_no_module_of_the_placement_path_imports_torch(tmp_path):
     """``paak place`` (active keyframes, the search, the refinement, the metrics) and ``paak weights`` run
-    without torch: a fresh interpreter has not imported it after them (issue 27; torch alone took 3.4 s)."""
+    without torch: a fresh interpreter has not imported it after them (issue 27; torch alone took 3.4 s). Nor, on a
+    room whose grids are cached, Open3D (0.5-1.4 s), which only builds grids and draws."""
     import subprocess
     import sys
 
@@ -263,9 +265,14 @@ def test_no_module_of_the_placement_path_imports_torch(tmp_path):
         f"main(['place', {str(DEMO_SCENE)!r}, {str(RESOURCES / 'clips' / 'sit_down.npz')!r}, '--method', 'active',"
         f" '--json', {str(tmp_path / 'out.json')!r}])\n"
         f"main(['weights', {str(RESOURCES / 'clips' / 'walk.npz')!r}])\n"
+        "print(' '.join(sorted(name for name in sys.modules if name.split('.')[0] == 'open3d')) or 'none')\n"
         "import paak.batch, paak.session, paak.placement.search, paak.keyframes.active\n"
         "print(' '.join(sorted(name for name in sys.modules if name.split('.')[0] == 'torch')) or 'none')\n"
     )
+    load_scene(DEMO_SCENE)  # the grids cached
+    wait_for_cache_writes()
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
     assert (tmp_path / "out.json").exists()
-    assert done.stdout.strip().splitlines()[-1] == "none"
+    open3d, torch = done.stdout.strip().splitlines()[-2:]
+    assert open3d == "none", open3d[:200]
+    assert torch == "none"

@@ -221,16 +221,12 @@ def test_planar_triangles_give_open3d_distances_and_classes() -> None:
         assert np.abs(np.sqrt(squared) - exact[at]).max() < 2e-6
 
 
-@pytest.mark.parametrize("use", ["import paak.grids",
-                                 "from paak.passthrough import segments_through; from paak.io.scenes import "
-                                 "load_scene_mesh; segments_through(load_scene_mesh(sys.argv[1]), [[0, 0, 0]], "
-                                 "[[1, 1, 1]])"])
-def test_open3d_is_imported_without_its_machine_learning_package(use: str) -> None:
-    """The grids and the pass-through test skip open3d.ml's import (scikit-learn and more, 1.5-2 s), and a later
-    import still gets it."""
-    check = (f"import sys; {use}; assert 'open3d' in sys.modules and 'sklearn' not in sys.modules; "
+@pytest.mark.slow
+def test_open3d_is_imported_without_its_machine_learning_package() -> None:
+    """The grids skip open3d.ml's import (scikit-learn and more, 1.5-2 s), and a later import still gets it."""
+    check = ("import sys; import paak.grids; assert 'open3d' in sys.modules and 'sklearn' not in sys.modules; "
              "import open3d.ml; assert hasattr(open3d.ml, 'datasets') and 'sklearn' in sys.modules")
-    subprocess.run([sys.executable, "-c", check, str(DEMO)], check=True, cwd=ROOT, timeout=120)
+    subprocess.run([sys.executable, "-c", check], check=True, cwd=ROOT, timeout=120)
 
 
 @pytest.mark.parametrize(("first", "variable", "expected"), [("paak", None, False), ("numpy", None, False),

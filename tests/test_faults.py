@@ -397,12 +397,12 @@ def studio(qapp, tmp_path_factory):
         window.deleteLater()
 
 
-def _render_process():
-    """The 3D view's render process, found as a child of this process (not through the view)."""
+def _render_processes() -> list:
+    """The 3D view's render processes alive, found as children of this process (not through the view): one, or
+    none between a killed one's end and its replacement's start."""
     import multiprocessing
 
-    (process,) = [p for p in multiprocessing.active_children() if p.name == "paak-render"]
-    return process
+    return [p for p in multiprocessing.active_children() if p.name == "paak-render"]
 
 
 def test_the_render_process_killed_during_playback_is_replaced_and_playback_goes_on(qtbot, studio) -> None:
@@ -414,14 +414,14 @@ def test_the_render_process_killed_during_playback_is_replaced_and_playback_goes
     window.timeline.set_playing(True)
     try:
         qtbot.waitUntil(lambda: len(shown) >= 3, timeout=60_000)
-        killed = _render_process()
+        (killed,) = _render_processes()
         os.kill(killed.pid, signal.SIGKILL)
-        qtbot.waitUntil(lambda: not killed.is_alive() and _render_process().is_alive(), timeout=30_000)
+        qtbot.waitUntil(lambda: not killed.is_alive() and len(_render_processes()) == 1, timeout=30_000)
         before = len(shown)
         qtbot.waitUntil(lambda: len(set(shown[before:])) >= 3, timeout=60_000)  # the new process draws, frames move on
     finally:
         window.timeline.set_playing(False)
-    assert _render_process().pid != killed.pid
+    assert [p.pid for p in _render_processes()] != [killed.pid]
     assert "The 3D view's render process stopped (killed by signal 9): a new one took over" in status
     assert dialogs_shown == []
 

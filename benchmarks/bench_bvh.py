@@ -14,7 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from paak.body import pose_clip  # noqa: E402 (after the sys.path insert)
-from paak.io.bvh import import_bvh, read_bvh  # noqa: E402
+from paak.body.retarget import import_bvh  # noqa: E402
+from paak.io.bvh import read_bvh  # noqa: E402
 from paak.joints import BODY_JOINT_NAMES, BODY_PARENTS  # noqa: E402
 
 CMU_WALK = ROOT / "tests" / "data" / "mocap" / "cmu_131_02_start_walk_stop.bvh"

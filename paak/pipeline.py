@@ -13,10 +13,11 @@ import numpy as np
 from paak import __version__
 from paak.body import BodySequence, pose_clip
 from paak.interaction import Interactions, estimate_interactions
-from paak.io.clips import Clip, load_clip
+from paak.io.clips import Clip
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
 from paak.metrics import Metrics, evaluate
+from paak.readers import read_clip
 from paak.resources import resource
 from paak.scene import Scene
 from paak.touchup import TouchUpReport, touch_up
@@ -60,7 +61,7 @@ class PlacementOutcome:
 def prepare_clip(path: str | Path, body_model: str | Path | None = None) -> PreparedClip:
     """Load, pose and estimate interactions for a clip file."""
     started = time.perf_counter()
-    clip = load_clip(path)
+    clip = read_clip(path)
     body = pose_clip(clip, body_model)
     loaded = time.perf_counter()
     interactions = estimate_interactions(body)

@@ -12,11 +12,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from paak.body import PART_INDEX, MannequinBody, pose_clip
+from paak.body.retarget import BvhImport, import_bvh
 from paak.cli import main
 from paak.errors import InputError
-from paak.io.bvh import BvhImport, import_bvh, read_bvh
-from paak.io.clips import load_clip
+from paak.io.bvh import read_bvh
 from paak.joints import BODY_JOINT_NAMES, BODY_PARENTS, JOINT
+from paak.readers import read_clip
 
 CMU_WALK = Path(__file__).resolve().parent / "data" / "mocap" / "cmu_131_02_start_walk_stop.bvh"
 LEGS = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "left_foot", "right_foot")
@@ -233,12 +234,12 @@ def test_other_rotation_orders_give_the_same_joints(tmp_path: Path) -> None:
     rest = _z_up_rest()
     frames, _ = _known_frames(rest)
     offsets = _a_pose_offsets(rest)
-    reference = pose_clip(load_clip(_write_mixamo(tmp_path / "zxy.bvh", frames, offsets))).joints
+    reference = pose_clip(read_clip(_write_mixamo(tmp_path / "zxy.bvh", frames, offsets))).joints
     count = len(_hierarchy_order())
     rotations = frames[:, 3:].reshape(len(frames), count, 3)
     as_xyz = Rotation.from_euler("ZXY", rotations.reshape(-1, 3), degrees=True).as_euler("XYZ", degrees=True)
     xyz = np.concatenate((frames[:, :3], as_xyz.reshape(len(frames), -1)), axis=1)
-    joints = pose_clip(load_clip(_write_mixamo(tmp_path / "xyz.bvh", xyz, offsets, "XYZ"))).joints
+    joints = pose_clip(read_clip(_write_mixamo(tmp_path / "xyz.bvh", xyz, offsets, "XYZ"))).joints
     assert np.abs(joints - reference).max() < 1e-4
 
 
@@ -268,7 +269,7 @@ def test_bad_files_are_one_line_input_errors(tmp_path: Path, change, words: str,
     path = tmp_path / "bad.bvh"
     path.write_text(change(_good_text(tmp_path)))
     with pytest.raises(InputError) as caught:
-        load_clip(path)
+        read_clip(path)
     message = str(caught.value)
     assert message.startswith(str(path)) and "\n" not in message and words in message, message
     assert main(["info", str(path)]) == 2

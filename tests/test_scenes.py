@@ -19,6 +19,7 @@ import trimesh
 import paak.grid_cache
 import paak.grids
 import paak.scene
+from paak import readers
 from paak.classes import CLASS_INDEX, CLASS_NAMES, FLOOR
 from paak.errors import InputError
 from paak.io import formats
@@ -583,20 +584,20 @@ def test_every_suffix_has_a_reader(tmp_path: Path) -> None:
     assert {f.suffix for f in formats.FORMATS} == {".glb", ".gltf", ".ply", ".obj", ".npz", ".bvh"}
     assert formats.scene_suffixes() == (".glb", ".gltf", ".ply", ".obj")
     for fmt in formats.FORMATS:
-        assert fmt.suffix == fmt.suffix.lower() and fmt.description and callable(fmt.reader)
-        assert formats.reader(f"x{fmt.suffix.upper()}") is fmt.reader
+        assert fmt.suffix == fmt.suffix.lower() and fmt.description
+        assert readers.reader(f"x{fmt.suffix.upper()}") is readers.READERS[fmt.kind]
         assert formats.is_scene(f"a/b{fmt.suffix}") == (fmt.kind == "scene")
         assert formats.is_clip(f"a/b{fmt.suffix}") == (fmt.kind == "clip")
     for suffix in formats.scene_suffixes():  # the scene reader decodes every registered scene suffix
         path = tmp_path / f"junk{suffix}"
         path.write_bytes(b"junk")
         with pytest.raises(InputError) as caught:
-            formats.reader(path)(path)
+            readers.reader(path)(path)
         assert "unsupported" not in str(caught.value)
-    mesh = formats.reader(DEMO)(DEMO, scale=2.0)
+    mesh = readers.reader(DEMO)(DEMO, scale=2.0)
     assert mesh.digest == load_scene_mesh(DEMO, scale=2.0).digest
     walk = ROOT / "paak" / "resources" / "clips" / "walk.npz"
-    assert isinstance(formats.reader(walk, kind="clip")(walk), Clip)
+    assert isinstance(readers.reader(walk, kind="clip")(walk), Clip)
 
 
 def test_unknown_suffix_is_one_input_error_line(tmp_path: Path) -> None:
@@ -604,7 +605,7 @@ def test_unknown_suffix_is_one_input_error_line(tmp_path: Path) -> None:
                               (tmp_path / "README", None, r"type '\(none\)'"),
                               (tmp_path / "walk.npz", "scene", "unsupported scene type '.npz'; scenes: .glb")]:
         with pytest.raises(InputError, match=match) as caught:
-            formats.reader(path, kind=kind)
+            readers.reader(path, kind=kind)
         assert str(path) in str(caught.value) and "\n" not in str(caught.value)
     path = tmp_path / "walk.npz"
     path.write_bytes(b"")

@@ -212,8 +212,8 @@ def test_a_matched_seat_is_left_alone_and_a_far_one_refused(sit_clip, tmp_path: 
 @pytest.mark.slow
 def test_place_touch_up_records_the_fit_and_export_bvh_writes_the_fitted_motion(sit_clip, tmp_path: Path,
                                                                                 capsys) -> None:
+    from paak.body.retarget import import_bvh
     from paak.cli import main
-    from paak.io.bvh import import_bvh
 
     clip, body, _ = sit_clip
     _room_with_seat(tmp_path, body, CLIP_SEAT + 0.05)

@@ -1,4 +1,8 @@
-"""Clip readers: AMASS-style SMPL-X parameter .npz, mesh-sequence .npz and BVH, resampled to a common rate."""
+"""Clip readers: AMASS-style SMPL-X parameter .npz and mesh-sequence .npz, resampled to a common rate.
+
+A BVH file is a skeleton's motion, not a clip of the body: ``paak.io.bvh`` reads it and ``paak.body.retarget`` fits it
+to the mannequin; ``paak.readers.read_clip`` reads a clip of either kind.
+"""
 
 from __future__ import annotations
 
@@ -65,11 +69,7 @@ class Clip:
 
 
 def load_clip(path: str | os.PathLike[str], fps: float = DEFAULT_FPS) -> Clip:
-    """Read a SMPL-X parameter or mesh-sequence .npz, or a BVH file (retargeted), and resample it to ``fps``."""
-    if Path(path).suffix.lower() == ".bvh":
-        from paak.io.bvh import load_bvh  # it poses the mannequin, whose module imports this one
-
-        return load_bvh(path, fps)
+    """Read a SMPL-X parameter or mesh-sequence .npz and resample it to ``fps``."""
     data = _read_npz(path)
     if "poses" in data:
         return _smplx_clip(path, data, fps)

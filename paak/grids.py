@@ -20,7 +20,7 @@ from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.scenes import SceneMesh
 from paak.open3d_import import import_open3d
 from paak.parallel import chunks, map_on_threads
-from paak.scene import ReportLoading
+from paak.progress import ReportLoading
 from paak.winding import WindingObjects
 
 import_open3d()  # without its machine-learning package and Plotly viewer (paak.open3d_import)

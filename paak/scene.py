@@ -12,13 +12,12 @@ import numpy as np
 from paak import grid_cache
 from paak.errors import InputError
 from paak.io.scenes import SceneMesh, load_scene_mesh
+from paak.progress import ReportLoading
 from paak.trilinear import interpolate_growing
 
 SDF_CHUNK = 65_536  # points per trilinear lookup pass in Scene.sdf_at
 BYTES_PER_CELL = 16  # a grid build's peak per cell, with a margin over the 11-12 measured (docs/architecture.md)
 MEMORY_SHARE = 0.8  # of the free memory a build may take
-
-ReportLoading = Callable[[float, str], None]  # (fraction done, what is being done) while grids are built
 
 
 @dataclass(frozen=True, eq=False)

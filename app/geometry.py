@@ -14,7 +14,7 @@ from paak.classes import CLASS_INDEX, CLASS_NAMES, WALL
 if TYPE_CHECKING:
     from paak.body import BodySequence
     from paak.interaction import Interactions
-    from paak.io.scenes import SceneMesh
+    from paak.io.scene_mesh import SceneMesh
 
 WALL_MARGIN = 0.15  # metres around a wall's box that a sight line must clear
 _FIXED = {"void": (0.55, 0.55, 0.55), "wall": (0.86, 0.85, 0.82), "floor": (0.74, 0.70, 0.64),

@@ -31,7 +31,7 @@ from app.workers import Task, TaskKind
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.labels import exact_pattern, write_sidecar
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.keyframes.weights import KeyframeWeights
 from paak.pipeline import PreparedClip, prepare_clip
 from paak.scene import Scene, load_scene

@@ -16,7 +16,7 @@ from app.workers import Task, TaskKind, TaskRunner
 from paak.body import BodySequence
 from paak.errors import InputError
 from paak.interaction import Interactions
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.keyframes.weights import KeyframeWeights
 from paak.pipeline import PreparedClip, prepare_clip, weigh
 from paak.scene import Scene, load_scene

@@ -31,7 +31,7 @@ from app.pipes import send_large, start_child, stop_child
 from app.render_process import serve, take_or_start
 from paak.body import BodySequence
 from paak.interaction import Interactions
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.session import Actor
 from paak.transforms import transform_points
 

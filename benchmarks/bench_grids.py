@@ -28,7 +28,7 @@ from types import ModuleType
 
 import numpy as np
 
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 
 ROOT = Path(__file__).resolve().parents[1]
 CELL = 0.02  # build_scene's default

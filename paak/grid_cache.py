@@ -26,7 +26,7 @@ import numpy as np
 
 from paak.errors import InputError
 from paak.io.atomic import remove_stale_temporaries, write_npz
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 
 GRID_VERSION = 6  # bump whenever the grid computation changes: it is part of the cache key
 MAX_GB_ENV = "PAAK_CACHE_MAX_GB"

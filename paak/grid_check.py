@@ -20,7 +20,7 @@ import igl
 import numpy as np
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.winding import WindingObjects
 
 CHECK_NODES = 3000  # nodes near the surfaces compared with exact queries

@@ -17,7 +17,7 @@ from functools import partial
 import numpy as np
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.open3d_import import import_open3d
 from paak.parallel import chunks, map_on_threads
 from paak.progress import ReportLoading

@@ -20,7 +20,7 @@ import numpy as np
 
 from paak.body.bones import bone_segments
 from paak.classes import CLASS_INDEX
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.winding import WindingObjects
 
 PASS_MARGIN = 0.025  # metres a bone must reach past a surface on both sides

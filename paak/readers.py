@@ -16,7 +16,7 @@ from paak.io.clips import DEFAULT_FPS, Clip, load_clip
 from paak.io.formats import Kind, PathLikeStr, readable_format
 
 if TYPE_CHECKING:
-    from paak.io.scenes import SceneMesh
+    from paak.io.scene_mesh import SceneMesh
 
 
 def read_scene(path: PathLikeStr, scale: float | None = None, labels: dict[str, str] | None = None,

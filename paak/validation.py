@@ -22,7 +22,7 @@ from paak.body.bones import bone_segments
 from paak.body.parts import PART_INDEX
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES
 from paak.io.json_file import read_json
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.passthrough import PASS_MARGIN
 from paak.resources import resource
 from paak.transforms import transform_points

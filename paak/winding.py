@@ -8,7 +8,7 @@ from collections.abc import Iterable
 import igl
 import numpy as np
 
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 from paak.parallel import chunks, map_on_threads
 
 WINDING_PAD = 0.05  # metres around each object's bounding box where its winding number is evaluated

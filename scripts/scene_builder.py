@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from paak.io.scenes import SceneMesh, load_scene_mesh  # noqa: E402 (after the sys.path insert)
+from paak.io.scene_mesh import SceneMesh  # noqa: E402 (after the sys.path insert)
+from paak.io.scenes import load_scene_mesh  # noqa: E402
 
 ASSETS = Path("/work/shared/assets/kenney-furniture")
 KENNEY_TO_METRES = 0.64

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from paak.body import BodySequence
 from paak.io.atomic import write_atomic
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 
 # World (z up) to glTF (y up): (x, y, z) -> (x, z, -y), the inverse of design 2's reading rule.
 Z_UP_TO_Y_UP = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], float)

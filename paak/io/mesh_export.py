@@ -12,7 +12,7 @@ import numpy as np
 
 from paak.io.atomic import write_atomic
 from paak.io.orientation import UP_TO_WORLD
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 
 
 def file_coordinates(mesh: SceneMesh, up: str, unit: float) -> np.ndarray:

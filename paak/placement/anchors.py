@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from paak.classes import CLASS_INDEX, FLOOR_CLASSES, NUM_CLASSES
-from paak.io.scenes import SceneMesh
+from paak.io.scene_mesh import SceneMesh
 
 UP_NORMAL_Z = 0.8  # a support surface's unit normal points this much up (within 37 degrees of vertical)
 HEIGHT_TOLERANCE = 0.1  # metres between the clip's contact height and an object's surface height

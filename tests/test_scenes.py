@@ -17,6 +17,7 @@ import pytest
 import trimesh
 
 import paak.grid_cache
+import paak.grid_distance
 import paak.grids
 import paak.scene
 from paak import readers
@@ -197,9 +198,9 @@ def test_planar_triangles_give_open3d_distances_and_classes() -> None:
                                 corner[[[0, 1, 2], [0, 1, 3]]] + [0.1, 0.1, 0.0]])  # overlapping halves: not one
     classes = rng.integers(1, 40, len(triangles)).astype(np.uint8)
     classes[60] = classes[61]
-    planar = paak.grids._PlanarTriangles(triangles, classes)
+    planar = paak.grid_distance.PlanarTriangles(triangles, classes)
     assert sum(len(plane.rectangles) for plane in planar.planes) == 1
-    grid = paak.grids._Grid(np.array([-0.3, -0.3, -0.3]), 0.05, (33, 33, 33))
+    grid = paak.grid_distance.GridLevel(np.array([-0.3, -0.3, -0.3]), 0.05, (33, 33, 33))
     flat = np.arange(np.prod(grid.shape))
     reach = 0.12
     distance, found_class = planar.exact(grid, reach)(flat)

@@ -270,10 +270,16 @@ def load_scene_for_jobs(path: str, up: str | None = None) -> Scene | str:
         return str(error)
 
 
+def _warn_in_worker(line: str) -> None:
+    """A grid warning of a job that loads its own scene, on the worker's stderr (which Ray shows on the driver's)
+    as ``paak place`` writes it."""
+    sys.stderr.write(f"paak: warning: {line}\n")
+
+
 def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None, touch_up: bool = False) -> JobResult:
     """Run one job in a worker: ``paak place`` (or ``paak populate``) into a temporary folder, its files' bytes
     returned. ``scene`` is the shared scene, the reason it failed to load, or None to load it here."""
-    from paak.cli import place_clip, populate_scene
+    from paak.jobs import place_clip, populate_scene
 
     started = time.perf_counter()
     host = socket.gethostname()
@@ -292,8 +298,7 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None,
                                         up=job.up, scene=scene, json_out=paths["populate.json"],
                                         npz_out=paths["placement.npz"], glb_out=paths["populated.glb"],
                                         usdz_out=paths.get(USDZ_FILE),
-                                        show_progress=False, report=lambda line: None,
-                                        touch_up=touch_up)
+                                        warn=_warn_in_worker, report=lambda line: None, touch_up=touch_up)
                 placing = sum(actor["timings_s"]["total"] for actor in record["actors"])
                 metrics = {name: sum(a["metrics"][name] for a in record["actors"]) / len(record["actors"])
                            for name in METRICS}
@@ -301,7 +306,7 @@ def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None,
                 record, _ = place_clip(job.scene, job.clips[0], method=job.method, seed=job.seed, up=job.up,
                                        scene=scene, json_out=paths["placement.json"], npz_out=paths["placement.npz"],
                                        glb_out=paths["populated.glb"], usdz_out=paths.get(USDZ_FILE),
-                                       show_progress=False, touch_up=touch_up)
+                                       warn=_warn_in_worker, touch_up=touch_up)
                 placing = record["timings_s"]["total"]
                 metrics = {name: record["metrics"][name] for name in METRICS}
             files = {name: path.read_bytes() for name, path in paths.items()}

@@ -7,8 +7,6 @@ import os
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -17,13 +15,11 @@ import numpy as np
 from paak import __version__
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
-from paak.io.atomic import write_json, write_npz
+from paak.io.atomic import write_json
 from paak.io.formats import is_scene
-from paak.io.json_file import read_json
 from paak.io.orientation import UP_AXES
 
 if TYPE_CHECKING:
-    from paak.pipeline import PlacementOutcome
     from paak.scene import Scene
 
 PROGRESS_DELAY_S = 1.0
@@ -169,13 +165,14 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _load_scene(path: str, scale: float | None = None, up: str | None = None):
-    from paak.scene import load_scene
+def _warn(line: str) -> None:
+    sys.stderr.write(f"paak: warning: {line}\n")
 
-    scene = load_scene(path, scale=scale, up=up)
-    for warning in scene.grid_warnings:
-        sys.stderr.write(f"paak: warning: {path}: {warning}\n")
-    return scene
+
+def _load_scene(path: str, scale: float | None = None, up: str | None = None) -> Scene:
+    from paak.jobs import open_scene
+
+    return open_scene(path, scale, up, warn=_warn)
 
 
 def _info(args: argparse.Namespace) -> int:
@@ -281,101 +278,15 @@ class _TerminalProgress:
         self._bar.close()
 
 
-def place_clip(scene_path: str, clip_path: str, *, method: str, seed: int = 0, keyframes: str | None = None,
-               body_model: str | None = None, scale: float | None = None, up: str | None = None,
-               scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
-               glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
-               usda_out: str | Path | None = None, body_only: bool = False,
-               show_progress: bool = True, touch_up: bool = False) -> tuple[dict, PlacementOutcome]:
-    """Place one clip (touched up if asked) and write the outputs asked for (``paak place``; ``paak batch`` passes
-    its shared ``scene``): the design-5 record and the outcome (its metrics the touched-up body's)."""
-    from paak.pipeline import (
-        placed_vertices,
-        placement_record,
-        prepare_clip,
-        run_placement,
-        touch_up_placement,
-        touch_up_record,
-        weigh,
-    )
-    from paak.placement import SearchSettings
-
-    _check_usd_outputs(usdz_out, usda_out)
-    started = time.perf_counter()
-    scene = scene if scene is not None else _load_scene(scene_path, scale, up)
-    scene_loaded = time.perf_counter()
-    prepared = prepare_clip(clip_path, body_model)
-    weighed_at = time.perf_counter()
-    weights = weigh(prepared, method, keyframes)
-    keyframes_at = time.perf_counter()
-    bar = _TerminalProgress() if show_progress else None
-    try:
-        outcome = run_placement(scene, prepared, weights, SearchSettings(seed=seed), bar)
-    finally:
-        if bar is not None:
-            bar.close()
-    timings = {
-        "load": (scene_loaded - started) + prepared.timings_s["load"],
-        "interactions": prepared.timings_s["interactions"],
-        "keyframes": keyframes_at - weighed_at,
-        "search": outcome.timings_s["search"],
-        "refine": outcome.timings_s["refine"],
-    }
-    touched = None
-    if touch_up:
-        prepared, report = touch_up_placement(scene, prepared, outcome.transform, outcome.metrics, body_model)
-        outcome = replace(outcome, metrics=report.metrics_after)
-        timings["touch_up"] = prepared.timings_s["touch_up"]
-        touched = touch_up_record(prepared, report)
-    timings["total"] = time.perf_counter() - started
-    record = placement_record(scene_path, prepared, outcome, timings)
-    if touched is not None:
-        record["touch_up"] = touched
-    if json_out:
-        write_json(json_out, record)
-    if npz_out:
-        write_npz(npz_out, vertices=placed_vertices(prepared.body, outcome.transform),
-                  faces=prepared.body.faces, frames=prepared.clip.source_frames)
-    if glb_out or usdz_out or usda_out:
-        from paak.io.gltf_export import PlacedBody, scene_export_meshes
-
-        meshes = [] if body_only else scene_export_meshes(scene.mesh)
-        _export_scene(meshes, [PlacedBody(Path(clip_path).stem, prepared.body, outcome.transform)],
-                      glb_out, usdz_out, usda_out)
-    return record, outcome
-
-
-def _check_usd_outputs(usdz_out: str | Path | None, usda_out: str | Path | None) -> None:
-    """Before any placement runs: usd-core is installed and the USD outputs have their suffixes (one-line errors)."""
-    if usdz_out or usda_out:
-        from paak.io.usd_export import check_target
-
-        for path, suffix in ((usdz_out, ".usdz"), (usda_out, ".usda")):
-            if path:
-                check_target(path, suffix)
-
-
-def _export_scene(meshes: list, bodies: list, glb_out: str | Path | None, usdz_out: str | Path | None,
-                  usda_out: str | Path | None, one_animation: str | None = None) -> None:
-    """The scene and its placed bodies as each file asked for: GLB, USDZ, USDA."""
-    if glb_out:
-        from paak.io.gltf_export import export_glb
-
-        export_glb(glb_out, meshes, bodies, one_animation=one_animation)
-    for usd_out in (usdz_out, usda_out):
-        if usd_out:
-            from paak.io.usd_export import export_usd
-
-            export_usd(usd_out, meshes, bodies)
-
-
 def _place(args: argparse.Namespace) -> int:
+    from paak.jobs import place_clip, touch_up_line
     from paak.metrics import doubts
 
     record, outcome = place_clip(args.scene, args.clip, method=args.method, seed=args.seed, keyframes=args.keyframes,
                                  body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                                  npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
-                                 usda_out=args.usda_out, body_only=args.body_only, touch_up=args.touch_up)
+                                 usda_out=args.usda_out, body_only=args.body_only, progress=_TerminalProgress,
+                                 warn=_warn, touch_up=args.touch_up)
     best = outcome.result.best
     metrics = outcome.metrics
     print(f"placed {Path(args.clip).name} in {Path(args.scene).name} ({args.method}): "
@@ -385,102 +296,24 @@ def _place(args: argparse.Namespace) -> int:
           f"semantic {metrics.semantic_match:.3f}  foot-floor {metrics.foot_floor:.3f}  "
           f"pass-through {metrics.pass_through:.3f}  ({record['timings_s']['total']:.2f} s)")
     if "touch_up" in record:
-        print(_touch_up_line(record["touch_up"]))
+        print(touch_up_line(record["touch_up"]))
     found = doubts(metrics)
     for doubt in found:
-        sys.stderr.write(f"paak: warning: {doubt}\n")
+        _warn(doubt)
     if found:
         sys.stderr.write("paak: try --seed, or --keyframes to pin the frames that matter\n")
     return 0
 
 
-def _touch_up_line(record: dict) -> str:
-    """The touch-up report of a record as the terminal's line."""
-    from paak.metrics import Metrics
-    from paak.touchup import TouchUpReport
-
-    fields = {key: value for key, value in record.items() if key != "motion"}
-    fields["metrics_before"], fields["metrics_after"] = (Metrics(**fields[key]) for key in
-                                                         ("metrics_before", "metrics_after"))
-    return TouchUpReport(**fields).summary()
-
-
-def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1, method: str, seed: int = 0,
-                   body_model: str | None = None, scale: float | None = None, up: str | None = None,
-                   scene: Scene | None = None, json_out: str | Path | None = None, npz_out: str | Path | None = None,
-                   glb_out: str | Path | None = None, usdz_out: str | Path | None = None,
-                   usda_out: str | Path | None = None, project_out: str | Path | None = None,
-                   show_progress: bool = True, report: Callable[[str], None] = print, touch_up: bool = False) -> dict:
-    """Place ``count`` actors per clip, each clear of the others (each touched up if asked, before the next is
-    placed), write the outputs asked for (``paak populate``; ``paak batch`` passes its shared ``scene``) and give
-    the populate record; ``report`` gets a line per actor."""
-    from paak.pipeline import placed_vertices, placement_record, prepare_clip, touch_up_placement, touch_up_record
-    from paak.session import Config, Session, write_project
-
-    if count < 1:
-        raise InputError(None, f"--count must be 1 or more, got {count}")
-    _check_usd_outputs(usdz_out, usda_out)
-    scene = scene if scene is not None else _load_scene(scene_path, scale, up)
-    session = Session(scene_path=scene_path, scene=scene)
-    config = Config(method=method, seed=seed)
-    for clip in clip_paths:
-        prepared = prepare_clip(clip, body_model)
-        for _ in range(count):
-            session.add_actor(clip, prepared, config=config)
-    records = {}
-    for actor in session.placement_order():
-        begun = time.perf_counter()
-        bar = _TerminalProgress() if show_progress else None
-        try:
-            outcome = session.place(actor, bar)
-        finally:
-            if bar is not None:
-                bar.close()
-        touched = {}
-        if touch_up:
-            actor.prepared, fitted = touch_up_placement(scene, actor.ready, outcome.transform, outcome.metrics,
-                                                        body_model)
-            actor.metrics = fitted.metrics_after
-            outcome = replace(outcome, metrics=fitted.metrics_after)
-            touched = {"touch_up": touch_up_record(actor.ready, fitted)}
-        seconds = time.perf_counter() - begun
-        records[actor.name] = {**placement_record(scene_path, actor.ready, outcome,
-                                                  {**outcome.timings_s, "total": seconds}),
-                               "name": actor.name, "start_frame": actor.start_frame, **touched}
-        best, m = outcome.result.best, outcome.metrics
-        report(f"{actor.name}: {Path(actor.clip_path).name} at {np.round(best.translation[:2], 2).tolist()} "
-               f"yaw {best.yaw_deg:.0f} deg  non-collision {m.non_collision:.3f}  contact {m.contact:.3f}  "
-               f"semantic {m.semantic_match:.3f}  foot-floor {m.foot_floor:.3f}  pass-through {m.pass_through:.3f}  "
-               f"({seconds:.1f} s)")
-        if touched:
-            report(f"{actor.name}: {_touch_up_line(touched['touch_up'])}")
-    record = {"version": __version__, "scene": str(scene_path), "actors": [records[a.name] for a in session.actors],
-              "metrics": {"inter_actor": session.inter_actor()}}
-    if json_out:
-        write_json(json_out, record)
-    if npz_out:  # per actor k, in the order of the record's actors: vertices_k [T, N, 3] world, faces_k, frames_k
-        arrays: dict[str, np.ndarray] = {}
-        for k, actor in enumerate(session.actors):
-            arrays |= {f"vertices_{k}": placed_vertices(actor.ready.body, actor.transform),
-                       f"faces_{k}": actor.ready.body.faces, f"frames_{k}": actor.ready.clip.source_frames}
-        write_npz(npz_out, False, names=np.array([a.name for a in session.actors]), **arrays)
-    if glb_out or usdz_out or usda_out:
-        from paak.io.gltf_export import PlacedBody, scene_export_meshes
-
-        bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
-                  for a in session.actors]
-        _export_scene(scene_export_meshes(scene.mesh), bodies, glb_out, usdz_out, usda_out, one_animation="populated")
-    if project_out:
-        write_project(project_out, session)
-    return record
-
-
 def _populate(args: argparse.Namespace) -> int:
+    from paak.jobs import populate_scene
+
     started = time.perf_counter()
     record = populate_scene(args.scene, args.clips, count=args.count, method=args.method, seed=args.seed,
                             body_model=args.body_model, scale=args.scale, up=args.up, json_out=args.json_out,
                             npz_out=args.npz_out, glb_out=args.glb_out, usdz_out=args.usdz_out,
-                            usda_out=args.usda_out, project_out=args.project_out, touch_up=args.touch_up)
+                            usda_out=args.usda_out, project_out=args.project_out, progress=_TerminalProgress,
+                            warn=_warn, touch_up=args.touch_up)
     inter = record["metrics"]["inter_actor"]
     print(f"{len(record['actors'])} actors in {Path(args.scene).name}: closest approach between bodies "
           f"{inter['closest_m']:.3f} m, touching in {inter['touching_frames']:.0%} of the frames "
@@ -532,45 +365,19 @@ def _cache(args: argparse.Namespace) -> int:
     return 0
 
 
-def _read_placement(path: str) -> np.ndarray:
-    data = read_json(path)
-    try:
-        transform = np.asarray(data["transform"], dtype=float)
-    except (KeyError, TypeError, ValueError):
-        raise InputError(path, 'expected a placement JSON with a 4x4 "transform"') from None
-    if transform.shape != (4, 4) or not np.isfinite(transform).all():
-        raise InputError(path, f'"transform" must be a finite 4x4 matrix, got shape {transform.shape}')
-    return transform
-
-
 def _evaluate(args: argparse.Namespace) -> int:
-    from paak.metrics import evaluate
-    from paak.pipeline import prepare_clip
+    from paak.jobs import evaluate_placement
 
-    transform = _read_placement(args.placement)
-    scene = _load_scene(args.scene, args.scale, args.up)
-    prepared = prepare_clip(args.clip, args.body_model)
-    metrics = evaluate(scene, prepared.body, prepared.interactions, transform).as_dict()
-    if args.json_out:
-        write_json(args.json_out, {"scene": args.scene, "clip": args.clip, "metrics": metrics})
+    metrics = evaluate_placement(args.scene, args.clip, args.placement, body_model=args.body_model, scale=args.scale,
+                                 up=args.up, json_out=args.json_out, warn=_warn)
     print("  ".join(f"{name} {value:.3f}" for name, value in metrics.items()))
     return 0
 
 
 def _export_bvh(args: argparse.Namespace) -> int:
-    from paak.io.bvh_export import write_bvh
-    from paak.io.clips import load_clip
-    from paak.pipeline import touched_up_clip
+    from paak.jobs import export_placement_bvh
 
-    transform = _read_placement(args.placement)
-    clip_path = read_json(args.placement).get("clip")
-    if not isinstance(clip_path, str):
-        raise InputError(args.placement, 'expected a placement JSON naming its "clip"')
-    clip = load_clip(clip_path)
-    if clip.kind != "smplx":
-        raise InputError(clip_path, "a mesh sequence has no skeleton to write as BVH")
-    clip = touched_up_clip(args.placement, clip)
-    write_bvh(args.out, clip, transform)
+    clip = export_placement_bvh(args.placement, args.out)
     print(f"wrote {args.out}: {clip.num_frames} frames at {clip.fps:g} fps, 22 SMPL-X joints, y up, centimetres")
     return 0
 

@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 
 from paak import __version__
-from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.atomic import write_json
 from paak.io.formats import is_scene
@@ -216,45 +215,19 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _weights(args: argparse.Namespace) -> int:
-    from paak.pipeline import prepare_clip, weigh
+    from paak.jobs import clip_weights
 
-    prepared = prepare_clip(args.clip, args.body_model)
-    weights = weigh(prepared, "active")
-    assert weights.K_g_hat is not None and weights.W_d is not None and weights.K_a is not None  # the active method's
-    g = weights.geometric
-    labels = prepared.interactions.class_labels
-    dominant = [CLASS_NAMES[_frame_dominant(row)] for row in labels]
-    record = {
-        "clip": prepared.clip.path,
-        "frames": prepared.clip.source_frames.tolist(),
-        "fps": prepared.clip.fps,
-        "dominant_class": CLASS_NAMES[g.dominant_class],
-        "W_s": g.W_s.tolist(),
-        "W_m": g.W_m.tolist(),
-        "K_g": g.K_g.tolist(),
-        "K_g_hat": weights.K_g_hat.tolist(),
-        "W_d": weights.W_d.tolist(),
-        "K_a": weights.K_a.tolist(),
-        "frame_class": dominant,
-        "posture": prepared.interactions.posture_names,
-    }
+    record = clip_weights(args.clip, args.body_model)
     if args.json_out:
         write_json(args.json_out, record)
-    else:
-        print(f"{'frame':>5} {'posture':<10} {'class':<10} {'W_s':>6} {'W_m':>7} {'K_g':>6} {'K_g^':>6} "
-              f"{'W_d':>6} {'K_a':>6}")
-        for t in range(len(g.K_g)):
-            print(f"{t:>5} {record['posture'][t]:<10} {dominant[t]:<10} {g.W_s[t]:>6.0f} "
-                  f"{g.W_m[t]:>7.4f} {g.K_g[t]:>6.3f} {weights.K_g_hat[t]:>6.3f} {weights.W_d[t]:>6.3f} "
-                  f"{weights.K_a[t]:>6.3f}")
+        return 0
+    print(f"{'frame':>5} {'posture':<10} {'class':<10} {'W_s':>6} {'W_m':>7} {'K_g':>6} {'K_g^':>6} "
+          f"{'W_d':>6} {'K_a':>6}")
+    for t in range(len(record["K_g"])):
+        print(f"{t:>5} {record['posture'][t]:<10} {record['frame_class'][t]:<10} {record['W_s'][t]:>6.0f} "
+              f"{record['W_m'][t]:>7.4f} {record['K_g'][t]:>6.3f} {record['K_g_hat'][t]:>6.3f} "
+              f"{record['W_d'][t]:>6.3f} {record['K_a'][t]:>6.3f}")
     return 0
-
-
-def _frame_dominant(labels: np.ndarray) -> int:
-    """The most frequent non-void label of one frame (floor counts here), or void."""
-    counts = np.bincount(labels, minlength=len(CLASS_NAMES))
-    counts[0] = 0
-    return int(counts.argmax()) if counts.any() else 0
 
 
 class _TerminalProgress:

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from paak import __version__
+from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.atomic import write_json, write_npz
 from paak.io.json_file import read_json
@@ -221,6 +222,39 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
         write_project(project_out, session)
     return record
 
+
+
+def clip_weights(clip_path: str, body_model: str | None = None) -> dict:
+    """The active keyframe weights of a clip and what they are made of, per frame (``paak weights``): the
+    geometric parts (W_s, W_m, K_g), the network's K_g_hat, the diversity W_d, K_a, each frame's posture and its
+    most frequent contact class."""
+    from paak.pipeline import prepare_clip, weigh
+
+    prepared = prepare_clip(clip_path, body_model)
+    weights = weigh(prepared, "active")
+    assert weights.K_g_hat is not None and weights.W_d is not None and weights.K_a is not None  # the active method's
+    g = weights.geometric
+    return {
+        "clip": prepared.clip.path,
+        "frames": prepared.clip.source_frames.tolist(),
+        "fps": prepared.clip.fps,
+        "dominant_class": CLASS_NAMES[g.dominant_class],
+        "W_s": g.W_s.tolist(),
+        "W_m": g.W_m.tolist(),
+        "K_g": g.K_g.tolist(),
+        "K_g_hat": weights.K_g_hat.tolist(),
+        "W_d": weights.W_d.tolist(),
+        "K_a": weights.K_a.tolist(),
+        "frame_class": [CLASS_NAMES[_frame_dominant(row)] for row in prepared.interactions.class_labels],
+        "posture": prepared.interactions.posture_names,
+    }
+
+
+def _frame_dominant(labels: np.ndarray) -> int:
+    """The most frequent non-void label of one frame (floor counts here), or void."""
+    counts = np.bincount(labels, minlength=len(CLASS_NAMES))
+    counts[0] = 0
+    return int(counts.argmax()) if counts.any() else 0
 
 
 def read_placement(path: str) -> np.ndarray:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,7 +29,8 @@ from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
 from paak.transforms import transform_points
 
-ALREADY_FITS = 0.005  # metres: a support gap below this is left alone (a matched placement is not touched)
+ALREADY_FITS = 0.005  # metres: a support whose gaps are all below this is left alone (a matched placement is not
+# touched)
 # A frame gains penetration when its share of vertices deeper than DEEP grows by more than DEEP_SHARE or its
 # deepest vertex goes past MAX_DEPTH deeper than before: the validation judge's collision rule, as a cushion gives
 # (the clips themselves, recorded on their own seat, sink the thighs' undersides up to 3 cm into it).
@@ -44,6 +46,14 @@ PROBE_STEP = 0.005
 PLANT_HEIGHT = 0.01  # metres above the clip's floor a foot's lowest vertex may be and still be planted
 PLANT_SPEED = 0.1  # metres per second the stillest vertex of a planted foot moves at most
 SOLE_TOUCH = 0.003  # metres above the clip's floor a sole vertex touches it (skating is measured on these)
+# The buttocks moved along the floor onto their seat when the rigid placement left them on its edge (issue 26's "small
+# horizontal" root offset): by at most SEAT_SHIFT, on a grid of SHIFT_STEP, when that puts SHIFT_GAIN more of their
+# resting vertices over one seat (a top within PROBE under each, within ON_SEAT of the median top).
+SEAT_SHIFT = 0.06
+SHIFT_STEP = 0.01
+ON_SEAT = 0.02
+SHIFT_GAIN = 0.2
+SHARE_TIE = 0.02  # a smaller shift within this share of the best one's is taken instead
 FIT_ROUNDS = 3  # fits at most, each closing what the one before left of the support gaps
 RESIDUAL = 0.002  # metres of support gap left that need no further round
 # The limbs as (upper joint, middle joint, end joint, the part whose contact plants the end).
@@ -175,8 +185,7 @@ def ramp_weights(mask: np.ndarray, ramp_frames: int) -> np.ndarray:
     # Frames from the nearest masked frame: 0 inside, growing outside.
     index = np.arange(frames)
     away = np.abs(index[:, None] - inside[None, :]).min(axis=1).astype(float)
-    s = np.clip(1.0 - away / max(ramp_frames, 1), 0.0, 1.0)
-    return s**3 * (10 - 15 * s + 6 * s**2)
+    return _minimum_jerk(np.clip(1.0 - away / max(ramp_frames, 1), 0.0, 1.0))
 
 
 def _stretches(mask: np.ndarray) -> list[slice]:
@@ -260,12 +269,14 @@ def _supports(body: BodySequence, interactions: Interactions) -> _Supports:
         seat_region=_part_mask(body.parts, SEAT_PARTS), lying_region=_part_mask(body.parts, LYING_PARTS))
 
 
-def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, supports: _Supports) -> dict[str, np.ndarray]:
-    """[T] gaps of the body's support ("body": seat or bed), of the feet while standing ("standing": the lower
-    planted foot), of each hand to its table and of each planted foot to the floor (NaN where a frame has no such
-    support)."""
+def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, supports: _Supports,
+                shift: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """[T] gaps of the body's support ("body": seat or bed, with the buttocks moved by ``shift`` [T, 3] when
+    given), of the feet while standing ("standing": the lower planted foot), of each hand to its table and of each
+    planted foot to the floor (NaN where a frame has no such support)."""
     placed = transform_points(body.vertices, transform)
-    seat = _support_gaps(scene, placed, supports.seat_region, supports.seated)
+    seat = _support_gaps(scene, placed if shift is None else placed + shift[:, None], supports.seat_region,
+                         supports.seated)
     lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
     for part, frames in supports.hands.items():
@@ -337,31 +348,98 @@ def _stretch_offsets(gaps: np.ndarray) -> list[tuple[slice, float]]:
     return [(stretch, -float(np.median(gaps[stretch]))) for stretch in _stretches(~np.isnan(gaps))]
 
 
-def _blend(offsets: list[tuple[slice, float]], frames: int, ramp: int) -> np.ndarray:
-    """[T] the stretches' offsets ramped in and out (where ramps overlap, their weighted mean)."""
-    total, weights = np.zeros(frames), np.zeros(frames)
-    for stretch, offset in offsets:
-        mask = np.zeros(frames, bool)
-        mask[stretch] = True
-        weight = ramp_weights(mask, ramp)
-        total += weight * offset
-        weights += weight
-    return total / np.maximum(weights, 1.0)
+def _minimum_jerk(s: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile 10s^3 - 15s^4 + 6s^5 over s in [0, 1] (zero velocity and acceleration at both ends)."""
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def blend(offsets: Sequence[tuple[slice, float | np.ndarray]], frames: int, ramp: int) -> np.ndarray:
+    """[T] (or [T, 3] for vector offsets) each stretch's offset, held exactly over its stretch (a planted foot's
+    floor does not change height under it: a blend leaking into a stretch made the foot rise and sink while planted,
+    the CMU walk's skating 1.3 -> 2.1 cm). Between two stretches less than two ramps apart the offset goes from one
+    to the next over the gap; otherwise each ramps out and in over ``ramp`` frames, zero between, by the
+    minimum-jerk profile (as ``ramp_weights``)."""
+    shape = np.shape(offsets[0][1]) if offsets else ()
+    out = np.zeros((frames, *shape))
+    pieces = sorted(offsets, key=lambda piece: piece[0].start)
+    for stretch, offset in pieces:
+        out[stretch] = offset
+    for (before, low), (after, high) in zip(pieces, pieces[1:], strict=False):
+        if after.start - before.stop < 2 * ramp:
+            between = np.arange(before.stop, after.start)
+            share = _minimum_jerk((between - before.stop + 1) / (after.start - before.stop + 1))
+            out[between] = low + np.multiply.outer(share, np.subtract(high, low))
+    for index, (stretch, offset) in enumerate(pieces):
+        apart = (index == 0 or stretch.start - pieces[index - 1][0].stop >= 2 * ramp,
+                 index == len(pieces) - 1 or pieces[index + 1][0].start - stretch.stop >= 2 * ramp)
+        for side, free in zip((-1, 1), apart, strict=True):
+            if not free:
+                continue
+            away = np.arange(1, ramp)
+            where = stretch.start - away if side < 0 else stretch.stop - 1 + away
+            inside = (where >= 0) & (where < frames)
+            out[where[inside]] = np.multiply.outer(_minimum_jerk(1 - away[inside] / ramp), offset)
+    return out
+
+
+def seat_share(scene: Scene, points: np.ndarray) -> float:
+    """The share of ``points`` [K, 3] (a region's resting vertices) over one seat: a top found within ``PROBE`` of
+    each (not the floor far below an edge, not deep inside a solid), within ``ON_SEAT`` of the median such top."""
+    gaps = vertical_gaps(scene, points)
+    found = np.abs(gaps) < PROBE  # NaN compares False
+    if not found.any():
+        return 0.0
+    tops = points[found, 2] - gaps[found]
+    return float(np.sum(np.abs(tops - np.median(tops)) <= ON_SEAT) / len(points))
+
+
+def seat_shifts(scene: Scene, placed: np.ndarray, region: np.ndarray, seated: np.ndarray) -> list[tuple[slice,
+                                                                                                     np.ndarray]]:
+    """Per seated stretch, the smallest horizontal shift (world [3], z 0) within ``SEAT_SHIFT`` that puts
+    ``SHIFT_GAIN`` more of the buttocks' resting vertices (``placed`` [T, N, 3] at full resolution, ``region`` [N],
+    in the stretch's middle frame) over one seat (``seat_share``), within ``SHARE_TIE`` of the best share (none when
+    no shift gains that much: a body well on its seat is not moved)."""
+    grid = np.arange(-SEAT_SHIFT, SEAT_SHIFT + 1e-9, SHIFT_STEP)
+    steps = np.array([(x, y, 0.0) for x in grid for y in grid if np.hypot(x, y) <= SEAT_SHIFT + 1e-9])
+    steps = steps[np.argsort(np.hypot(steps[:, 0], steps[:, 1]), kind="stable")]  # the smallest first
+    shifts = []
+    for stretch in _stretches(seated):
+        frame = (stretch.start + stretch.stop - 1) // 2
+        heights = placed[frame, region, 2]
+        points = placed[frame, region][heights <= heights.min() + REGION_BAND]
+        shares = np.array([seat_share(scene, points + step) for step in steps])
+        best = int(np.argmax(shares >= shares.max() - SHARE_TIE))  # the smallest shift about as good as the best
+        if shares[best] >= shares[0] + SHIFT_GAIN:
+            shifts.append((stretch, steps[best]))
+    return shifts
 
 
 @dataclass(frozen=True)
 class _Fit:
     clip: Clip
     body: BodySequence
-    root_offset: np.ndarray  # [T] metres, vertical in the world
+    root_offset: np.ndarray  # [T, 3] metres in the world
     joint_change: np.ndarray  # [T, 22] radians of each body joint's local rotation change
     miss: float  # metres the worst held end misses its target
+    metrics: Metrics | None = None  # measured once the fit is accepted
+
+    @property
+    def frames_touched(self) -> int:
+        """Frames whose root or a joint changed."""
+        return int(((np.linalg.norm(self.root_offset, axis=1) > TOUCHED) | (self.joint_change.max(axis=1) > TOUCHED))
+                   .sum())
+
+    def root_acceleration(self, fps: float) -> float:
+        """m/s^2: the root offset's largest acceleration."""
+        if len(self.root_offset) < 3:
+            return 0.0
+        return float(np.linalg.norm(np.diff(self.root_offset, 2, axis=0), axis=1).max() * fps**2)
 
 
 def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.ndarray,
          end_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], ramp: int,
          body_model: str | os.PathLike[str] | None) -> _Fit:
-    """The clip with the root raised by ``root_offset`` [T] (world metres), the planted feet held where they were
+    """The clip with the root moved by ``root_offset`` [T, 3] (world metres), the planted feet held where they were
     (moved by their ``end_offsets`` onto the floor), the hands moved by theirs while they rest (and held there),
     re-posed through the body model."""
     from scipy.spatial.transform import Rotation
@@ -370,7 +448,7 @@ def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.
     up = np.zeros((frames, 3))
     up[:, 2] = 1.0
     to_clip = transform[:3, :3]  # rows @ R is R^T applied: a world direction in the clip frame
-    offset = (up * root_offset[:, None]) @ to_clip
+    offset = root_offset @ to_clip
     local = _local_rotations(clip)
     world = _world_from_local(local)
     original = body.joints.astype(np.float64)
@@ -425,7 +503,9 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
              metrics_before: Metrics | None = None, body_model: str | os.PathLike[str] | None = None,
              settings: TouchUpSettings = TouchUpSettings()) -> TouchUp:
     """Fit the clip placed by ``transform`` (clip -> world) to the scene (see the module docstring);
-    ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again."""
+    ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again. With the
+    buttocks moved onto their seat along the floor when the rigid placement left them on its edge; when that fit is
+    refused, the fit without it."""
     before = metrics_before if metrics_before is not None else evaluate(scene, body, interactions, transform)
     supports = _supports(body, interactions)
     skating_before = foot_skating(body, supports.feet)
@@ -441,19 +521,49 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
 
     if body.skeleton is None or clip.kind != "smplx":
         return unchanged("a mesh sequence has no skeleton to adjust")
-    offsets = {name: [(stretch, offset) for stretch, offset in _stretch_offsets(track)
-                      if abs(offset) >= ALREADY_FITS] for name, track in tracks.items()}
+    frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
+    shifts = seat_shifts(scene, transform_points(body.vertices, transform), supports.seat_region, supports.seated)
+    reason = ""
+    for shift in ([blend(shifts, frames, ramp)] if shifts else []) + [np.zeros((frames, 3))]:
+        # The seat's gaps are read where the shift puts the buttocks.
+        attempt = _attempt(scene, clip, body, interactions, transform, before, body_model, settings, supports,
+                           _gap_tracks(scene, body, transform, supports, shift) if shift.any() else tracks, shift,
+                           ramp)
+        if isinstance(attempt, _Fit):
+            assert attempt.metrics is not None  # an accepted fit is measured
+            return TouchUp(attempt.clip, attempt.body, TouchUpReport(
+                applied=True, reason="", frames_touched=attempt.frames_touched,
+                largest_root_offset_m=float(np.linalg.norm(attempt.root_offset, axis=1).max()),
+                largest_joint_change_deg=float(np.degrees(attempt.joint_change.max())),
+                largest_root_acceleration=attempt.root_acceleration(body.fps), support_gap_before_m=gap_before,
+                support_gap_after_m=_worst_gap(_gap_tracks(scene, attempt.body, transform, supports)),
+                foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(attempt.body, supports.feet),
+                metrics_before=before, metrics_after=attempt.metrics))
+        reason = attempt
+    return unchanged(reason)
+
+
+def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
+             before: Metrics, body_model: str | os.PathLike[str] | None, settings: TouchUpSettings,
+             supports: _Supports, tracks: dict[str, np.ndarray], shift: np.ndarray, ramp: int) -> _Fit | str:
+    """One fit of ``touch_up`` with the root moved along the floor by ``shift`` [T, 3] (its metrics measured), or
+    why it is refused ("" when there is nothing to fit)."""
+    frames = body.num_frames
+    # A support whose every stretch fits already is left alone; one that needs fitting gets every stretch's offset,
+    # the small ones too (left out, the blend between its neighbours would move that stretch: a planted foot).
+    offsets = {name: pieces if any(abs(offset) >= ALREADY_FITS for _, offset in pieces) else []
+               for name, pieces in ((name, _stretch_offsets(track)) for name, track in tracks.items())}
     too_far = max((abs(offset) for pieces in offsets.values() for _, offset in pieces), default=0.0)
     if too_far > settings.max_root_offset:
-        return unchanged(f"a support is {100 * too_far:.0f} cm from where the clip expects it, more than "
-                         f"{100 * settings.max_root_offset:.0f} cm")
-    if not any(offsets.values()):
-        return unchanged()
-    frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
+        return (f"a support is {100 * too_far:.0f} cm from where the clip expects it, more than "
+                f"{100 * settings.max_root_offset:.0f} cm")
+    if not any(offsets.values()) and not shift.any():
+        return ""
     fit = None
     for _ in range(FIT_ROUNDS):
-        fit = _fit(clip, body, transform, _blend(offsets["body"] + offsets["standing"], frames, ramp),
-                   {part: _blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
+        vertical = blend(offsets["body"] + offsets["standing"], frames, ramp)
+        fit = _fit(clip, body, transform, shift + vertical[:, None] * [0.0, 0.0, 1.0],
+                   {part: blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
                    supports.feet, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
         residual = _gap_tracks(scene, fit.body, transform, supports)
@@ -466,26 +576,17 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     assert fit is not None
     largest_change = float(np.degrees(fit.joint_change.max()))
     if largest_change > settings.max_joint_change_deg:
-        return unchanged(f"a joint would turn {largest_change:.0f} deg, more than {settings.max_joint_change_deg:.0f}")
+        return f"a joint would turn {largest_change:.0f} deg, more than {settings.max_joint_change_deg:.0f}"
     if fit.miss > REACH_TOLERANCE:
-        return unchanged(f"a planted foot or resting hand would miss its place by {100 * fit.miss:.1f} cm")
-    largest_offset = float(np.abs(fit.root_offset).max())
+        return f"a planted foot or resting hand would miss its place by {100 * fit.miss:.1f} cm"
+    largest_offset = float(np.linalg.norm(fit.root_offset, axis=1).max())
     if largest_offset > settings.max_root_offset:
-        return unchanged(f"the root would move {100 * largest_offset:.0f} cm, more than "
-                         f"{100 * settings.max_root_offset:.0f} cm")
+        return f"the root would move {100 * largest_offset:.0f} cm, more than {100 * settings.max_root_offset:.0f} cm"
     (share, depth), (share_before, depth_before) = (_penetration(scene, b, transform) for b in (fit.body, body))
     gained = (share > share_before + DEEP_SHARE) | (depth > np.maximum(depth_before, MAX_DEPTH))
     if gained.any():
-        return unchanged(f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})")
+        return f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})"
     after = evaluate(scene, fit.body, interactions, transform)
     if after.pass_through > before.pass_through:
-        return unchanged("a bone would pass through furniture in more frames")
-    touched = (np.abs(fit.root_offset) > TOUCHED) | (fit.joint_change.max(axis=1) > TOUCHED)
-    acceleration = np.abs(np.diff(fit.root_offset, 2)).max() * body.fps**2 if frames > 2 else 0.0
-    return TouchUp(fit.clip, fit.body, TouchUpReport(
-        applied=True, reason="", frames_touched=int(touched.sum()), largest_root_offset_m=largest_offset,
-        largest_joint_change_deg=largest_change, largest_root_acceleration=float(acceleration),
-        support_gap_before_m=gap_before,
-        support_gap_after_m=_worst_gap(_gap_tracks(scene, fit.body, transform, supports)),
-        foot_skating_before_m=skating_before, foot_skating_after_m=foot_skating(fit.body, supports.feet),
-        metrics_before=before, metrics_after=after))
+        return "a bone would pass through furniture in more frames"
+    return dataclasses.replace(fit, metrics=after)

@@ -18,10 +18,22 @@ from paak.body import PART_INDEX, pose_clip
 from paak.interaction import estimate_interactions
 from paak.io.clips import load_clip
 from paak.metrics import evaluate
-from paak.pipeline import touched_up_clip
+from paak.pipeline import prepare_clip, touched_up_clip
+from paak.posture import POSTURE_INDEX
 from paak.scene import load_scene
+from paak.touchup import (
+    SEAT_SHIFT,
+    blend,
+    foot_skating,
+    planted_feet,
+    ramp_weights,
+    rotation_angles,
+    seat_share,
+    seat_shifts,
+    touch_up,
+    two_bone_ik,
+)
 from paak.touchup import _stretches as _runs
-from paak.touchup import foot_skating, planted_feet, ramp_weights, rotation_angles, touch_up, two_bone_ik
 
 CLIP_SEAT = 0.43
 
@@ -137,6 +149,35 @@ def test_ramps_are_one_on_the_stretch_and_smooth_around_it(ramp: int, start: int
     assert np.abs(np.diff(weights, 2)).max() <= 10 / np.sqrt(3) / ramp**2 + 1e-9
 
 
+@given(st.lists(st.tuples(st.integers(1, 25), st.integers(1, 20), st.floats(-0.1, 0.1)), min_size=1, max_size=6),
+       st.integers(2, 15))
+def test_a_blend_holds_each_stretchs_offset_exactly_and_moves_between_them_smoothly(
+        pieces: list[tuple[int, int, float]], ramp: int) -> None:
+    """Stretches (gap before, length, offset) laid out in order: inside each the offset exactly (a planted foot's
+    floor does not move under it); between two close ones a monotone passage from one offset to the next; around
+    far ones a ramp to zero within ``ramp`` frames; nowhere a step larger than the minimum-jerk profile's."""
+    stretches, frame = [], 0
+    for gap, length, offset in pieces:
+        stretches.append((slice(frame + gap, frame + gap + length), offset))
+        frame += gap + length
+    frames = frame + 30
+    out = blend(stretches, frames, ramp)
+    for stretch, offset in stretches:
+        assert (out[stretch] == offset).all()
+    for (before, low), (after, high) in zip(stretches, stretches[1:], strict=False):
+        between = out[before.stop:after.start]
+        if after.start - before.stop < 2 * ramp:
+            assert (np.diff(np.concatenate([[low], between, [high]])) * np.sign(high - low) >= -1e-12).all()
+        else:
+            assert (between[ramp - 1: len(between) - ramp + 1] == 0).all()
+    last, offset = stretches[-1]
+    assert (out[last.stop + ramp - 1:] == 0).all() and (out[: stretches[0][0].start - ramp + 1] == 0).all()
+    # The minimum-jerk profile's largest step is 1.875 of the change per passage length.
+    changes = [abs(b[1] - a[1]) / min(b[0].start - a[0].stop + 1, ramp) for a, b in zip(stretches, stretches[1:],
+                                                                                         strict=False)]
+    assert np.abs(np.diff(out)).max() <= 1.875 * max([*changes, *(abs(o) / ramp for _, o in stretches)]) + 1e-9
+
+
 def test_rotation_angles() -> None:
     assert rotation_angles(_rotation(np.array([1.0, 2.0, 3.0]), 0.7)) == pytest.approx(0.7)
 
@@ -153,12 +194,14 @@ def sit_clip(tmp_path_factory: pytest.TempPathFactory):
     return clip, body, estimate_interactions(body)
 
 
-def _room_with_seat(folder: Path, body, seat: float):
+def _room_with_seat(folder: Path, body, seat: float, back: float = 0.25):
+    """A generated room with a 0.4 x 0.5 m seat box ``seat`` high whose back edge is ``back`` behind the middle of
+    the clip's seated buttocks."""
     room = slab_room(0.1)
     buttocks = body.vertices[-1, body.parts == PART_INDEX["pelvis"]]
     x, y = buttocks[:, 0].mean(), buttocks[:, 1].mean()
     # The synth clips face +x: the seat runs from behind the buttocks to short of the knees.
-    room.add_box("chair", np.array([x - 0.05, y, seat / 2]), np.array([0.4, 0.5, seat]))
+    room.add_box("chair", np.array([x - back + 0.2, y, seat / 2]), np.array([0.4, 0.5, seat]))
     folder.mkdir(parents=True, exist_ok=True)
     room.write_obj(folder / "room.obj", 1.0, False)
     return load_scene(folder / "room.obj", cache_dir=folder / "cache")
@@ -206,6 +249,72 @@ def test_a_matched_seat_is_left_alone_and_a_far_one_refused(sit_clip, tmp_path: 
     assert foot_skating(far.body, planted_feet(body, interactions)) == far.report.foot_skating_after_m
 
 
+@pytest.mark.slow
+def test_buttocks_left_on_the_seats_edge_are_moved_onto_it(sit_clip, tmp_path: Path) -> None:
+    """The seat at the clip's height, its back edge 2 cm in front of the middle of the seated buttocks: the back half
+    hangs over it. The touch-up moves the root forward along the floor (the small horizontal offset), no higher, the
+    planted feet where they were."""
+    clip, body, interactions = sit_clip
+    scene = _room_with_seat(tmp_path, body, CLIP_SEAT, back=-0.02)
+    fitted = touch_up(scene, clip, body, interactions, np.eye(4))
+    report = fitted.report
+    assert report.applied, report.reason
+    moved = fitted.body.joints[-1, 0] - body.joints[-1, 0]  # the seated pelvis
+    assert 0.02 <= moved[0] <= SEAT_SHIFT + 1e-6 and abs(moved[1]) <= 0.011 and abs(moved[2]) <= 0.01
+    assert report.largest_root_offset_m == pytest.approx(np.linalg.norm(moved), abs=0.005)
+    buttocks = body.parts == PART_INDEX["pelvis"]
+
+    def on_seat(vertices: np.ndarray) -> float:
+        lowest = vertices[buttocks][:, 2] <= vertices[buttocks][:, 2].min() + 0.02
+        return seat_share(scene, vertices[buttocks][lowest])
+
+    assert on_seat(fitted.body.vertices[-1]) >= on_seat(body.vertices[-1]) + 0.2
+    feet = body.parts == PART_INDEX["foot_l"]
+    planted = planted_feet(body, interactions)["foot_l"]
+    slid = np.linalg.norm(fitted.body.vertices[planted][:, feet] - body.vertices[planted][:, feet], axis=-1)
+    assert slid.max() < 0.01
+    assert report.largest_root_acceleration <= 10 / np.sqrt(3) * SEAT_SHIFT / 0.4**2 * 1.2
+
+
+@pytest.mark.slow
+def test_a_body_well_on_its_seat_is_not_moved_along_the_floor(sit_clip, tmp_path: Path) -> None:
+    clip, body, interactions = sit_clip
+    scene = _room_with_seat(tmp_path, body, CLIP_SEAT)
+    placed = body.vertices.astype(np.float64)
+    seated = interactions.posture == POSTURE_INDEX["sitting"]
+    assert seat_shifts(scene, placed, body.parts == PART_INDEX["pelvis"], seated) == []
+
+
+CMU_WALK = Path(__file__).resolve().parent / "data" / "mocap" / "cmu_131_02_start_walk_stop.bvh"
+
+
+@pytest.fixture(scope="module")
+def cmu_walk():
+    return prepare_clip(CMU_WALK)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("lift", [0.03, -0.02])
+def test_a_real_walk_placed_off_the_floor_is_put_on_it_without_sliding_its_feet(cmu_walk, tmp_path: Path,
+                                                                               lift: float) -> None:
+    """The CMU walk (real motion capture) over a generated flat floor, placed ``lift`` above it (or sunk into it):
+    the touch-up puts its planted feet on the floor (one stance of the recording is 6 cm below the others: that
+    foot is raised onto the floor with the body) and they slide no more than as recorded (the recording's own
+    drift, not added to). Before the fix the skating rose from 1.3 to 2.1 cm: an offset blended into a planted
+    stretch from its neighbours made the foot rise and sink while planted."""
+    room = slab_room(0.1)
+    room.write_obj(tmp_path / "room.obj", 1.0, False)
+    scene = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
+    body, interactions = cmu_walk.body, cmu_walk.interactions
+    transform = np.eye(4)
+    transform[:2, 3] = -body.joints[:, 0, :2].mean(axis=0)  # the walk in the middle of the room
+    transform[2, 3] = lift - interactions.floor_height
+    report = touch_up(scene, cmu_walk.clip, body, interactions, transform).report
+    assert report.applied, report.reason
+    assert report.support_gap_before_m >= abs(lift) - 0.005 and report.support_gap_after_m <= 0.01
+    assert report.foot_skating_after_m <= report.foot_skating_before_m + 0.002
+
+
 # ---- the command line: --touch-up on place, its record, export-bvh of it ---------------------------------------
 
 
@@ -231,8 +340,11 @@ def test_place_touch_up_records_the_fit_and_export_bvh_writes_the_fitted_motion(
     transform = np.asarray(record["transform"])
     fitted = pose_clip(touched_up_clip(placement, clip)).joints @ transform[:3, :3].T + transform[:3, 3]
     rigid = body.joints @ transform[:3, :3].T + transform[:3, 3]
-    assert np.linalg.norm(back - fitted, axis=-1).max() < 0.01
-    assert np.linalg.norm(back[:, 0] - rigid[:, 0], axis=-1).max() > 0.03
+    # The BVH reader puts the lowest point of the first second on z = 0: the same motion, up to that height.
+    grounding = np.median(back[..., 2] - fitted[..., 2])
+    assert abs(grounding) < 0.02
+    assert np.linalg.norm(back - fitted - [0.0, 0.0, grounding], axis=-1).max() < 0.01
+    assert np.ptp(back[:, 0, 2] - rigid[:, 0, 2]) > 0.03  # lowered onto the floor standing, raised seated
     # Without the flag nothing is touched.
     assert main(["place", str(tmp_path / "room.obj"), clip.path, "--no-touch-up", "--json", str(placement)]) == 0
     assert "touch_up" not in json.loads(placement.read_text())

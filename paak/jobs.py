@@ -167,8 +167,8 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
     """Place ``count`` actors per clip, each clear of the others (each touched up if asked, before the next is
     placed), write the outputs asked for (``paak populate``; ``paak batch`` passes its shared ``scene``) and give
     the populate record; ``report`` gets a line per actor."""
-    from paak.pipeline import placed_vertices, placement_record, prepare_clip, touch_up_placement, touch_up_record
-    from paak.session import Config, Session, write_project
+    from paak.pipeline import placed_vertices, placement_record, prepare_clip, touch_up_record
+    from paak.session import Config, Session, touch_up_actor, write_project
 
     if count < 1:
         raise InputError(None, f"--count must be 1 or more, got {count}")
@@ -185,14 +185,13 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
         begun = time.perf_counter()
         outcome = _search(partial(session.place, actor), progress)
         touched = {}
-        if touch_up:
-            actor.prepared, fitted = touch_up_placement(scene, actor.ready, outcome.transform, outcome.metrics,
-                                                        body_model)
-            actor.metrics = fitted.metrics_after
+        if touch_up:  # before the next actor is placed: it meets this one as touched up (``Actor.shown``)
+            actor.touch_up, actor.touched = True, touch_up_actor(scene, actor, body_model)
+            fitted = actor.touched.report
             outcome = replace(outcome, metrics=fitted.metrics_after)
-            touched = {"touch_up": touch_up_record(actor.ready, fitted)}
+            touched = {"touch_up": touch_up_record(actor.shown, fitted)}
         seconds = time.perf_counter() - begun
-        records[actor.name] = {**placement_record(scene_path, actor.ready, outcome,
+        records[actor.name] = {**placement_record(scene_path, actor.shown, outcome,
                                                   {**outcome.timings_s, "total": seconds}),
                                "name": actor.name, "start_frame": actor.start_frame, **touched}
         best, m = outcome.result.best, outcome.metrics
@@ -209,13 +208,13 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
     if npz_out:  # per actor k, in the order of the record's actors: vertices_k [T, N, 3] world, faces_k, frames_k
         arrays: dict[str, np.ndarray] = {}
         for k, actor in enumerate(session.actors):
-            arrays |= {f"vertices_{k}": placed_vertices(actor.ready.body, actor.transform),
-                       f"faces_{k}": actor.ready.body.faces, f"frames_{k}": actor.ready.clip.source_frames}
+            arrays |= {f"vertices_{k}": placed_vertices(actor.shown.body, actor.transform),
+                       f"faces_{k}": actor.shown.body.faces, f"frames_{k}": actor.shown.clip.source_frames}
         write_npz(npz_out, False, names=np.array([a.name for a in session.actors]), **arrays)
     if glb_out or usdz_out or usda_out:
         from paak.io.gltf_export import PlacedBody, scene_export_meshes
 
-        bodies = [PlacedBody(a.name, a.ready.body, a.transform, (*a.colour, 1.0), a.start_frame)
+        bodies = [PlacedBody(a.name, a.shown.body, a.transform, (*a.colour, 1.0), a.start_frame)
                   for a in session.actors]
         export_scene(scene_export_meshes(scene.mesh), bodies, glb_out, usdz_out, usda_out, one_animation="populated")
     if project_out:

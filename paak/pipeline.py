@@ -103,10 +103,11 @@ def run_placement(
     return PlacementOutcome(weights, result, metrics, dict(result.timings_s))
 
 
-def touch_up_placement(scene: Scene, prepared: PreparedClip, transform: np.ndarray, metrics: Metrics,
+def touch_up_placement(scene: Scene, prepared: PreparedClip, transform: np.ndarray, metrics: Metrics | None = None,
                        body_model: str | Path | None = None) -> tuple[PreparedClip, TouchUpReport]:
     """The placed clip touched up (``paak.touchup``): the fitted clip and body with the clip's interaction
-    estimate (what the clip expects does not change), and what changed."""
+    estimate (what the clip expects does not change), and what changed (``metrics``: the placement's, measured
+    again when None)."""
     started = time.perf_counter()
     fitted = touch_up(scene, prepared.clip, prepared.body, prepared.interactions, transform, metrics, body_model)
     timings = {**prepared.timings_s, "touch_up": time.perf_counter() - started}

@@ -28,9 +28,10 @@ from paak.io.orientation import UP_AXES
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS, KeyframeWeights
 from paak.metrics import Metrics
-from paak.pipeline import PlacementOutcome, PreparedClip, run_placement, weigh
+from paak.pipeline import PlacementOutcome, PreparedClip, run_placement, touch_up_placement, weigh
 from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
+from paak.touchup import TouchUpReport
 from paak.transforms import transform_points
 
 # paak.placement's search is imported by the functions that place, so that the application can import this module
@@ -63,6 +64,27 @@ class Config:
                               seed=self.seed)
 
 
+@dataclass(frozen=True, eq=False)
+class TouchedUp:
+    """An actor's touch-up for one placement (``paak.touchup``): the fitted clip (the placed one when the stage left
+    it as placed) and the report, with what it was fitted from, to tell whether it is still the actor's."""
+
+    source: PreparedClip  # the clip as placed
+    transform: np.ndarray  # [4, 4] the placement it was fitted to
+    prepared: PreparedClip  # the touched-up clip and body
+    report: TouchUpReport
+
+    def fits(self, prepared: PreparedClip | None, transform: np.ndarray) -> bool:
+        """Whether this is the touch-up of that clip at that placement."""
+        return prepared is self.source and np.array_equal(transform, self.transform)
+
+
+def touch_up_actor(scene: Scene, actor: Actor, body_model: str | Path | None = None) -> TouchedUp:
+    """An actor's placed clip touched up to the scene (its chosen placement; its metrics spare measuring it again)."""
+    fitted, report = touch_up_placement(scene, actor.ready, actor.transform, actor.metrics, body_model)
+    return TouchedUp(actor.ready, actor.transform.copy(), fitted, report)
+
+
 def actor_colour(index: int) -> tuple[float, float, float]:
     """A distinct RGB colour in [0, 1] per actor (golden-ratio hues, warm first: the first is the body's tan)."""
     return colorsys.hsv_to_rgb((0.08 + index * 0.618034) % 1.0, 0.45, 0.93)
@@ -85,6 +107,8 @@ class Actor:
     start_frame: int = 0  # the scene frame its clip's first frame plays at
     locked: bool = False
     placed_with: tuple[Config, np.ndarray] | None = None  # the settings and weights its placement was searched with
+    touch_up: bool = False  # shown, exported and an obstacle touched up (``paak.touchup``); saved in the project
+    touched: TouchedUp | None = None  # its last touch-up (recomputed, not saved: the stage is deterministic)
 
     @property
     def placement_stale(self) -> bool:
@@ -117,6 +141,26 @@ class Actor:
             raise ValueError(f"actor {self.name!r}: its clip is not prepared yet")
         return self.prepared
 
+    @property
+    def fit(self) -> TouchedUp | None:
+        """Its touch-up of the chosen placement, when it is asked for and computed (else None)."""
+        touched = self.touched
+        if not self.touch_up or touched is None or not self.placed or not touched.fits(self.prepared, self.transform):
+            return None
+        return touched
+
+    @property
+    def touch_up_due(self) -> bool:
+        """Whether a touch-up is asked for and not computed for the chosen placement yet."""
+        return self.touch_up and self.placed and self.prepared is not None and self.fit is None
+
+    @property
+    def shown(self) -> PreparedClip:
+        """Its clip as shown, exported and met by the others: touched up when asked for and computed, else as
+        placed (``ValueError`` before it is prepared)."""
+        fit = self.fit
+        return self.ready if fit is None else fit.prepared
+
     def weights_in_use(self) -> np.ndarray | None:
         """[T] the edited weights, else the method's, else None (not weighed yet)."""
         if self.used is not None:
@@ -133,11 +177,11 @@ class Actor:
             raise ValueError(f"actor {self.name!r} is not placed")
         from paak.placement import obstacle
 
-        return obstacle(self.ready.body, self.transform, self.start_frame)
+        return obstacle(self.shown.body, self.transform, self.start_frame)
 
     def clear_placement(self) -> None:
-        """Forget its candidates and metrics."""
-        self.candidates, self.chosen, self.metrics = [], -1, None
+        """Forget its candidates, metrics and touch-up."""
+        self.candidates, self.chosen, self.metrics, self.touched = [], -1, None, None
 
 
 @dataclass
@@ -177,7 +221,7 @@ class Session:
     def duplicate(self, actor: Actor) -> Actor:
         """A copy of an actor (same clip, settings and weights, not placed), in the next colour."""
         copy = replace(actor, name=self.unique_name(actor.name), candidates=[], chosen=-1, metrics=None,
-                       colour=actor_colour(len(self.actors)), locked=False,
+                       colour=actor_colour(len(self.actors)), locked=False, touched=None,
                        used=None if actor.used is None else actor.used.copy())
         self.actors.append(copy)
         return copy
@@ -265,7 +309,7 @@ class Session:
         placed = [a for a in self.actors if a.placed and a.prepared is not None]
         spheres = []
         for actor in placed:
-            own = body_spheres(actor.ready.body)
+            own = body_spheres(actor.shown.body)
             spheres.append(replace(own, centres=transform_points(own.centres, actor.transform),
                                    pelvis=transform_points(own.pelvis, actor.transform)))
         return inter_actor_metrics(spheres, [a.start_frame for a in placed])
@@ -330,6 +374,7 @@ def _actor_record(actor: Actor) -> dict:
         "colour": list(actor.colour),
         "start_frame": actor.start_frame,
         "locked": actor.locked,
+        "touch_up": actor.touch_up,
         "placement": None if not actor.candidates else {
             "candidates": [{"translation": [float(v) for v in c.translation], "yaw": float(c.yaw),
                             "energy": float(c.energy)} for c in actor.candidates],
@@ -405,7 +450,8 @@ def _actor_from(record: dict, folder: Path, index: int) -> Actor:
         config=config, used=None if record.get("weights") is None else np.asarray(record["weights"], float),
         candidates=candidates, chosen=int(placement.get("chosen", -1)), metrics=_metrics(placement.get("metrics")),
         colour=actor_colour(index) if colour is None else (float(colour[0]), float(colour[1]), float(colour[2])),
-        start_frame=int(record.get("start_frame", 0)), locked=bool(record.get("locked", False)))
+        start_frame=int(record.get("start_frame", 0)), locked=bool(record.get("locked", False)),
+        touch_up=bool(record.get("touch_up", False)))
 
 
 def _check_actor(path: str | Path, actor: Actor) -> None:

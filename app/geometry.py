@@ -110,6 +110,7 @@ class ActorFrame:
     frame: int  # clip frame
     transform: np.ndarray  # [4, 4] clip -> world
     colour: tuple[float, float, float]
+    ghost: bool = False  # drawn see-through: a rigid placement beside its touched-up body
 
 
 @dataclass(frozen=True)

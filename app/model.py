@@ -27,7 +27,8 @@ from app.commands import ActorPresence, SetActorField, SetExclusions, SetLabels,
 from app.project import ProjectModel, weights_for
 from app.staleness import still_posed, weighing
 from app.tasks import describe
-from app.workers import Task, TaskKind
+from app.touchup import TouchUps
+from app.workers import Task, TaskKind, TaskRunner
 from paak.classes import CLASS_NAMES
 from paak.errors import InputError
 from paak.io.labels import exact_pattern, write_sidecar
@@ -49,6 +50,10 @@ def object_label(mesh: SceneMesh, index: int) -> str:
 class StudioModel(ProjectModel):
     """The session, the selected actor, the undo stack and the background tasks, with signals for the views; here
     the loading and the undoable edits."""
+
+    def __init__(self, runner: TaskRunner | None = None) -> None:
+        super().__init__(runner)
+        self.touch_ups = TouchUps(self)  # the actors' touch-ups (app.touchup), computed when their placement changes
 
     # --- loading ---------------------------------------------------------------------------------
 

@@ -25,6 +25,7 @@ from PySide6.QtWidgets import (
 
 from app import words
 from app.model import StudioModel
+from app.touchup import TouchUpBox
 from paak.keyframes.weights import METHODS
 from paak.metrics import doubts
 from paak.session import Actor
@@ -107,6 +108,8 @@ class PlacementPanel(QWidget):
         layout.addWidget(self.candidates, 1)
         layout.addWidget(QLabel("Metrics"))
         layout.addWidget(self.metrics)
+        self.touch_up = TouchUpBox(model)
+        layout.addWidget(self.touch_up)
 
         self.method.currentTextChanged.connect(lambda text: model.set_config(method=text))
         self.lambda_s.valueChanged.connect(lambda value: model.set_config(lambda_s=value))

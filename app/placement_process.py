@@ -8,11 +8,13 @@ a run only sends the weights, the settings and the other actors as obstacles (a 
 
 Messages to the child: ``("scene", Scene)``, ``("clip", key, PreparedClip)``, ``("keep", keys)`` (forget the
 other clips), ``("place", key, KeyframeWeights, SearchSettings, obstacles, start_frame)``, ``("measure", key,
-transform)``, ``("stop",)``; it answers a placement with ``("progress", Progress)`` messages and then one of
-``("done", PlacementOutcome)``, ``("cancelled", None)`` or ``("failed", Exception)``, and a measurement with
-``("measured", Metrics)`` or ``("failed", Exception)``. Metrics are measured here too: their pass-through test
-needs Open3D, whose import (about 1.5 s, mostly holding the GIL) the GUI process is spared; the child imports
-it when it starts, before the first Run.
+transform)``, ``("touch_up", key, transform, metrics)``, ``("stop",)``; it answers a placement with
+``("progress", Progress)`` messages and then one of ``("done", PlacementOutcome)``, ``("cancelled", None)`` or
+``("failed", Exception)``, a measurement with ``("measured", Metrics)`` or ``("failed", Exception)``, and a touch-up
+with ``("touched", (PreparedClip, TouchUpReport))`` (sent large: the fitted body) or ``("failed", Exception)``.
+Metrics are measured here too: their pass-through test needs Open3D, whose import (about 1.5 s, mostly holding the
+GIL) the GUI process is spared; the child imports it when it starts, before the first Run. The touch-up measures
+the placement before and after, so it runs here for the same reason.
 """
 
 from __future__ import annotations
@@ -22,11 +24,11 @@ import threading
 import weakref
 from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.pipes import SPAWN, messages, send_large, start_child, stop_child
+from app.pipes import SPAWN, messages, receive, send_large, start_child, stop_child
 from paak.open3d_import import import_open3d
 
 # The search's modules are imported where they are used: the child imports them when it starts, the GUI process
@@ -37,6 +39,7 @@ if TYPE_CHECKING:
     from paak.pipeline import PlacementOutcome, PreparedClip
     from paak.placement import Obstacle, Progress, SearchSettings
     from paak.scene import Scene
+    from paak.touchup import TouchUpReport
 
 POLL_S = 0.05  # how often the driving thread looks for messages and for a cancel request
 
@@ -44,7 +47,7 @@ POLL_S = 0.05  # how often the driving thread looks for messages and for a cance
 def serve(connection: Connection, cancel: threading.Event) -> None:
     """The placement process's loop (its entry point)."""
     from paak.metrics import evaluate
-    from paak.pipeline import run_placement
+    from paak.pipeline import run_placement, touch_up_placement
     from paak.placement import Cancelled
 
     import_open3d()  # the metrics' pass-through test needs it: imported now, not after the first Run
@@ -81,6 +84,13 @@ def serve(connection: Connection, cancel: threading.Event) -> None:
                 connection.send(("measured", evaluate(scene, prepared.body, prepared.interactions, message[2])))
             except Exception as error:
                 connection.send(("failed", _picklable(error)))
+        elif kind == "touch_up":
+            try:
+                touched = touch_up_placement(scene, clips[message[1]], message[2], message[3])
+            except Exception as error:
+                connection.send(("failed", _picklable(error)))
+            else:
+                send_large(connection, ("touched", touched))
 
 
 def _picklable(error: Exception) -> Exception:
@@ -196,17 +206,27 @@ class PlacementProcess:
 
     def measure(self, scene: Scene, prepared: PreparedClip, transform: np.ndarray) -> Metrics:
         """``paak.metrics.evaluate`` of a placement in the child (called from a worker thread)."""
+        return self._ask(scene, prepared, "measured", ("measure", id(prepared), transform))
+
+    def touch_up(self, scene: Scene, prepared: PreparedClip, transform: np.ndarray,
+                 metrics: Metrics | None) -> tuple[PreparedClip, TouchUpReport]:
+        """``paak.pipeline.touch_up_placement`` of a placement in the child (called from a worker thread): the
+        touched-up clip and the report."""
+        return self._ask(scene, prepared, "touched", ("touch_up", id(prepared), transform, metrics))
+
+    def _ask(self, scene: Scene, prepared: PreparedClip, answer: str, message: tuple) -> Any:
+        """Send the child one request about a clip and wait for its answer (the payload of ``answer``)."""
         with self._lock:
             connection = self._send_inputs(scene, prepared)
             try:
-                connection.send(("measure", id(prepared), transform))
+                connection.send(message)
                 while not connection.poll(POLL_S):
                     if not self._process.is_alive():
                         raise EOFError
-                kind, payload = connection.recv()
+                kind, payload = receive(connection)
             except (EOFError, OSError) as error:
                 raise self._lost(error) from error
-            if kind != "measured":
+            if kind != answer:
                 raise payload
             return payload
 

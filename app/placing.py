@@ -91,7 +91,7 @@ class PlacingModel(ModelState):
         weights = with_overrides(actor.weights, actor.weights_in_use())
         settings = dataclasses.replace(self.session.search_settings(actor), refine_from=refine_from, region=region)
         # The actors still waiting in this Place all are no obstacles: their placements are about to be replaced.
-        others = [(a.prepared.body, a.transform, a.start_frame) for a in self.session.actors
+        others = [(self.display_clip(a).body, a.transform, a.start_frame) for a in self.session.actors
                   if a is not actor and a.placed and a.prepared is not None and a not in self.queue]
 
         def job(report, cancelled):

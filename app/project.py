@@ -153,14 +153,17 @@ class ProjectModel(PlacingModel):
         if self.scene is None or not actors:
             self.error.emit("Cannot export", "open a scene and a clip first")
             return None
-        path, mesh = str(path), self.scene.mesh
-        placed = [(a.name, a.prepared.body, self.session.shown_transform(a), (*a.colour, 1.0), a.start_frame)
-                  for a in actors]
+        path, scene = str(path), self.scene
+        # Each actor as shown: touched up where asked for (app.touchup); a touch-up not computed yet is computed here.
+        placed = [(a.name, self.display_clip(a).body, self.session.shown_transform(a), (*a.colour, 1.0), a.start_frame,
+                   (a.ready, a.transform.copy(), a.metrics) if a.touch_up_due else None) for a in actors]
 
         def job(report, cancelled):
             from paak.io.gltf_export import PlacedBody, scene_export_meshes
 
-            write(scene_export_meshes(mesh), [PlacedBody(*body) for body in placed])
+            write(scene_export_meshes(scene.mesh), [
+                PlacedBody(name, body if due is None else self.placer.touch_up(scene, *due)[0].body, *rest)
+                for name, body, *rest, due in placed])
             return path
 
         return self._start(TaskKind.EXPORT, f"Exporting {Path(path).name}", job, self.exported.emit, "Cannot export",

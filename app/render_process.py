@@ -31,6 +31,7 @@ from paak.transforms import transform_points
 
 BACKGROUND = (0.93, 0.94, 0.96, 1.0)
 SUN = (0.35, 0.6, -1.0)
+GHOST_ALPHA = 0.35  # opacity of a rigid placement drawn beside its touched-up body
 # A preview has about this many pixels at most: a third of the side of bench_app's 1106 x 636 view, 43 ms a frame
 # in bench_render.py against 96 at half the side and 39 at a quarter (Filament's fixed cost per frame is most of
 # what is left).
@@ -95,6 +96,9 @@ class _Content:
         self.actors = 0  # actor geometries in the Open3D scene: actor0, actor1, ...
         self.lit = rendering.MaterialRecord()
         self.lit.shader = "defaultLit"
+        self.ghost = rendering.MaterialRecord()  # a rigid placement drawn beside its touched-up body
+        self.ghost.shader = "defaultLitTransparency"
+        self.ghost.base_color = [1.0, 1.0, 1.0, GHOST_ALPHA]
         self.points = rendering.MaterialRecord()
         self.points.shader = "defaultUnlit"
         self.points.point_size = 7.0
@@ -136,10 +140,11 @@ class _Content:
         self.actors = len(request.actors)
         for index, actor in enumerate(request.actors):
             body = bodies.get(actor.body)
-            key = (actor.body, versions.get(actor.body), actor.frame, actor.transform.tobytes(), actor.colour)
+            key = (actor.body, versions.get(actor.body), actor.frame, actor.transform.tobytes(), actor.colour,
+                   actor.ghost)
             if self._changed(f"actor{index}", key) and body is not None:
                 view.add_geometry(f"actor{index}", drawing.body_mesh(body, actor.frame, actor.transform, actor.colour),
-                                  self.lit)
+                                  self.ghost if actor.ghost else self.lit)
         selected = request.actors[request.selected] if 0 <= request.selected < len(request.actors) else None
         body = None if selected is None else bodies.get(selected.body)
         placed = None if selected is None else (selected.body, versions.get(selected.body), selected.frame,

@@ -168,6 +168,13 @@ class ModelState(TaskHost):
             return self.live.transform
         return self.session.shown_transform(actor)
 
+    def display_clip(self, actor: Actor) -> PreparedClip:
+        """The clip an actor is drawn, exported and met by the others with: touched up once its touch-up is computed
+        (``app.touchup``), the rigid one while its search shows live seeds (a touch-up belongs to its placement)."""
+        if actor is self.placing_actor and self.live is not None:
+            return actor.ready
+        return actor.shown
+
     def set_frame(self, frame: int) -> None:
         """Show another scene frame (every actor at its clip frame for it)."""
         frame = int(min(max(frame, 0), max(self.timeline_frames - 1, 0)))

@@ -29,6 +29,7 @@ from app.geometry import ActorFrame, Frame, SceneArrays, ViewOptions, cut_away, 
 from app.model import StudioModel
 from app.pipes import send_large, start_child, stop_child
 from app.render_process import serve, take_or_start
+from app.touchup import GHOST_COLOUR
 from paak.body import BodySequence
 from paak.interaction import Interactions
 from paak.io.scene_mesh import SceneMesh
@@ -218,6 +219,8 @@ class ViewWidget(QWidget):
                        model.frameChanged, model.placementChanged):
             signal.connect(self.request)
         model.liveChanged.connect(self._live_changed)
+        model.touch_ups.changed.connect(self.request)
+        model.touch_ups.compareChanged.connect(self.request)
         model.sceneChanged.connect(self.fit_scene)
         model.sceneChanged.connect(self._keep_walls)
         for signal in (model.pickedChanged, model.exclusionsChanged):
@@ -245,14 +248,21 @@ class ViewWidget(QWidget):
         model = self.model
         frame = model.frame if frame is None else frame
         drawn = [actor for actor in model.session.actors if actor.prepared is not None]
-        actors = tuple(ActorFrame(id(actor.prepared.body), actor.clip_frame(frame),
-                                  model.display_transform(actor), actor.colour) for actor in drawn)
+        shown = {actor: model.display_clip(actor) for actor in drawn}  # touched up where asked for
+        ghosts = [(actor, model.touch_ups.ghost(actor)) for actor in drawn]
+        ghosts = [(actor, ghost) for actor, ghost in ghosts if ghost is not None]
+        # The ghosts (rigid placements beside touched-up bodies) after the actors: ``selected`` indexes the actors.
+        actors = tuple(ActorFrame(id(shown[actor].body), actor.clip_frame(frame), model.display_transform(actor),
+                                  actor.colour) for actor in drawn) + tuple(
+            ActorFrame(id(ghost.body), actor.clip_frame(frame), model.display_transform(actor), GHOST_COLOUR, True)
+            for actor, ghost in ghosts)
         selected = model.actor
         request = Frame(size=self.render_size(), camera=self.camera, options=self.options, actors=actors,
                         selected=drawn.index(selected) if selected in drawn else -1,
                         candidates=tuple(c.transform for c in selected.candidates) if selected is not None else (),
                         chosen=selected.chosen if selected is not None else -1, preview=preview)
-        bodies = {id(actor.prepared.body): (actor.prepared.body, actor.prepared.interactions) for actor in drawn}
+        bodies = {id(clip.body): (clip.body, clip.interactions) for clip in [*shown.values(),
+                                                                              *(ghost for _, ghost in ghosts)]}
         scene = model.session.scene
         request = replace(request, picked=self._picked_box(), excluded=tuple(
             self._excluded_box(box) for box in [*model.session.exclude, *self._drawn_area(self._drag)]))

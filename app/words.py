@@ -102,3 +102,13 @@ Ctrl+Shift+drag a rectangle on the floor (or right-click furniture &gt; Exclude)
 Ctrl+drag and Ctrl+wheel (or Alt+arrows), then Alt+R refines it from there. Ctrl+Z undoes any edit.</p>
 <p>The view: left drag orbits, right or shift drag pans, the wheel zooms, F fits the scene, B frames the
 selected actor.</p>"""
+
+TOUCH_UP = {
+    "toggle": "Adjust the selected actor's motion to the furniture it is placed on: the hips onto the seat or bed, "
+              "the hands onto the table, planted feet kept still on the floor (small root moves and leg or arm "
+              "bends, at most 15 cm and 30 degrees). The placement itself does not move; undo with Ctrl+Z. Saved in "
+              "the project; exports carry the touched-up motion.",
+    "compare": "Draw the rigid placement (the motion as recorded) as a see-through ghost beside each touched-up "
+               "body, to compare.",
+    "report": "What the touch-up changed (or why it left the motion as placed) and the metrics before and after it.",
+}

@@ -24,6 +24,7 @@ class TaskKind(enum.StrEnum):
     PLACE = "place"
     METRICS = "metrics"
     EXPORT = "export"
+    TOUCH_UP = "touch_up"
 
 
 LOADING = (TaskKind.SCENE, TaskKind.CLIP, TaskKind.PROJECT, TaskKind.WEIGH)  # what a fresh window waits for

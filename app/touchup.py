@@ -1,0 +1,203 @@
+"""The touch-up in the application (issue 26): the per-actor toggle (undoable), the touched-up bodies computed in
+the placement process from a worker, the rigid placement as a ghost to compare, and the panel box with the report.
+
+An actor's touch-up is asked for with ``Actor.touch_up`` (saved in the project) and kept as ``Actor.touched`` with
+the clip and placement it was fitted from (``paak.session.TouchedUp``), so a new placement, a nudge or another
+candidate makes it out of date at once and the view draws the rigid body until the new one arrives; the stage is
+deterministic, so an opened project computes the same bodies again rather than storing them.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from PySide6.QtCore import QObject, QTimer, Signal
+from PySide6.QtGui import QUndoCommand
+from PySide6.QtWidgets import QCheckBox, QGroupBox, QLabel, QSizePolicy, QVBoxLayout, QWidget
+
+from app import words
+from app.tasks import describe
+from app.workers import TaskKind
+from paak.metrics import Metrics
+from paak.pipeline import PreparedClip
+from paak.session import Actor, TouchedUp
+from paak.touchup import TouchUpReport
+
+if TYPE_CHECKING:
+    from app.model import StudioModel
+
+REFRESH_MS = 300  # a burst of placement changes (a drag's nudges) is touched up once, after it
+GHOST_COLOUR = (0.55, 0.62, 0.75)  # the rigid placement drawn beside the touched-up body
+METRIC_NAMES = {"non_collision": "non-collision", "contact": "contact", "semantic_match": "semantic",
+                "foot_floor": "foot-floor", "pass_through": "pass-through"}
+
+
+class SetTouchUp(QUndoCommand):
+    """An actor's touch-up turned on or off."""
+
+    def __init__(self, touch_ups: TouchUps, actor: Actor, on: bool) -> None:
+        super().__init__(f"Touch-up {'on' if on else 'off'} for {actor.name}")
+        self.touch_ups, self.actor, self.on = touch_ups, actor, on
+
+    def redo(self) -> None:
+        self.touch_ups._apply(self.actor, self.on)
+
+    def undo(self) -> None:
+        self.touch_ups._apply(self.actor, not self.on)
+
+
+class TouchUps(QObject):
+    """The actors' touch-ups over the model: what to draw and export, computed in the background when due."""
+
+    changed = Signal(object)  # an actor's touch-up setting or result (None: any number of actors)
+    compareChanged = Signal()
+
+    def __init__(self, model: StudioModel) -> None:
+        super().__init__(model)
+        self.model = model
+        self.compare = False  # draw each touched-up actor's rigid placement as a ghost beside it
+        self._computing: dict[Actor, tuple[PreparedClip, bytes]] = {}  # what each actor's running task fits
+        self._refresh = QTimer(self, singleShot=True, interval=REFRESH_MS, timeout=self._start_due)
+        for signal in (model.placementChanged, model.actorsChanged, model.sceneChanged):
+            signal.connect(lambda *_: self._refresh.start())  # not QTimer.start(msec) with the signal's argument
+
+    # --- what the views show ---------------------------------------------------------------------
+
+    def ghost(self, actor: Actor) -> PreparedClip | None:
+        """The rigid clip to draw beside an actor shown touched up, when comparing (else None)."""
+        fit = actor.fit
+        if not self.compare or fit is None or not fit.report.applied or self.model.display_clip(actor) is actor.ready:
+            return None
+        return actor.ready
+
+    def describe(self, actor: Actor | None) -> str:
+        """The touch-up box's text for an actor: off, waiting, or its report with the metrics before and after."""
+        if actor is None or not actor.touch_up:
+            return "Off: the body moves as recorded, placed as a whole."
+        if not actor.placed:
+            return "On: the body is touched up once it is placed."
+        fit = actor.fit
+        if fit is None:
+            return "Touching up..."
+        return describe_report(fit.report)
+
+    # --- editing ---------------------------------------------------------------------------------
+
+    def set_enabled(self, actor: Actor | None, on: bool) -> bool:
+        """Turn an actor's touch-up on or off (undoable)."""
+        if actor is None or actor.touch_up == on:
+            return False
+        self.model.undo_stack.push(SetTouchUp(self, actor, on))
+        return True
+
+    def set_compare(self, on: bool) -> None:
+        """Draw (or not) each touched-up actor's rigid placement as a ghost."""
+        if on != self.compare:
+            self.compare = on
+            self.compareChanged.emit()
+
+    def _apply(self, actor: Actor, on: bool) -> None:
+        actor.touch_up = on
+        self.model.select(actor)
+        self.model._set_modified(True)
+        self.changed.emit(actor)
+        self.model._inter_timer.start()  # the others meet its body as shown
+        self._start_due()
+
+    # --- computing -------------------------------------------------------------------------------
+
+    def _start_due(self) -> None:
+        """Start the touch-up of every actor that asks for one its placement does not have yet (each in a worker,
+        through the placement process)."""
+        model = self.model
+        if model.scene is None:
+            return
+        for actor in model.session.actors:
+            if not actor.touch_up_due or actor is model.placing_actor:
+                continue
+            wanted = (actor.ready, actor.transform.tobytes())
+            running = self._computing.get(actor)
+            if running is not None and running[0] is wanted[0] and running[1] == wanted[1]:
+                continue
+            self._start(actor)
+
+    def _start(self, actor: Actor) -> None:
+        model, scene, prepared = self.model, self.model.scene, actor.ready
+        transform, metrics = actor.transform.copy(), actor.metrics
+        fitting = self._computing[actor] = (prepared, transform.tobytes())
+
+        def job(report, cancelled) -> tuple[PreparedClip, TouchUpReport] | None:
+            return None if cancelled() else model.placer.touch_up(scene, prepared, transform, metrics)
+
+        def over() -> None:
+            if self._computing.get(actor) is fitting:  # not a newer task's
+                del self._computing[actor]
+            self._refresh.start()  # a change that came while it ran
+
+        def done(result: tuple[PreparedClip, TouchUpReport] | None) -> None:
+            over()
+            if result is not None and model.scene is scene and actor in model.session.actors:
+                actor.touched = TouchedUp(prepared, transform, *result)
+                self.changed.emit(actor)
+                model._inter_timer.start()  # the others meet its body as shown
+
+        def failed(error: Exception) -> None:
+            over()
+            model.error.emit("Cannot touch up", describe(error))
+
+        model._start(TaskKind.TOUCH_UP, f"Touching up {actor.name}", job, done, "Cannot touch up",
+                     slot=(TaskKind.TOUCH_UP, id(actor)), failed=failed, cancelled=over)
+        self.changed.emit(actor)
+
+
+def describe_report(report: TouchUpReport) -> str:
+    """A touch-up report in plain words: applied or why not, what changed, the metrics before and after."""
+    if not report.applied:
+        head = (f"Left as placed: {report.reason}." if report.reason else
+                "Nothing to fit: the body already rests on its furniture.")
+    else:
+        head = (f"Applied to {report.frames_touched} frames: the root moved up to "
+                f"{100 * report.largest_root_offset_m:.1f} cm, joints turned up to "
+                f"{report.largest_joint_change_deg:.0f}°; support gap {100 * report.support_gap_before_m:.1f} → "
+                f"{100 * report.support_gap_after_m:.1f} cm, foot skating {100 * report.foot_skating_before_m:.1f} → "
+                f"{100 * report.foot_skating_after_m:.1f} cm.")
+    return head + "<br>" + _metrics_line(report.metrics_before, report.metrics_after)
+
+
+def _metrics_line(before: Metrics, after: Metrics) -> str:
+    """The metrics before → after, one pair per metric."""
+    old, new = before.as_dict(), after.as_dict()
+    return ", ".join(f"{METRIC_NAMES.get(name, name)} {old[name]:.3f} → {new[name]:.3f}" for name in old)
+
+
+class TouchUpBox(QGroupBox):
+    """The selected actor's touch-up: the toggle, the ghost to compare, the report."""
+
+    def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
+        super().__init__("Touch-up", parent)
+        self.model = model
+        touch_ups = model.touch_ups
+        self.toggle = QCheckBox("Fit the motion to the furniture", toolTip=words.TOUCH_UP["toggle"])
+        self.compare = QCheckBox("Show the rigid placement as a ghost", toolTip=words.TOUCH_UP["compare"])
+        self.report = QLabel(wordWrap=True, toolTip=words.TOUCH_UP["report"])
+        # Wrapped, not widening the dock (a new view size means a new render process).
+        self.report.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
+        layout = QVBoxLayout(self)
+        layout.addWidget(self.toggle)
+        layout.addWidget(self.compare)
+        layout.addWidget(self.report)
+        self.toggle.toggled.connect(lambda on: touch_ups.set_enabled(model.actor, on))
+        self.compare.toggled.connect(touch_ups.set_compare)
+        touch_ups.changed.connect(lambda actor: actor in (None, model.actor) and self.show_actor())
+        for signal in (model.selectionChanged, model.actorsChanged, model.placementChanged):
+            signal.connect(self.show_actor)
+        self.show_actor()
+
+    def show_actor(self) -> None:
+        """The selected actor's setting and report."""
+        actor = self.model.actor
+        self.toggle.blockSignals(True)
+        self.toggle.setChecked(actor is not None and actor.touch_up)
+        self.toggle.blockSignals(False)
+        self.toggle.setEnabled(actor is not None)
+        self.report.setText(self.model.touch_ups.describe(actor))

@@ -1,5 +1,6 @@
 """The touch-up in the application (issue 26): the per-actor toggle (undoable), the touched-up bodies computed in
-the placement process from a worker, the rigid placement as a ghost to compare, and the panel box with the report.
+the placement process from a worker, the rigid placement as a ghost to compare, and the Actors panel's box with the
+report.
 
 An actor's touch-up is asked for with ``Actor.touch_up`` (saved in the project) and kept as ``Actor.touched`` with
 the clip and placement it was fitted from (``paak.session.TouchedUp``), so a new placement, a nudge or another
@@ -177,8 +178,8 @@ class TouchUpBox(QGroupBox):
         super().__init__("Touch-up", parent)
         self.model = model
         touch_ups = model.touch_ups
-        self.toggle = QCheckBox("Fit the motion to the furniture", toolTip=words.TOUCH_UP["toggle"])
-        self.compare = QCheckBox("Show the rigid placement as a ghost", toolTip=words.TOUCH_UP["compare"])
+        self.toggle = QCheckBox("Touch up the motion", toolTip=words.TOUCH_UP["toggle"])
+        self.compare = QCheckBox("Ghost of the rigid body", toolTip=words.TOUCH_UP["compare"])
         self.report = QLabel(wordWrap=True, toolTip=words.TOUCH_UP["report"])
         # Wrapped, not widening the dock (a new view size means a new render process).
         self.report.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)

@@ -47,6 +47,15 @@ OPTION_LABELS = {"colour_by_class": "Colour scene by &class", "show_contacts": "
                  "show_candidates": "Show candidate &markers", "cutaway_walls": "Cut &away walls facing the camera"}
 
 
+def _scrolling(panel: QWidget) -> QScrollArea:
+    """A dock's panel in a vertical scroll area as wide as the panel asks."""
+    scroll = QScrollArea(widgetResizable=True, frameShape=QFrame.Shape.NoFrame)
+    scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    scroll.setWidget(panel)
+    scroll.setMinimumWidth(panel.sizeHint().width() + scroll.verticalScrollBar().sizeHint().width())
+    return scroll
+
+
 class MainWindow(QMainWindow):
     """PAAK Studio's window; it owns the model and the views observing it."""
 
@@ -75,12 +84,11 @@ class MainWindow(QMainWindow):
         self.setCentralWidget(self.splitter)
         # The actors panel scrolls in a short window rather than adding its height to the placement panel's
         # minimum (the window could no longer be made as small as before).
-        scroll = QScrollArea(widgetResizable=True, frameShape=QFrame.Shape.NoFrame)
-        scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
-        scroll.setWidget(self.actors)
-        scroll.setMinimumWidth(self.actors.sizeHint().width() + scroll.verticalScrollBar().sizeHint().width())
+        # The placement panel too: the touch-up report's lines would otherwise grow the window and resize the 3D view
+        # (a new render process).
         features = QDockWidget.DockWidgetFeature
-        for title, name, widget in (("Actors", "actors", scroll), ("Placement", "placement", self.panel)):
+        for title, name, widget in (("Actors", "actors", _scrolling(self.actors)),
+                                    ("Placement", "placement", _scrolling(self.panel))):
             dock = QDockWidget(title, self, objectName=name)
             dock.setFeatures(features.DockWidgetMovable | features.DockWidgetFloatable)
             dock.setWidget(widget)

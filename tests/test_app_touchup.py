@@ -91,6 +91,7 @@ def test_the_touch_up_toggle_shows_the_fitted_body_undoably_with_a_ghost_and_the
     used, curve = model.used.copy(), window.curves.used.getData()[1].copy()
     assert _shown(window)[0] is rigid and box.report.text().startswith("Off")
     before = _frame(qtbot, window)
+    size = window.view.size()
     box.toggle.setChecked(True)  # through the panel, as a user does
     assert actor.touch_up and model.undo_stack.canUndo() and model.modified
     qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
@@ -103,6 +104,7 @@ def test_the_touch_up_toggle_shows_the_fitted_body_undoably_with_a_ghost_and_the
     assert np.abs(lift).max() == pytest.approx(report.largest_root_offset_m, abs=1e-4)
     assert lift[-1] == pytest.approx(HIGHER, abs=0.015)
     assert "Applied to" in box.report.text() and "non-collision" in box.report.text()
+    assert window.view.size() == size  # the report's lines do not resize the view (a new render process)
     assert np.abs(_frame(qtbot, window).astype(int) - before).mean() > 0  # drawn as fitted
     # The curves and weights are the clip's: the touch-up changes the motion, not the keyframes.
     assert np.array_equal(model.used, used) and np.array_equal(window.curves.used.getData()[1], curve)

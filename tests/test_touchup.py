@@ -350,6 +350,23 @@ def test_place_touch_up_records_the_fit_and_export_bvh_writes_the_fitted_motion(
     assert "touch_up" not in json.loads(placement.read_text())
 
 
+@pytest.mark.slow
+def test_populate_touch_up_keeps_the_setting_in_the_project(sit_clip, tmp_path: Path) -> None:
+    """What ``populate --touch-up --project`` exported is what the application shows: the project has the touch-up on
+    for the actor, whose body it computes again on opening."""
+    from paak.cli import main
+    from paak.session import read_project
+
+    clip, body, _ = sit_clip
+    _room_with_seat(tmp_path, body, CLIP_SEAT + 0.05)
+    project, record = tmp_path / "seat.paak.json", tmp_path / "populated.json"
+    assert main(["populate", str(tmp_path / "room.obj"), clip.path, "--touch-up", "--project", str(project),
+                 "--json", str(record)]) == 0
+    (actor,) = read_project(project).actors
+    assert actor.touch_up and actor.placed
+    assert json.loads(record.read_text())["actors"][0]["touch_up"]["applied"]
+
+
 def test_a_record_with_a_damaged_motion_is_an_input_error_naming_it(sit_clip, tmp_path: Path, capsys) -> None:
     from paak.cli import main
 

@@ -354,13 +354,28 @@ def _minimum_jerk(s: np.ndarray) -> np.ndarray:
 
 
 def blend(offsets: Sequence[tuple[slice, float | np.ndarray]], frames: int, ramp: int) -> np.ndarray:
-    """[T] (or [T, 3] for vector offsets) each stretch's offset, held exactly over its stretch (a planted foot's
-    floor does not change height under it: a blend leaking into a stretch made the foot rise and sink while planted,
-    the CMU walk's skating 1.3 -> 2.1 cm). Between two stretches less than two ramps apart the offset goes from one
-    to the next over the gap; otherwise each ramps out and in over ``ramp`` frames, zero between, by the
-    minimum-jerk profile (as ``ramp_weights``)."""
+    """[T] (or [T, 3] for vector offsets) the root's offsets: each stretch's ramped in and out over ``ramp``
+    frames, where ramps overlap their weighted mean (a seat's offset eases in over the last standing frames: the
+    root is not planted, and a step between adjacent stretches would be a pop)."""
     shape = np.shape(offsets[0][1]) if offsets else ()
-    out = np.zeros((frames, *shape))
+    total, weights = np.zeros((frames, *shape)), np.zeros(frames)
+    for stretch, offset in offsets:
+        mask = np.zeros(frames, bool)
+        mask[stretch] = True
+        weight = ramp_weights(mask, ramp)
+        total += np.multiply.outer(weight, offset)
+        weights += weight
+    return total / np.maximum(weights, 1.0).reshape(-1, *[1] * len(shape))
+
+
+def held_blend(offsets: Sequence[tuple[slice, float]], frames: int, ramp: int) -> np.ndarray:
+    """[T] a held end's offsets (a planted foot's, a resting hand's): each stretch's held exactly over its stretch
+    (a planted foot's floor does not change height under it: ``blend`` leaking into a stretch from its neighbours
+    made the foot rise and sink while planted, the CMU walk's skating 1.3 -> 2.1 cm). Between two stretches less
+    than two ramps apart the offset goes from one to the next over the gap (an end's stretches are never adjacent);
+    otherwise each ramps out and in over ``ramp`` frames, zero between, by the minimum-jerk profile (as
+    ``ramp_weights``)."""
+    out = np.zeros(frames)
     pieces = sorted(offsets, key=lambda piece: piece[0].start)
     for stretch, offset in pieces:
         out[stretch] = offset
@@ -368,7 +383,7 @@ def blend(offsets: Sequence[tuple[slice, float | np.ndarray]], frames: int, ramp
         if after.start - before.stop < 2 * ramp:
             between = np.arange(before.stop, after.start)
             share = _minimum_jerk((between - before.stop + 1) / (after.start - before.stop + 1))
-            out[between] = low + np.multiply.outer(share, np.subtract(high, low))
+            out[between] = low + share * (high - low)
     for index, (stretch, offset) in enumerate(pieces):
         apart = (index == 0 or stretch.start - pieces[index - 1][0].stop >= 2 * ramp,
                  index == len(pieces) - 1 or pieces[index + 1][0].start - stretch.stop >= 2 * ramp)
@@ -378,7 +393,7 @@ def blend(offsets: Sequence[tuple[slice, float | np.ndarray]], frames: int, ramp
             away = np.arange(1, ramp)
             where = stretch.start - away if side < 0 else stretch.stop - 1 + away
             inside = (where >= 0) & (where < frames)
-            out[where[inside]] = np.multiply.outer(_minimum_jerk(1 - away[inside] / ramp), offset)
+            out[where[inside]] = _minimum_jerk(1 - away[inside] / ramp) * offset
     return out
 
 
@@ -563,7 +578,7 @@ def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     for _ in range(FIT_ROUNDS):
         vertical = blend(offsets["body"] + offsets["standing"], frames, ramp)
         fit = _fit(clip, body, transform, shift + vertical[:, None] * [0.0, 0.0, 1.0],
-                   {part: blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
+                   {part: held_blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
                    supports.feet, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
         residual = _gap_tracks(scene, fit.body, transform, supports)

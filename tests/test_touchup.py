@@ -23,8 +23,8 @@ from paak.posture import POSTURE_INDEX
 from paak.scene import load_scene
 from paak.touchup import (
     SEAT_SHIFT,
-    blend,
     foot_skating,
+    held_blend,
     planted_feet,
     ramp_weights,
     rotation_angles,
@@ -151,7 +151,7 @@ def test_ramps_are_one_on_the_stretch_and_smooth_around_it(ramp: int, start: int
 
 @given(st.lists(st.tuples(st.integers(1, 25), st.integers(1, 20), st.floats(-0.1, 0.1)), min_size=1, max_size=6),
        st.integers(2, 15))
-def test_a_blend_holds_each_stretchs_offset_exactly_and_moves_between_them_smoothly(
+def test_a_held_blend_holds_each_stretchs_offset_exactly_and_moves_between_them_smoothly(
         pieces: list[tuple[int, int, float]], ramp: int) -> None:
     """Stretches (gap before, length, offset) laid out in order: inside each the offset exactly (a planted foot's
     floor does not move under it); between two close ones a monotone passage from one offset to the next; around
@@ -161,7 +161,7 @@ def test_a_blend_holds_each_stretchs_offset_exactly_and_moves_between_them_smoot
         stretches.append((slice(frame + gap, frame + gap + length), offset))
         frame += gap + length
     frames = frame + 30
-    out = blend(stretches, frames, ramp)
+    out = held_blend(stretches, frames, ramp)
     for stretch, offset in stretches:
         assert (out[stretch] == offset).all()
     for (before, low), (after, high) in zip(stretches, stretches[1:], strict=False):
@@ -171,7 +171,7 @@ def test_a_blend_holds_each_stretchs_offset_exactly_and_moves_between_them_smoot
         else:
             assert (between[ramp - 1: len(between) - ramp + 1] == 0).all()
     last, offset = stretches[-1]
-    assert (out[last.stop + ramp - 1:] == 0).all() and (out[: stretches[0][0].start - ramp + 1] == 0).all()
+    assert (out[last.stop + ramp - 1:] == 0).all() and (out[: max(0, stretches[0][0].start - ramp + 1)] == 0).all()
     # The minimum-jerk profile's largest step is 1.875 of the change per passage length.
     changes = [abs(b[1] - a[1]) / min(b[0].start - a[0].stop + 1, ramp) for a, b in zip(stretches, stretches[1:],
                                                                                          strict=False)]

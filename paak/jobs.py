@@ -179,7 +179,7 @@ def populate_scene(scene_path: str, clip_paths: Sequence[str], *, count: int = 1
     for clip in clip_paths:
         prepared = prepare_clip(clip, body_model)
         for _ in range(count):
-            session.add_actor(clip, prepared, config=config)
+            session.add_actor(clip, prepared, config=config).touch_up = touch_up  # as the project will say
     records = {}
     for actor in session.placement_order():
         begun = time.perf_counter()

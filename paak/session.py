@@ -31,7 +31,7 @@ from paak.metrics import Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement, touch_up_placement, weigh
 from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
-from paak.touchup import TouchUpReport
+from paak.touchup import TOUCH_UP_DEFAULT, TouchUpReport
 from paak.transforms import transform_points
 
 # paak.placement's search is imported by the functions that place, so that the application can import this module
@@ -107,7 +107,9 @@ class Actor:
     start_frame: int = 0  # the scene frame its clip's first frame plays at
     locked: bool = False
     placed_with: tuple[Config, np.ndarray] | None = None  # the settings and weights its placement was searched with
-    touch_up: bool = False  # shown, exported and an obstacle touched up (``paak.touchup``); saved in the project
+    # Shown, exported and an obstacle touched up (``paak.touchup``); saved in the project (a project without it, from
+    # before the touch-up, opens without it).
+    touch_up: bool = False
     touched: TouchedUp | None = None  # its last touch-up (recomputed, not saved: the stage is deterministic)
 
     @property
@@ -214,7 +216,8 @@ class Session:
                   config: Config | None = None) -> Actor:
         """A new actor for a clip, named after the file unless named, in the next colour."""
         actor = Actor(name=self.unique_name(name or Path(clip_path).stem), clip_path=str(clip_path),
-                      config=config or Config(), prepared=prepared, colour=actor_colour(len(self.actors)))
+                      config=config or Config(), prepared=prepared, colour=actor_colour(len(self.actors)),
+                      touch_up=TOUCH_UP_DEFAULT)
         self.actors.append(actor)
         return actor
 

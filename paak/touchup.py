@@ -70,7 +70,7 @@ HINGE_AXES: dict[str, tuple[float, float, float]] = {
     "left_knee": (1.0, 0.0, 0.0), "right_knee": (1.0, 0.0, 0.0),
     "left_elbow": (0.0, -1.0, 0.0), "right_elbow": (0.0, 1.0, 0.0),
 }
-TOUCH_UP_DEFAULT = False  # measured in benchmarks/bench_quality.py --touch-up: docs/placement.md
+TOUCH_UP_DEFAULT = True  # on: measured to help, no matched case worse (bench_quality.py --touch-up: docs/placement.md)
 SEAT_PARTS = ("pelvis",)  # the buttocks: the thighs tilt when the knees bend, their gap is no measure
 LYING_PARTS = ("pelvis", "thigh_l", "thigh_r", "shin_l", "shin_r", "torso", "head")
 

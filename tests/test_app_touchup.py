@@ -28,6 +28,7 @@ from paak import synth
 from paak.pipeline import prepare_clip, weigh
 from paak.placement import Candidate
 from paak.session import Session, read_project
+from paak.touchup import TOUCH_UP_DEFAULT
 
 HIGHER = 0.05  # the room's seat above the clip's
 
@@ -58,12 +59,14 @@ def studio(qapp, tmp_path_factory):
 
 @pytest.fixture
 def window(qtbot, studio, seat_room):
-    """The window on the seat room with the sit-down placed as recorded (identity), touch-up off."""
+    """The window on the seat room with the sit-down placed as recorded (identity), its touch-up off."""
     folder, clip_path, scene, prepared, weights = seat_room
     model = studio.model
     qtbot.waitUntil(lambda: not any(model.busy(kind) for kind in TaskKind), timeout=LOAD_MS)
     session = Session(scene_path=str(folder / "room.obj"), scene=scene)
     actor = session.add_actor(clip_path, prepared)
+    assert actor.touch_up is TOUCH_UP_DEFAULT  # a new actor's
+    actor.touch_up = False  # each test turns it on
     actor.weights = weights
     actor.candidates, actor.chosen = [Candidate(np.zeros(3), 0.0, 1.0)], 0
     model.set_session(session)

@@ -9,6 +9,7 @@ import pytest
 import paak.cli
 from paak.cli import main
 from paak.pipeline import DEMO_SCENE, RESOURCES
+from paak.touchup import TOUCH_UP_DEFAULT
 
 CLIPS = RESOURCES / "clips"
 PLACE_FIELDS = {"version", "scene", "clip", "method", "frames", "fps", "transform", "translation", "yaw_deg",
@@ -95,7 +96,8 @@ def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):
                          "--json", out_json, "--npz", out_npz)
     assert code == 0, err
     record = json.loads(out_json.read_text())
-    assert set(record) == PLACE_FIELDS
+    touched = {"touch_up"} if TOUCH_UP_DEFAULT else set()  # the touch-up's record, on by default
+    assert set(record) == PLACE_FIELDS | touched
     frames = len(record["frames"])
     assert record["method"] == "uniform" and record["fps"] == 30
     assert np.array(record["transform"]).shape == (4, 4) and len(record["translation"]) == 3
@@ -104,7 +106,7 @@ def test_place_writes_the_design_fields_and_the_npz(capsys, tmp_path):
     assert record["candidates"][0]["energy"] == record["energy"]
     assert set(record["weights"]) == {"K_g", "K_a", "used"} and len(record["weights"]["used"]) == frames
     assert set(record["metrics"]) == {"non_collision", "contact", "semantic_match", "foot_floor", "pass_through"}
-    assert set(record["timings_s"]) == {"load", "interactions", "keyframes", "search", "refine", "total"}
+    assert set(record["timings_s"]) == {"load", "interactions", "keyframes", "search", "refine", "total"} | touched
     placed = np.load(out_npz)
     assert set(placed.files) == {"vertices", "faces", "frames"}
     assert placed["vertices"].dtype == np.float32 and placed["vertices"].shape[0] == frames

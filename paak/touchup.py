@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +46,7 @@ PROBE_STEP = 0.005
 PLANT_HEIGHT = 0.01  # metres above the clip's floor a foot's lowest vertex may be and still be planted
 PLANT_SPEED = 0.1  # metres per second the stillest vertex of a planted foot moves at most
 SOLE_TOUCH = 0.003  # metres above the clip's floor a sole vertex touches it (skating is measured on these)
+SKATING_BOUND = 0.01  # metres a planted foot may slide within a stretch; beyond, the feet are locked (issue 26)
 # The buttocks moved along the floor onto their seat when the rigid placement left them on its edge (issue 26's "small
 # horizontal" root offset): by at most SEAT_SHIFT, on a grid of SHIFT_STEP, when that puts SHIFT_GAIN more of their
 # resting vertices over one seat (a top within PROBE under each, within ON_SEAT of the median top).
@@ -305,6 +306,20 @@ def planted_feet(body: BodySequence, interactions: Interactions) -> dict[str, np
     return planted
 
 
+def _sole_displacements(body: BodySequence, part: str, stretch: slice) -> Iterator[tuple[int, np.ndarray]]:
+    """Per frame of a planted stretch with a sole vertex touching, those vertices' horizontal displacements [n, 2]
+    from where each first touched in the stretch (the rule of ``foot_skating``)."""
+    points = body.vertices[:, body.parts == PART_INDEX[part], :2]  # [T, F, 2]
+    heights = body.vertices[:, body.parts == PART_INDEX[part], 2]
+    touching = heights <= heights[stretch].min() + SOLE_TOUCH
+    first = np.full(points.shape[1:], np.nan)
+    for t in range(stretch.start, stretch.stop):
+        new = touching[t] & np.isnan(first[:, 0])
+        first[new] = points[t, new]
+        if touching[t].any():
+            yield t, points[t, touching[t]] - first[touching[t]]
+
+
 def foot_skating(body: BodySequence, planted: dict[str, np.ndarray]) -> float:
     """Metres: the worst horizontal slide of a planted foot within one planted stretch. The foot's vertices within
     ``SOLE_TOUCH`` of its lowest point over the stretch touch the floor (a touch-up may have moved the feet onto
@@ -313,18 +328,35 @@ def foot_skating(body: BodySequence, planted: dict[str, np.ndarray]) -> float:
     jitter does not add up). ``planted`` is ``planted_feet`` of the clip as recorded (before any touch-up)."""
     worst = 0.0
     for part, frames in planted.items():
-        points = body.vertices[:, body.parts == PART_INDEX[part], :2]  # [T, F, 2]
-        heights = body.vertices[:, body.parts == PART_INDEX[part], 2]
         for stretch in _stretches(frames):
-            touching = heights <= heights[stretch].min() + SOLE_TOUCH
-            first = np.full(points.shape[1:], np.nan)
-            for t in range(stretch.start, stretch.stop):
-                new = touching[t] & np.isnan(first[:, 0])
-                first[new] = points[t, new]
-                if touching[t].any():
-                    moved = np.linalg.norm(points[t, touching[t]] - first[touching[t]], axis=-1)
-                    worst = max(worst, float(np.median(moved)))
+            for _, moved in _sole_displacements(body, part, stretch):
+                worst = max(worst, float(np.median(np.linalg.norm(moved, axis=-1))))
     return worst
+
+
+def foot_locks(body: BodySequence, planted: dict[str, np.ndarray], ramp: int) -> dict[str, np.ndarray]:
+    """Per foot [T, 3] (clip frame, horizontal) the move that holds a planted foot where its sole first touched:
+    within each planted stretch minus the touching vertices' median slide so far; after it, eased back to zero over
+    ``ramp`` frames while the foot swings (or over the gap to the next stretch, which starts from zero)."""
+    locks = {}
+    for part, frames in planted.items():
+        lock = np.zeros((len(frames), 3))
+        pieces = _stretches(frames)
+        for index, stretch in enumerate(pieces):
+            last = np.zeros(2)
+            for t, moved in _sole_displacements(body, part, stretch):
+                last = -np.median(moved, axis=0)
+                lock[t, :2] = last
+            for t in range(stretch.start, stretch.stop):  # a frame with no sole touching keeps the lock before it
+                if not lock[t, :2].any() and t > stretch.start:
+                    lock[t, :2] = lock[t - 1, :2]
+            end = pieces[index + 1].start if index + 1 < len(pieces) else len(frames)
+            span = min(ramp, end - stretch.stop)
+            after = np.arange(1, span + 1)
+            lock[stretch.stop - 1 + after, :2] = np.multiply.outer(_minimum_jerk(1 - after / (span + 1)),
+                                                                    lock[stretch.stop - 1, :2])
+        locks[part] = lock
+    return locks
 
 
 def _local_rotations(clip: Clip) -> np.ndarray:
@@ -452,11 +484,11 @@ class _Fit:
 
 
 def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.ndarray,
-         end_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], ramp: int,
+         end_offsets: dict[str, np.ndarray], planted: dict[str, np.ndarray], locks: dict[str, np.ndarray], ramp: int,
          body_model: str | os.PathLike[str] | None) -> _Fit:
     """The clip with the root moved by ``root_offset`` [T, 3] (world metres), the planted feet held where they were
-    (moved by their ``end_offsets`` onto the floor), the hands moved by theirs while they rest (and held there),
-    re-posed through the body model."""
+    (moved by their ``end_offsets`` onto the floor and by their ``locks`` [T, 3], clip frame, to where their soles
+    first touched), the hands moved by theirs while they rest (and held there), re-posed through the body model."""
     from scipy.spatial.transform import Rotation
 
     frames = body.num_frames
@@ -475,7 +507,7 @@ def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.
         # A foot is held while planted, a hand only while its own correction holds it.
         plant = ramp_weights(planted[part] if part in planted else end_offsets[part] != 0, ramp)
         correction = (up * end_offsets[part][:, None]) @ to_clip
-        target = original[:, k] + (1 - plant)[:, None] * offset + correction
+        target = original[:, k] + (1 - plant)[:, None] * offset + correction + locks.get(part, 0.0)
         fallback = np.einsum("tab,b->ta", world[:, i], np.asarray(HINGE_AXES[middle]))
         upper_turn, lower_turn, _ = two_bone_ik(joints[:, i], joints[:, j], joints[:, k], target, fallback)
         upper_world = upper_turn @ world[:, i]
@@ -572,14 +604,18 @@ def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     if too_far > settings.max_root_offset:
         return (f"a support is {100 * too_far:.0f} cm from where the clip expects it, more than "
                 f"{100 * settings.max_root_offset:.0f} cm")
-    if not any(offsets.values()) and not shift.any():
+    locks = foot_locks(body, supports.feet, ramp)
+    sliding = foot_skating(body, supports.feet) > SKATING_BOUND
+    if not any(offsets.values()) and not shift.any() and not sliding:
         return ""
+    if not sliding:
+        locks = {}
     fit = None
     for _ in range(FIT_ROUNDS):
         vertical = blend(offsets["body"] + offsets["standing"], frames, ramp)
         fit = _fit(clip, body, transform, shift + vertical[:, None] * [0.0, 0.0, 1.0],
                    {part: held_blend(offsets[part], frames, ramp) for part in (*supports.hands, *supports.feet)},
-                   supports.feet, ramp, body_model)
+                   supports.feet, locks, ramp, body_model)
         # Bending the limbs moves some of the support region (the thighs) too: close what is left and fit again.
         residual = _gap_tracks(scene, fit.body, transform, supports)
         left = {name: [(stretch, offset + -float(np.median(residual[name][stretch])))

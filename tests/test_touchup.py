@@ -23,6 +23,7 @@ from paak.posture import POSTURE_INDEX
 from paak.scene import load_scene
 from paak.touchup import (
     SEAT_SHIFT,
+    SKATING_BOUND,
     foot_skating,
     held_blend,
     planted_feet,
@@ -299,9 +300,10 @@ def test_a_real_walk_placed_off_the_floor_is_put_on_it_without_sliding_its_feet(
                                                                                lift: float) -> None:
     """The CMU walk (real motion capture) over a generated flat floor, placed ``lift`` above it (or sunk into it):
     the touch-up puts its planted feet on the floor (one stance of the recording is 6 cm below the others: that
-    foot is raised onto the floor with the body) and they slide no more than as recorded (the recording's own
-    drift, not added to). Before the fix the skating rose from 1.3 to 2.1 cm: an offset blended into a planted
-    stretch from its neighbours made the foot rise and sink while planted."""
+    foot is raised onto the floor with the body) and they slide less than the issue's 1 cm, though the recording
+    itself slides 1.3 cm (its feet are locked where their soles first touch). Before the first fix the skating
+    rose from 1.3 to 2.1 cm (an offset blended into a planted stretch from its neighbours made the foot rise and
+    sink while planted); before the lock it stayed at the recording's 1.3 cm."""
     room = slab_room(0.1)
     room.write_obj(tmp_path / "room.obj", 1.0, False)
     scene = load_scene(tmp_path / "room.obj", cache_dir=tmp_path / "cache")
@@ -312,7 +314,8 @@ def test_a_real_walk_placed_off_the_floor_is_put_on_it_without_sliding_its_feet(
     report = touch_up(scene, cmu_walk.clip, body, interactions, transform).report
     assert report.applied, report.reason
     assert report.support_gap_before_m >= abs(lift) - 0.005 and report.support_gap_after_m <= 0.01
-    assert report.foot_skating_after_m <= report.foot_skating_before_m + 0.002
+    assert report.foot_skating_before_m > SKATING_BOUND  # the recording slides
+    assert report.foot_skating_after_m <= SKATING_BOUND
 
 
 # ---- the command line: --touch-up on place, its record, export-bvh of it ---------------------------------------

@@ -117,14 +117,6 @@ class StudioModel(ProjectModel):
 
     # --- actors ----------------------------------------------------------------------------------
 
-    def select(self, actor: Actor | None) -> None:
-        """Make an actor of the session (or none) the selected one, whose curves, candidates and metrics show."""
-        if actor is self.actor or (actor is not None and actor not in self.session.actors):
-            return
-        self.actor = actor
-        self.selectionChanged.emit()
-        self._measure_candidates()
-
     def duplicate_actor(self, actor: Actor | None = None) -> Actor | None:
         """A copy of an actor (default: the selected one), not placed, added undoably and selected."""
         actor = self.actor if actor is None else actor

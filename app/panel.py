@@ -25,7 +25,7 @@ from PySide6.QtWidgets import (
 
 from app import words
 from app.model import StudioModel
-from app.touchup import TouchUpBox
+from app.touchup_box import TouchUpBox
 from paak.keyframes.weights import METHODS
 from paak.metrics import doubts
 from paak.session import Actor

@@ -249,6 +249,14 @@ class PlacingModel(ModelState):
         self._measured[id(candidate)] = (candidate, metrics)
         self.candidateMeasured.emit(actor)
 
+    def select(self, actor: Actor | None) -> None:
+        """Make an actor of the session (or none) the selected one, whose curves, candidates and metrics show."""
+        if actor is self.actor or (actor is not None and actor not in self.session.actors):
+            return
+        self.actor = actor
+        self.selectionChanged.emit()
+        self._measure_candidates()
+
     def _measure_candidates(self) -> None:
         """Measure the selected actor's candidates not measured yet, one after another in a worker, for their
         doubts in the list (the chosen one is measured on its own); stopped by a placement or another selection."""

@@ -14,9 +14,7 @@ from typing import TYPE_CHECKING
 
 from PySide6.QtCore import QObject, QTimer, Signal
 from PySide6.QtGui import QUndoCommand
-from PySide6.QtWidgets import QCheckBox, QGroupBox, QLabel, QSizePolicy, QVBoxLayout, QWidget
 
-from app import words
 from app.tasks import describe
 from app.workers import TaskKind
 from paak.metrics import Metrics
@@ -25,7 +23,7 @@ from paak.session import Actor, TouchedUp
 from paak.touchup import TouchUpReport
 
 if TYPE_CHECKING:
-    from app.model import StudioModel
+    from app.placing import PlacingModel  # the floor that holds what a touch-up needs (not app.model, its user)
 
 REFRESH_MS = 300  # a burst of placement changes (a drag's nudges) is touched up once, after it
 GHOST_COLOUR = (0.55, 0.62, 0.75)  # the rigid placement drawn beside the touched-up body
@@ -53,7 +51,7 @@ class TouchUps(QObject):
     changed = Signal(object)  # an actor's touch-up setting or result (None: any number of actors)
     compareChanged = Signal()
 
-    def __init__(self, model: StudioModel) -> None:
+    def __init__(self, model: PlacingModel) -> None:
         super().__init__(model)
         self.model = model
         self.compare = False  # draw each touched-up actor's rigid placement as a ghost beside it
@@ -169,36 +167,3 @@ def _metrics_line(before: Metrics, after: Metrics) -> str:
     """The metrics before → after, one pair per metric."""
     old, new = before.as_dict(), after.as_dict()
     return ", ".join(f"{METRIC_NAMES.get(name, name)} {old[name]:.3f} → {new[name]:.3f}" for name in old)
-
-
-class TouchUpBox(QGroupBox):
-    """The selected actor's touch-up: the toggle, the ghost to compare, the report."""
-
-    def __init__(self, model: StudioModel, parent: QWidget | None = None) -> None:
-        super().__init__("Touch-up", parent)
-        self.model = model
-        touch_ups = model.touch_ups
-        self.toggle = QCheckBox("Touch up the motion", toolTip=words.TOUCH_UP["toggle"])
-        self.compare = QCheckBox("Ghost of the rigid body", toolTip=words.TOUCH_UP["compare"])
-        self.report = QLabel(wordWrap=True, toolTip=words.TOUCH_UP["report"])
-        # Wrapped, not widening the dock (a new view size means a new render process).
-        self.report.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
-        layout = QVBoxLayout(self)
-        layout.addWidget(self.toggle)
-        layout.addWidget(self.compare)
-        layout.addWidget(self.report)
-        self.toggle.toggled.connect(lambda on: touch_ups.set_enabled(model.actor, on))
-        self.compare.toggled.connect(touch_ups.set_compare)
-        touch_ups.changed.connect(lambda actor: actor in (None, model.actor) and self.show_actor())
-        for signal in (model.selectionChanged, model.actorsChanged, model.placementChanged):
-            signal.connect(self.show_actor)
-        self.show_actor()
-
-    def show_actor(self) -> None:
-        """The selected actor's setting and report."""
-        actor = self.model.actor
-        self.toggle.blockSignals(True)
-        self.toggle.setChecked(actor is not None and actor.touch_up)
-        self.toggle.blockSignals(False)
-        self.toggle.setEnabled(actor is not None)
-        self.report.setText(self.model.touch_ups.describe(actor))

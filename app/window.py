@@ -407,10 +407,8 @@ class MainWindow(QMainWindow):
         else:
             requests = [self.view.state(frame).request for frame in range(self.model.timeline_frames)]
             fps = self.model.fps
-        task = self.model.export_video(path, requests, state.scene, state.bodies, fps)
-        if task is not None:
-            self.cancel_video_action.setEnabled(True)
-            task.ended.connect(lambda: self.cancel_video_action.setEnabled(False))
+        if self.model.export_video(path, requests, state.scene, state.bodies, fps) is not None:
+            self.cancel_video_action.setEnabled(True)  # until the model's taskEnded (``_task_ended``)
 
     def dragEnterEvent(self, event: QDragEnterEvent) -> None:
         if event.mimeData().hasUrls():
@@ -435,6 +433,10 @@ class MainWindow(QMainWindow):
         self.task_label.setText(message)
 
     def _task_ended(self, name: str) -> None:
+        # Through the model's signal, connected before any task starts: a video written quickly ended before a
+        # connection to its own task's ``ended`` was made, and Cancel Video Export stayed enabled.
+        if name == TaskKind.EXPORT and not self.model.busy(TaskKind.EXPORT):
+            self.cancel_video_action.setEnabled(False)
         if not any(self.model.busy(other) for other in TaskKind if other != TaskKind.PLACE):
             self.task_bar.hide()
             self.task_label.clear()

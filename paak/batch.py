@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 from paak.errors import InputError
 from paak.io.atomic import PARTIAL_SUFFIX, atomic_directory, write_json
 from paak.io.orientation import UP_AXES
+from paak.touchup import TOUCH_UP_DEFAULT
 
 if TYPE_CHECKING:
     from paak.scene import Scene
@@ -114,7 +115,7 @@ class BatchOptions:
     retries: int = 2  # attempts after the first when a task raises or its worker dies
     share_grids: bool = True  # False: every job loads its scene itself (benchmarks/bench_batch.py)
     show_progress: bool = True
-    touch_up: bool = False  # every placement touched up (``paak batch --touch-up``)
+    touch_up: bool = TOUCH_UP_DEFAULT  # every placement touched up, as ``paak place`` does by default
     retry_failed: bool = False  # run again the jobs that failed on bad input that has not changed since
 
 
@@ -276,7 +277,8 @@ def _warn_in_worker(line: str) -> None:
     sys.stderr.write(f"paak: warning: {line}\n")
 
 
-def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None, touch_up: bool = False) -> JobResult:
+def run_job(job: Job, scene: Scene | str | None, kill_marker: str | None = None,
+            touch_up: bool = TOUCH_UP_DEFAULT) -> JobResult:
     """Run one job in a worker: ``paak place`` (or ``paak populate``) into a temporary folder, its files' bytes
     returned. ``scene`` is the shared scene, the reason it failed to load, or None to load it here."""
     from paak.jobs import place_clip, populate_scene

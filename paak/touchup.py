@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +26,7 @@ from paak.io.clips import Clip
 from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
 from paak.metrics import Metrics, evaluate, placed_sdf
 from paak.posture import POSTURE_INDEX
+from paak.ramps import blend, held_blend, minimum_jerk, ramp_weights, runs_of
 from paak.scene import Scene
 from paak.transforms import transform_points
 
@@ -176,26 +177,6 @@ def rotation_angles(matrices: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0))
 
 
-def ramp_weights(mask: np.ndarray, ramp_frames: int) -> np.ndarray:
-    """[T] 1 on the frames of ``mask``, rising and falling over ``ramp_frames`` frames before and after each
-    stretch by the minimum-jerk profile 10s^3 - 15s^4 + 6s^5 (zero velocity and acceleration at both ends)."""
-    frames = len(mask)
-    inside = np.flatnonzero(mask)
-    if not len(inside):
-        return np.zeros(frames)
-    # Frames from the nearest masked frame: 0 inside, growing outside.
-    index = np.arange(frames)
-    away = np.abs(index[:, None] - inside[None, :]).min(axis=1).astype(float)
-    return _minimum_jerk(np.clip(1.0 - away / max(ramp_frames, 1), 0.0, 1.0))
-
-
-def _stretches(mask: np.ndarray) -> list[slice]:
-    """The runs of True in ``mask``."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return [slice(int(start), int(stop)) for start, stop in zip(np.flatnonzero(edges == 1),
-                                                                np.flatnonzero(edges == -1), strict=True)]
-
-
 def _part_mask(parts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
     return np.isin(parts, [PART_INDEX[name] for name in names])
 
@@ -328,7 +309,7 @@ def foot_skating(body: BodySequence, planted: dict[str, np.ndarray]) -> float:
     jitter does not add up). ``planted`` is ``planted_feet`` of the clip as recorded (before any touch-up)."""
     worst = 0.0
     for part, frames in planted.items():
-        for stretch in _stretches(frames):
+        for stretch in runs_of(frames):
             for _, moved in _sole_displacements(body, part, stretch):
                 worst = max(worst, float(np.median(np.linalg.norm(moved, axis=-1))))
     return worst
@@ -341,7 +322,7 @@ def foot_locks(body: BodySequence, planted: dict[str, np.ndarray], ramp: int) ->
     locks = {}
     for part, frames in planted.items():
         lock = np.zeros((len(frames), 3))
-        pieces = _stretches(frames)
+        pieces = runs_of(frames)
         for index, stretch in enumerate(pieces):
             last = np.zeros(2)
             for t, moved in _sole_displacements(body, part, stretch):
@@ -353,7 +334,7 @@ def foot_locks(body: BodySequence, planted: dict[str, np.ndarray], ramp: int) ->
             end = pieces[index + 1].start if index + 1 < len(pieces) else len(frames)
             span = min(ramp, end - stretch.stop)
             after = np.arange(1, span + 1)
-            lock[stretch.stop - 1 + after, :2] = np.multiply.outer(_minimum_jerk(1 - after / (span + 1)),
+            lock[stretch.stop - 1 + after, :2] = np.multiply.outer(minimum_jerk(1 - after / (span + 1)),
                                                                     lock[stretch.stop - 1, :2])
         locks[part] = lock
     return locks
@@ -377,56 +358,7 @@ def _world_from_local(local: np.ndarray) -> np.ndarray:
 
 def _stretch_offsets(gaps: np.ndarray) -> list[tuple[slice, float]]:
     """Each stretch of support with the offset that closes its median gap."""
-    return [(stretch, -float(np.median(gaps[stretch]))) for stretch in _stretches(~np.isnan(gaps))]
-
-
-def _minimum_jerk(s: np.ndarray) -> np.ndarray:
-    """The minimum-jerk profile 10s^3 - 15s^4 + 6s^5 over s in [0, 1] (zero velocity and acceleration at both ends)."""
-    return s**3 * (10 - 15 * s + 6 * s**2)
-
-
-def blend(offsets: Sequence[tuple[slice, float | np.ndarray]], frames: int, ramp: int) -> np.ndarray:
-    """[T] (or [T, 3] for vector offsets) the root's offsets: each stretch's ramped in and out over ``ramp``
-    frames, where ramps overlap their weighted mean (a seat's offset eases in over the last standing frames: the
-    root is not planted, and a step between adjacent stretches would be a pop)."""
-    shape = np.shape(offsets[0][1]) if offsets else ()
-    total, weights = np.zeros((frames, *shape)), np.zeros(frames)
-    for stretch, offset in offsets:
-        mask = np.zeros(frames, bool)
-        mask[stretch] = True
-        weight = ramp_weights(mask, ramp)
-        total += np.multiply.outer(weight, offset)
-        weights += weight
-    return total / np.maximum(weights, 1.0).reshape(-1, *[1] * len(shape))
-
-
-def held_blend(offsets: Sequence[tuple[slice, float]], frames: int, ramp: int) -> np.ndarray:
-    """[T] a held end's offsets (a planted foot's, a resting hand's): each stretch's held exactly over its stretch
-    (a planted foot's floor does not change height under it: ``blend`` leaking into a stretch from its neighbours
-    made the foot rise and sink while planted, the CMU walk's skating 1.3 -> 2.1 cm). Between two stretches less
-    than two ramps apart the offset goes from one to the next over the gap (an end's stretches are never adjacent);
-    otherwise each ramps out and in over ``ramp`` frames, zero between, by the minimum-jerk profile (as
-    ``ramp_weights``)."""
-    out = np.zeros(frames)
-    pieces = sorted(offsets, key=lambda piece: piece[0].start)
-    for stretch, offset in pieces:
-        out[stretch] = offset
-    for (before, low), (after, high) in zip(pieces, pieces[1:], strict=False):
-        if after.start - before.stop < 2 * ramp:
-            between = np.arange(before.stop, after.start)
-            share = _minimum_jerk((between - before.stop + 1) / (after.start - before.stop + 1))
-            out[between] = low + share * (high - low)
-    for index, (stretch, offset) in enumerate(pieces):
-        apart = (index == 0 or stretch.start - pieces[index - 1][0].stop >= 2 * ramp,
-                 index == len(pieces) - 1 or pieces[index + 1][0].start - stretch.stop >= 2 * ramp)
-        for side, free in zip((-1, 1), apart, strict=True):
-            if not free:
-                continue
-            away = np.arange(1, ramp)
-            where = stretch.start - away if side < 0 else stretch.stop - 1 + away
-            inside = (where >= 0) & (where < frames)
-            out[where[inside]] = _minimum_jerk(1 - away[inside] / ramp) * offset
-    return out
+    return [(stretch, -float(np.median(gaps[stretch]))) for stretch in runs_of(~np.isnan(gaps))]
 
 
 def seat_share(scene: Scene, points: np.ndarray) -> float:
@@ -450,7 +382,7 @@ def seat_shifts(scene: Scene, placed: np.ndarray, region: np.ndarray, seated: np
     steps = np.array([(x, y, 0.0) for x in grid for y in grid if np.hypot(x, y) <= SEAT_SHIFT + 1e-9])
     steps = steps[np.argsort(np.hypot(steps[:, 0], steps[:, 1]), kind="stable")]  # the smallest first
     shifts = []
-    for stretch in _stretches(seated):
+    for stretch in runs_of(seated):
         frame = (stretch.start + stretch.stop - 1) // 2
         heights = placed[frame, region, 2]
         points = placed[frame, region][heights <= heights.min() + REGION_BAND]

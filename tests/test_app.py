@@ -93,6 +93,11 @@ def demo_placement(studio):
                                             Config(**QUICK).search_settings(), lambda progress: None, lambda: False)
 
 
+def _not_a_touch_up(kind: str) -> bool:
+    """A task's end that a test waits for: a touch-up (on by default) may end in between, after any placement."""
+    return kind != TaskKind.TOUCH_UP
+
+
 def _reset(qtbot, studio: Studio, placement: PlacementOutcome | None = None) -> MainWindow:
     """The window on a fresh session: the demo scene and one actor on the demo clip (placed if given)."""
     main = studio.window
@@ -108,6 +113,8 @@ def _reset(qtbot, studio: Studio, placement: PlacementOutcome | None = None) -> 
     model.set_session(session)
     main.timeline.set_playing(False)
     main.curves.clear_selection()
+    if placement is not None:  # its touch-up (on by default) done, so that no task of it ends inside the test
+        qtbot.waitUntil(lambda: not actor.touch_up_due and not model.busy(TaskKind.TOUCH_UP), timeout=PLACE_MS)
     return main
 
 
@@ -1086,7 +1093,7 @@ def test_corrupt_clip_gives_a_dialog_not_a_crash(qtbot, window, errors, tmp_path
     actors, used = list(model.session.actors), model.used.copy()
     bad = tmp_path / "broken.npz"
     bad.write_bytes(b"PK\x03\x04 this is not a zip archive")
-    with qtbot.waitSignal(model.taskEnded, timeout=30_000):
+    with qtbot.waitSignal(model.taskEnded, timeout=30_000, check_params_cb=_not_a_touch_up):
         model.add_clip(bad)
     assert errors and str(bad) in errors[-1][1]
     assert model.session.actors == actors and np.array_equal(model.used, used) and not model.undo_stack.canUndo()
@@ -1098,7 +1105,7 @@ def test_corrupt_project_and_scene_give_dialogs(qtbot, window, errors, tmp_path)
     assert window.model.open_project(bad) is None
     scene = tmp_path / "broken.glb"
     scene.write_bytes(b"glTF nonsense")
-    with qtbot.waitSignal(window.model.taskEnded, timeout=30_000):
+    with qtbot.waitSignal(window.model.taskEnded, timeout=30_000, check_params_cb=_not_a_touch_up):
         window.model.open_scene(scene)
     assert [str(bad) in errors[0][1], str(scene) in errors[1][1]] == [True, True]
     assert Path(window.model.session.scene_path) == DEMO_SCENE
@@ -1115,7 +1122,7 @@ def test_a_broken_file_fails_without_a_question_and_is_not_a_recent_file(qtbot, 
     garbage.write_bytes(b"garbage")
     recent = placed_window.recent_files()
     for path in (broken, garbage):
-        with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+        with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
             placed_window.open_path(str(path))
     assert asked == [] and placed_window.recent_files() == recent and model.actor.placed
     assert [title for title, _ in errors] == ["Cannot open scene", "Cannot open clip"]
@@ -1130,9 +1137,9 @@ def test_unsaved_work_is_not_replaced_without_asking(qtbot, placed_window, monke
     asked = []
     monkeypatch.setattr(dialogs, "ask_save_changes", lambda parent, action: asked.append(action) or "cancel")
     session, recent = model.session, placed_window.recent_files()
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         placed_window.open_path(str(project))  # asked once it has loaded
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         placed_window.open_path(str(DEMO_SCENE))  # a new scene would drop the placement
     assert asked == ["opening another project", "replacing the scene"]
     assert model.session is session and model.used[7] >= 1 and model.actor.placed
@@ -1287,7 +1294,7 @@ def test_a_picked_objects_class_is_corrected_undone_saved_and_written_to_the_sid
     model = window.model
     scene_path = tmp_path / "room.glb"
     shutil.copy(DEMO_SCENE, scene_path)
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         model.open_scene(scene_path)
     mesh = model.scene.mesh
     sofa = mesh.object_names.index("sofa")
@@ -1299,13 +1306,13 @@ def test_a_picked_objects_class_is_corrected_undone_saved_and_written_to_the_sid
         index = model.scene.mesh.object_names.index("sofa")
         return CLASS_NAMES[model.scene.mesh.object_classes[index]], model.scene.mesh.object_sources[index].kind
 
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         next(a for a in window.class_menu.actions() if a.text() == "bed").trigger()
     assert class_of_sofa() == ("bed", "labels") and model.session.labels == {"sofa": "bed"} and model.modified
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         model.undo_stack.undo()
     assert class_of_sofa() == ("sofa", "name") and model.session.labels == {}
-    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS):
+    with qtbot.waitSignal(model.taskEnded, timeout=LOAD_MS, check_params_cb=_not_a_touch_up):
         model.undo_stack.redo()
     assert class_of_sofa() == ("bed", "labels")
     project = tmp_path / "room.paak.json"

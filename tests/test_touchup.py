@@ -20,21 +20,19 @@ from paak.io.clips import load_clip
 from paak.metrics import evaluate
 from paak.pipeline import prepare_clip, touched_up_clip
 from paak.posture import POSTURE_INDEX
+from paak.ramps import held_blend, ramp_weights, runs_of
 from paak.scene import load_scene
 from paak.touchup import (
     SEAT_SHIFT,
     SKATING_BOUND,
     foot_skating,
-    held_blend,
     planted_feet,
-    ramp_weights,
     rotation_angles,
     seat_share,
     seat_shifts,
     touch_up,
     two_bone_ik,
 )
-from paak.touchup import _stretches as _runs
 
 CLIP_SEAT = 0.43
 
@@ -389,7 +387,7 @@ def test_foot_skating_reads_a_slide_of_a_planted_foot(sit_clip) -> None:
     planted = planted_feet(body, interactions)
     still = foot_skating(body, planted)
     assert still < 0.01  # the generated sit-down rolls its feet without slipping
-    stretch = max(_runs(planted["foot_l"]), key=lambda run: run.stop - run.start)
+    stretch = max(runs_of(planted["foot_l"]), key=lambda run: run.stop - run.start)
     slide = np.zeros(body.num_frames)
     slide[stretch] = np.linspace(0.0, 0.05, stretch.stop - stretch.start)
     slide[stretch.stop:] = 0.05

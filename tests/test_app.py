@@ -827,6 +827,7 @@ def test_the_frame_counter_and_the_curve_cursor_number_frames_alike(window):
 def test_timeline_spans_every_actor_and_plays_them_together(qtbot, placed_window):
     model, view = placed_window.model, placed_window.view
     first = model.actor
+    model.touch_ups.set_enabled(first, False)  # both actors show the clip as recorded: one body between them
     copy = model.duplicate_actor()
     model.set_start_frame(copy, 40)
     assert model.timeline_frames == 40 + 86 and placed_window.timeline.slider.maximum() == 125

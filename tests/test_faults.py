@@ -391,6 +391,9 @@ def studio(qapp, tmp_path_factory):
         window.model.add_clip(DEMO_CLIP)
         QtBot(qapp).waitUntil(lambda: window.model.scene is not None and window.model.prepared is not None
                               and window.view.shown is not None, timeout=120_000)
+        # The faults and cycles here are the placement's, the exports' and the render process's; the touch-up (on
+        # by default since issue 26) would add a background task to every cycle, measured apart.
+        window.model.touch_ups.set_enabled(window.model.actor, False)
         yield window, shown
         window.model.modified = False
         window.shutdown()

@@ -74,25 +74,32 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
     for start in range(0, len(vertices), per_piece):
         piece = slice(start, start + per_piece)
         clip = np.asarray(vertices[piece], np.float32)
-        # v @ R as three scaled rows (einsum does not vectorise a 3x3 product; BLAS would add in an order that
-        # depends on its thread count)
-        points = clip[..., 0:1] * rotation[0] + clip[..., 1:2] * rotation[1] + clip[..., 2:3] * rotation[2] + shift
+        points = placed[piece]
+        # v @ R + t coordinate by coordinate, each added in one order (einsum does not vectorise a 3x3 product; BLAS
+        # would add in an order that depends on its thread count; [..., 1] by [3] products are three times slower)
+        for axis in range(3):
+            coordinate = points[..., axis]
+            np.multiply(clip[..., 0], rotation[0, axis], out=coordinate)
+            coordinate += clip[..., 1] * rotation[1, axis]
+            coordinate += clip[..., 2] * rotation[2, axis]
+            coordinate += shift[axis]
         sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
-        placed[piece] = points
     return placed, sdf
 
 
-def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray) -> Metrics:
-    """All metrics for the body placed by ``transform`` (clip -> world)."""
+def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, transform: np.ndarray,
+             placed: tuple[np.ndarray, np.ndarray] | None = None) -> Metrics:
+    """All metrics for the body placed by ``transform`` (clip -> world); ``placed`` is the body's ``placed_sdf``
+    when the caller has it already."""
     # Here, not at the top: the bone test brings libigl and scipy.sparse (1.2 s), which commands that only read
     # Metrics or prepare a clip (``paak info``, ``paak weights``) do without.
     from paak.passthrough import pass_through_frames
 
-    placed, sdf = placed_sdf(scene, body.vertices, transform)  # [T, N, 3], [T, N]
+    world, sdf = placed if placed is not None else placed_sdf(scene, body.vertices, transform)  # [T, N, 3], [T, N]
     non_collision = float((sdf >= 0).mean(axis=1).mean())
     contact = float((sdf <= CONTACT_DISTANCE).any(axis=1).mean())
 
-    sampled = placed[:, body.sample]
+    sampled = world[:, body.sample]
     in_contact = interactions.contact > 0.5
     if in_contact.any():
         points = sampled[in_contact]
@@ -106,7 +113,7 @@ def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, trans
     feet = np.isin(body.parts, [i for i, name in enumerate(PART_NAMES) if name.startswith("foot")])
     floor_frames = in_contact[:, feet[body.sample]].any(axis=1)
     if floor_frames.any():
-        soles = placed[floor_frames][:, feet]  # [F, S, 3]
+        soles = world[floor_frames][:, feet]  # [F, S, 3]
         lowest = soles[..., 2].argmin(axis=1)
         lowest_points = soles[np.arange(len(soles)), lowest]
         floor_z = scene.floor_height_at(lowest_points[:, :2])

@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -200,19 +201,24 @@ def vertical_gaps(scene: Scene, points: np.ndarray) -> np.ndarray:
                                           np.nan))
 
 
-def _support_gaps(scene: Scene, placed: np.ndarray, region: np.ndarray, frames: np.ndarray,
-                  floor: bool = False) -> np.ndarray:
-    """[T] per frame of ``frames`` the least vertical gap of the region's lowest vertices (``placed`` [T, N, 3] at
-    full resolution, ``region`` [N]) to the surface under them, or with ``floor`` to the walkable floor under them
-    (a foot rests on the floor, not on the top of a table it walks through; NaN in other frames): how far the
-    region's lowest point hovers above (or sinks into) its support."""
-    gaps = np.full(len(placed), np.nan)
+def _support_gaps(scene: Scene, vertices: np.ndarray, transform: np.ndarray, region: np.ndarray, frames: np.ndarray,
+                  floor: bool = False, shift: np.ndarray | None = None) -> np.ndarray:
+    """[T] per frame of ``frames`` the least vertical gap of the region's lowest vertices (``vertices`` [T, N, 3] at
+    full resolution in the clip frame, placed by ``transform`` and moved by ``shift`` [T, 3] when given; ``region``
+    [N]) to the surface under them, or with ``floor`` to the walkable floor under them (a foot rests on the floor,
+    not on the top of a table it walks through; NaN in other frames): how far the region's lowest point hovers
+    above (or sinks into) its support."""
+    gaps = np.full(len(vertices), np.nan)
     chosen = np.flatnonzero(frames)
     if not len(chosen):
         return gaps
-    heights = placed[chosen][:, region, 2]
+    # Only the frames and vertices read are placed (a row is placed alike alone or among the body's).
+    resting = transform_points(vertices[np.ix_(chosen, np.flatnonzero(region))], transform)  # [F, R, 3]
+    if shift is not None:
+        resting = resting + shift[chosen][:, None]
+    heights = resting[..., 2]
     lowest = heights <= heights.min(axis=1, keepdims=True) + REGION_BAND
-    points = placed[chosen][:, region][lowest]
+    points = resting[lowest]
     each = points[:, 2] - scene.floor_height_at(points[:, :2]) if floor else vertical_gaps(scene, points)
     frame_of = np.repeat(np.arange(len(chosen)), lowest.sum(axis=1))
     least = np.full(len(chosen), np.nan)
@@ -256,15 +262,14 @@ def _gap_tracks(scene: Scene, body: BodySequence, transform: np.ndarray, support
     """[T] gaps of the body's support ("body": seat or bed, with the buttocks moved by ``shift`` [T, 3] when
     given), of the feet while standing ("standing": the lower planted foot), of each hand to its table and of each
     planted foot to the floor (NaN where a frame has no such support)."""
-    placed = transform_points(body.vertices, transform)
-    seat = _support_gaps(scene, placed if shift is None else placed + shift[:, None], supports.seat_region,
-                         supports.seated)
-    lying = _support_gaps(scene, placed, supports.lying_region, supports.lying & ~supports.seated)
+    vertices = body.vertices
+    seat = _support_gaps(scene, vertices, transform, supports.seat_region, supports.seated, shift=shift)
+    lying = _support_gaps(scene, vertices, transform, supports.lying_region, supports.lying & ~supports.seated)
     tracks = {"body": np.where(np.isnan(seat), lying, seat)}
     for part, frames in supports.hands.items():
-        tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames)
+        tracks[part] = _support_gaps(scene, vertices, transform, body.parts == PART_INDEX[part], frames)
     for part, frames in supports.feet.items():
-        tracks[part] = _support_gaps(scene, placed, body.parts == PART_INDEX[part], frames, floor=True)
+        tracks[part] = _support_gaps(scene, vertices, transform, body.parts == PART_INDEX[part], frames, floor=True)
     feet = np.stack([tracks["foot_l"], tracks["foot_r"]])
     lower = np.where(np.isnan(feet), np.inf, feet).min(axis=0)
     tracks["standing"] = np.where(supports.standing & np.isfinite(lower), lower, np.nan)
@@ -372,20 +377,21 @@ def seat_share(scene: Scene, points: np.ndarray) -> float:
     return float(np.sum(np.abs(tops - np.median(tops)) <= ON_SEAT) / len(points))
 
 
-def seat_shifts(scene: Scene, placed: np.ndarray, region: np.ndarray, seated: np.ndarray) -> list[tuple[slice,
-                                                                                                     np.ndarray]]:
+def seat_shifts(scene: Scene, vertices: np.ndarray, transform: np.ndarray, region: np.ndarray,
+                seated: np.ndarray) -> list[tuple[slice, np.ndarray]]:
     """Per seated stretch, the smallest horizontal shift (world [3], z 0) within ``SEAT_SHIFT`` that puts
-    ``SHIFT_GAIN`` more of the buttocks' resting vertices (``placed`` [T, N, 3] at full resolution, ``region`` [N],
-    in the stretch's middle frame) over one seat (``seat_share``), within ``SHARE_TIE`` of the best share (none when
-    no shift gains that much: a body well on its seat is not moved)."""
+    ``SHIFT_GAIN`` more of the buttocks' resting vertices (``vertices`` [T, N, 3] at full resolution in the clip
+    frame, placed by ``transform``; ``region`` [N], in the stretch's middle frame) over one seat (``seat_share``),
+    within ``SHARE_TIE`` of the best share (none when no shift gains that much: a body well on its seat is not
+    moved)."""
     grid = np.arange(-SEAT_SHIFT, SEAT_SHIFT + 1e-9, SHIFT_STEP)
     steps = np.array([(x, y, 0.0) for x in grid for y in grid if np.hypot(x, y) <= SEAT_SHIFT + 1e-9])
     steps = steps[np.argsort(np.hypot(steps[:, 0], steps[:, 1]), kind="stable")]  # the smallest first
     shifts = []
     for stretch in runs_of(seated):
         frame = (stretch.start + stretch.stop - 1) // 2
-        heights = placed[frame, region, 2]
-        points = placed[frame, region][heights <= heights.min() + REGION_BAND]
+        resting = transform_points(vertices[frame, region], transform)
+        points = resting[resting[:, 2] <= resting[:, 2].min() + REGION_BAND]
         shares = np.array([seat_share(scene, points + step) for step in steps])
         best = int(np.argmax(shares >= shares.max() - SHARE_TIE))  # the smallest shift about as good as the best
         if shares[best] >= shares[0] + SHIFT_GAIN:
@@ -472,9 +478,9 @@ def _worst_gap(tracks: dict[str, np.ndarray]) -> float:
     return max((abs(offset) for track in tracks.values() for _, offset in _stretch_offsets(track)), default=0.0)
 
 
-def _penetration(scene: Scene, body: BodySequence, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """[T] the share of each frame's vertices deeper than ``DEEP`` in the scene and [T] its deepest vertex's depth."""
-    _, sdf = placed_sdf(scene, body.vertices, transform)
+def _penetration(sdf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[T] the share of each frame's vertices (their sdf [T, N]) deeper than ``DEEP`` in the scene and [T] its
+    deepest vertex's depth."""
     return (sdf < -DEEP).mean(axis=1), np.maximum(-sdf.min(axis=1), 0.0)
 
 
@@ -485,7 +491,19 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again. With the
     buttocks moved onto their seat along the floor when the rigid placement left them on its edge; when that fit is
     refused, the fit without it."""
-    before = metrics_before if metrics_before is not None else evaluate(scene, body, interactions, transform)
+    known_sdf: np.ndarray | None = None
+    if metrics_before is None:
+        world, known_sdf = placed_sdf(scene, body.vertices, transform)
+        before = evaluate(scene, body, interactions, transform, (world, known_sdf))
+        del world  # the placed points, 12 bytes a vertex and frame, are not read again
+    else:
+        before = metrics_before
+
+    @cache
+    def rigid_sdf() -> np.ndarray:
+        """The placed body's sdf [T, N], read once: by the metrics before and by every attempt's depth test."""
+        return known_sdf if known_sdf is not None else placed_sdf(scene, body.vertices, transform)[1]
+
     supports = _supports(body, interactions)
     skating_before = foot_skating(body, supports.feet)
     tracks = _gap_tracks(scene, body, transform, supports)
@@ -501,13 +519,13 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     if body.skeleton is None or clip.kind != "smplx":
         return unchanged("a mesh sequence has no skeleton to adjust")
     frames, ramp = body.num_frames, max(1, round(settings.ramp_s * body.fps))
-    shifts = seat_shifts(scene, transform_points(body.vertices, transform), supports.seat_region, supports.seated)
+    shifts = seat_shifts(scene, body.vertices, transform, supports.seat_region, supports.seated)
     reason = ""
     for shift in ([blend(shifts, frames, ramp)] if shifts else []) + [np.zeros((frames, 3))]:
         # The seat's gaps are read where the shift puts the buttocks.
         attempt = _attempt(scene, clip, body, interactions, transform, before, body_model, settings, supports,
                            _gap_tracks(scene, body, transform, supports, shift) if shift.any() else tracks, shift,
-                           ramp)
+                           ramp, rigid_sdf)
         if isinstance(attempt, _Fit):
             assert attempt.metrics is not None  # an accepted fit is measured
             return TouchUp(attempt.clip, attempt.body, TouchUpReport(
@@ -524,9 +542,10 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
 
 def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
              before: Metrics, body_model: str | os.PathLike[str] | None, settings: TouchUpSettings,
-             supports: _Supports, tracks: dict[str, np.ndarray], shift: np.ndarray, ramp: int) -> _Fit | str:
+             supports: _Supports, tracks: dict[str, np.ndarray], shift: np.ndarray, ramp: int,
+             rigid_sdf: Callable[[], np.ndarray]) -> _Fit | str:
     """One fit of ``touch_up`` with the root moved along the floor by ``shift`` [T, 3] (its metrics measured), or
-    why it is refused ("" when there is nothing to fit)."""
+    why it is refused ("" when there is nothing to fit); ``rigid_sdf`` gives the placed body's sdf [T, N]."""
     frames = body.num_frames
     # A support whose every stretch fits already is left alone; one that needs fitting gets every stretch's offset,
     # the small ones too (left out, the blend between its neighbours would move that stretch: a planted foot).
@@ -565,11 +584,12 @@ def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     largest_offset = float(np.linalg.norm(fit.root_offset, axis=1).max())
     if largest_offset > settings.max_root_offset:
         return f"the root would move {100 * largest_offset:.0f} cm, more than {100 * settings.max_root_offset:.0f} cm"
-    (share, depth), (share_before, depth_before) = (_penetration(scene, b, transform) for b in (fit.body, body))
+    placed = placed_sdf(scene, fit.body.vertices, transform)
+    (share, depth), (share_before, depth_before) = _penetration(placed[1]), _penetration(rigid_sdf())
     gained = (share > share_before + DEEP_SHARE) | (depth > np.maximum(depth_before, MAX_DEPTH))
     if gained.any():
         return f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})"
-    after = evaluate(scene, fit.body, interactions, transform)
+    after = evaluate(scene, fit.body, interactions, transform, placed)
     if after.pass_through > before.pass_through:
         return "a bone would pass through furniture in more frames"
     return dataclasses.replace(fit, metrics=after)

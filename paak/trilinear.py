@@ -75,6 +75,13 @@ def interpolate_growing(flat: np.ndarray, points: np.ndarray, origin: np.ndarray
     centres (``bounds``: low and high corner), the interpolation; outside, the value at the box's nearest point
     plus the distance to it (a distance grows at most that fast)."""
     low, high = bounds
-    within = np.minimum(np.maximum(points, low), high)
-    outside = points - within
-    return interpolate(flat, (within - origin) / cell, shape) + np.sqrt((outside * outside).sum(-1))
+    # Axis by axis: an elementwise operation of [..., 3] with [3] is three times slower than three on [...].
+    u = np.empty(points.shape, np.result_type(points, origin))
+    squares = []
+    for axis in range(3):
+        within = np.minimum(np.maximum(points[..., axis], low[axis]), high[axis])
+        outside = points[..., axis] - within
+        squares.append(outside * outside)
+        np.divide(within - origin[axis], cell, out=u[..., axis])
+    growth = squares[0] + squares[1] + squares[2]  # in the order a sum over the last axis adds them
+    return interpolate(flat, u, shape) + np.sqrt(growth)

@@ -279,9 +279,8 @@ def test_buttocks_left_on_the_seats_edge_are_moved_onto_it(sit_clip, tmp_path: P
 def test_a_body_well_on_its_seat_is_not_moved_along_the_floor(sit_clip, tmp_path: Path) -> None:
     clip, body, interactions = sit_clip
     scene = _room_with_seat(tmp_path, body, CLIP_SEAT)
-    placed = body.vertices.astype(np.float64)
     seated = interactions.posture == POSTURE_INDEX["sitting"]
-    assert seat_shifts(scene, placed, body.parts == PART_INDEX["pelvis"], seated) == []
+    assert seat_shifts(scene, body.vertices, np.eye(4), body.parts == PART_INDEX["pelvis"], seated) == []
 
 
 CMU_WALK = Path(__file__).resolve().parent / "data" / "mocap" / "cmu_131_02_start_walk_stop.bvh"

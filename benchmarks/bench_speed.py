@@ -8,7 +8,8 @@ The commands (issue 27): ``paak place`` (the demo sit-down in the demo room, gri
 same run: for ``place`` its own search + refine (``timings_s`` of its ``--json``), for ``weights`` and ``info`` a
 fresh interpreter importing numpy and scipy.spatial. Prints the medians of the repeats (the trees alternating,
 so a change in the machine's load reaches both alike), the ratios and the placing process's peak memory, with
-this tree's ``paak`` and, given ``--before``, with that revision's (checked out in a temporary git worktree).
+this tree's ``paak`` and, given ``--before``, with that revision's (checked out in a temporary git worktree), each
+tree's modules compiled first (as ``make setup`` and pip leave them: this machine sets PYTHONDONTWRITEBYTECODE).
 
 Cold grids are timed until they are ready and again until their cache file is on disk (it is written behind).
 "Busy" is a helper process this script starts and stops itself, spinning on one core, as another program
@@ -102,7 +103,8 @@ def print_commands(trees: dict[str, Path], repeats: int) -> None:
     """The commands' seconds, floors and ratios (medians of ``repeats`` alternating rounds), per tree."""
     rounds: dict[str, list[dict[str, float]]] = {name: [] for name in trees}
     with tempfile.TemporaryDirectory() as out:
-        for tree in trees.values():  # grids cached and files read once before timing
+        for tree in trees.values():  # compiled as an install is, grids cached and files read once before timing
+            subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "paak")], check=True)
             run_timed(["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(Path(out) / "x.json")],
                       tree)
         for _ in range(repeats):

@@ -200,8 +200,9 @@ def _info(args: argparse.Namespace) -> int:
     prepared = prepare_clip(args.path)
     clip, body = prepared.clip, prepared.body
     frames = clip.num_frames
-    low = body.vertices.reshape(-1, 3).min(axis=0)
-    high = body.vertices.reshape(-1, 3).max(axis=0)
+    # Coordinate by coordinate: the skinned vertices are a transposed view, and reshaping them copies 25 MB.
+    low = np.array([body.vertices[..., axis].min() for axis in range(3)])
+    high = np.array([body.vertices[..., axis].max() for axis in range(3)])
     postures = Counter(prepared.interactions.posture_names)
     print(f"clip: {args.path} ({clip.kind})")
     print(f"frames: {frames} at {clip.fps:g} fps (source {clip.source_fps:g} fps, "

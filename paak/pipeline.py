@@ -16,17 +16,18 @@ from paak.interaction import Interactions, estimate_interactions
 from paak.io.clips import Clip
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import KeyframeWeights, method_weights, read_keyframes, with_overrides
-from paak.metrics import Metrics, evaluate
 from paak.readers import read_clip
 from paak.resources import resource
-from paak.scene import Scene
-from paak.touchup import TouchUpReport, touch_up
 from paak.transforms import transform_points
 
-# ``run_placement`` imports the search (paak.placement's objective and search modules, scipy.ndimage) where it is
-# used, so that preparing and weighing a clip, and the application's first frame, do without it.
+# ``run_placement`` imports the search (paak.placement's objective and search modules, scipy.ndimage), the metrics and
+# the touch-up where they are used, so that preparing and weighing a clip (``paak info``, ``paak weights``) and the
+# application's first frame do without them.
 if TYPE_CHECKING:
+    from paak.metrics import Metrics
     from paak.placement import Obstacle, Progress, SearchResult, SearchSettings
+    from paak.scene import Scene
+    from paak.touchup import TouchUpReport
 
 RESOURCES = resource()
 DEMO_SCENE = RESOURCES / "demo" / "living_room.glb"
@@ -95,6 +96,7 @@ def run_placement(
 ) -> PlacementOutcome:
     """Search the placement (``settings`` default: ``paak.placement.DEFAULT_SETTINGS``; clear of ``obstacles``,
     the actors placed before, with the clip starting at scene frame ``start_frame``) and measure it."""
+    from paak.metrics import evaluate
     from paak.placement import DEFAULT_SETTINGS, place
 
     result = place(scene, prepared.body, prepared.interactions, weights.used,
@@ -108,6 +110,8 @@ def touch_up_placement(scene: Scene, prepared: PreparedClip, transform: np.ndarr
     """The placed clip touched up (``paak.touchup``): the fitted clip and body with the clip's interaction
     estimate (what the clip expects does not change), and what changed (``metrics``: the placement's, measured
     again when None)."""
+    from paak.touchup import touch_up
+
     started = time.perf_counter()
     fitted = touch_up(scene, prepared.clip, prepared.body, prepared.interactions, transform, metrics, body_model)
     timings = {**prepared.timings_s, "touch_up": time.perf_counter() - started}

@@ -18,18 +18,24 @@ import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from paak.body import PART_INDEX, BodySequence, pose_clip
+from paak.ik import rotation_angles, two_bone_ik
 from paak.interaction import Interactions
 from paak.io.clips import Clip
 from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
-from paak.metrics import Metrics, evaluate, placed_sdf
 from paak.posture import POSTURE_INDEX
 from paak.ramps import blend, held_blend, minimum_jerk, ramp_weights, runs_of
-from paak.scene import Scene
 from paak.transforms import transform_points
+
+# The metrics (and through them the scene's grids) are imported where a touch-up runs: the command line reads this
+# module's default for every command.
+if TYPE_CHECKING:
+    from paak.metrics import Metrics
+    from paak.scene import Scene
 
 ALREADY_FITS = 0.005  # metres: a support whose gaps are all below this is left alone (a matched placement is not
 # touched)
@@ -129,53 +135,6 @@ class TouchUp:
     clip: Clip
     body: BodySequence
     report: TouchUpReport
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    return vectors / np.maximum(np.linalg.norm(vectors, axis=-1, keepdims=True), 1e-12)
-
-
-def _frame(axis: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] with columns (axis, normal, axis x normal); ``normal`` is orthogonal to it."""
-    return np.stack([axis, normal, np.cross(axis, normal)], axis=-1)
-
-
-def two_bone_ik(root: np.ndarray, mid: np.ndarray, end: np.ndarray, target: np.ndarray,
-                fallback_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Analytic two-bone IK, vectorised over ``...``: rotations [..., 3, 3] of the upper bone about ``root`` and of
-    the lower bone about the new middle joint, and the new middle joint [..., 3], that bring ``end`` onto
-    ``target`` (as near as the bone lengths allow) with the bending plane kept: its normal is the old one
-    made orthogonal to the root-target line (exactly the old plane when the target lies in it), and the middle
-    joint bends to the same side. ``fallback_normal`` [..., 3] is the bending normal of a straight limb."""
-    upper, lower = np.linalg.norm(mid - root, axis=-1), np.linalg.norm(end - mid, axis=-1)
-    normal = np.cross(mid - root, end - root)
-    straight = np.linalg.norm(normal, axis=-1) < 1e-6 * np.maximum(upper * (upper + lower), 1e-12)
-    normal = _unit(np.where(straight[..., None], fallback_normal, normal))
-    reach = target - root
-    distance = np.clip(np.linalg.norm(reach, axis=-1), np.abs(upper - lower) + 1e-9, upper + lower - 1e-9)
-    toward = _unit(reach)
-    new_normal = normal - np.sum(normal * toward, axis=-1, keepdims=True) * toward
-    # A target on the old normal's line leaves no plane to keep: any normal orthogonal to the reach will do.
-    lost = np.linalg.norm(new_normal, axis=-1) < 1e-6
-    spare = np.cross(toward, np.where(np.abs(toward[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]))
-    new_normal = _unit(np.where(lost[..., None], spare, new_normal))
-    cos_bend = np.clip((upper**2 + distance**2 - lower**2) / (2 * upper * distance), -1.0, 1.0)
-    sideways = np.cross(toward, new_normal)  # in the plane, toward the side the middle joint bends to
-    new_mid = root + upper[..., None] * (cos_bend[..., None] * toward
-                                         + np.sqrt(1 - cos_bend**2)[..., None] * sideways)
-    upper_rotation = _frame(_unit(new_mid - root), new_normal) @ np.swapaxes(_frame(_unit(mid - root), normal),
-                                                                            -1, -2)
-    turned_lower = np.einsum("...ab,...b->...a", upper_rotation, end - mid)
-    new_end = root + toward * distance[..., None]
-    lower_rotation = (_frame(_unit(new_end - new_mid), new_normal)
-                      @ np.swapaxes(_frame(_unit(turned_lower), new_normal), -1, -2))
-    return upper_rotation, lower_rotation, new_mid
-
-
-def rotation_angles(matrices: np.ndarray) -> np.ndarray:
-    """Angle in radians [...] of rotation matrices [..., 3, 3]."""
-    trace = np.trace(matrices, axis1=-2, axis2=-1)
-    return np.arccos(np.clip((trace - 1) / 2, -1.0, 1.0))
 
 
 def _part_mask(parts: np.ndarray, names: tuple[str, ...]) -> np.ndarray:
@@ -491,6 +450,8 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again. With the
     buttocks moved onto their seat along the floor when the rigid placement left them on its edge; when that fit is
     refused, the fit without it."""
+    from paak.metrics import evaluate, placed_sdf
+
     known_sdf: np.ndarray | None = None
     if metrics_before is None:
         world, known_sdf = placed_sdf(scene, body.vertices, transform)
@@ -584,6 +545,8 @@ def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     largest_offset = float(np.linalg.norm(fit.root_offset, axis=1).max())
     if largest_offset > settings.max_root_offset:
         return f"the root would move {100 * largest_offset:.0f} cm, more than {100 * settings.max_root_offset:.0f} cm"
+    from paak.metrics import evaluate, placed_sdf
+
     placed = placed_sdf(scene, fit.body.vertices, transform)
     (share, depth), (share_before, depth_before) = _penetration(placed[1]), _penetration(rigid_sdf())
     gained = (share > share_before + DEEP_SHARE) | (depth > np.maximum(depth_before, MAX_DEPTH))

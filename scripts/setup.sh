@@ -33,6 +33,9 @@ LOCK=(-c requirements-lock.txt)
 # train: torch, for paak train and the tests; batch: Ray, for paak batch; usd: usd-core, for USDZ export; each for
 # its tests
 .venv/bin/python -m pip install --quiet "${LOCK[@]}" -e ".[app,dev,train,batch,usd]"
+# paak's and app's modules compiled, as pip leaves an installed package and a first run a clone: where
+# PYTHONDONTWRITEBYTECODE is set (this machine), every command would compile the 60 modules it imports again (0.1 s).
+.venv/bin/python -m compileall -q paak app
 # The Khronos glTF validator the export tests run, pinned by tools/gltf/package-lock.json.
 if command -v npm >/dev/null; then
     (cd tools/gltf && npm ci --no-audit --no-fund --silent)

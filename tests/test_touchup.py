@@ -15,6 +15,7 @@ from rooms import slab_room
 
 from paak import synth
 from paak.body import PART_INDEX, pose_clip
+from paak.ik import rotation_angles, two_bone_ik
 from paak.interaction import estimate_interactions
 from paak.io.clips import load_clip
 from paak.metrics import evaluate
@@ -27,11 +28,9 @@ from paak.touchup import (
     SKATING_BOUND,
     foot_skating,
     planted_feet,
-    rotation_angles,
     seat_share,
     seat_shifts,
     touch_up,
-    two_bone_ik,
 )
 
 CLIP_SEAT = 0.43

@@ -27,6 +27,7 @@ from paak.io.bvh import Bvh, drop_rest_frame, forward_kinematics, read_bvh, rest
 from paak.io.clips import DEFAULT_FPS, POSE_DIM, Clip
 from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
 from paak.resample import lerp_frames, resample_times, slerp_frames
+from paak.transforms import unit
 
 DEGENERATE_M = 1e-3  # a source bone shorter than this (scaled to the body) has no direction
 FLOOR_WINDOW_S = 1.0
@@ -304,7 +305,7 @@ def _solve(
 
 def _fit(rest: np.ndarray, moved: np.ndarray) -> np.ndarray:
     """Rotations [..., 3, 3] that best turn the directions ``rest`` [..., K, 3] onto ``moved`` (Kabsch)."""
-    rest, moved = _unit(np.broadcast_to(rest, moved.shape)), _unit(moved)
+    rest, moved = unit(np.broadcast_to(rest, moved.shape)), unit(moved)
     covariance = np.einsum("...ki,...kj->...ij", rest, moved)
     u, _, vt = np.linalg.svd(covariance)
     flip = np.where(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)) < 0, -1.0, 1.0)
@@ -315,18 +316,14 @@ def _fit(rest: np.ndarray, moved: np.ndarray) -> np.ndarray:
 
 def _swing(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """The shortest rotations [..., 3, 3] turning directions ``first`` onto ``second`` [..., 3]."""
-    first, second = np.broadcast_arrays(_unit(first), _unit(second))
+    first, second = np.broadcast_arrays(unit(first), unit(second))
     axis = np.cross(first, second)
     sine, cosine = np.linalg.norm(axis, axis=-1), (first * second).sum(axis=-1)
     # Opposite directions: any axis at right angles to the first does.
     across = np.cross(first, np.where(np.abs(first[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]))
-    axis = _unit(np.where((sine > 1e-9)[..., None], axis, across))
+    axis = unit(np.where((sine > 1e-9)[..., None], axis, across))
     rotvec = axis * np.arctan2(sine, cosine)[..., None]
     return Rotation.from_rotvec(rotvec.reshape(-1, 3)).as_matrix().reshape(*rotvec.shape[:-1], 3, 3)
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    return vectors / np.maximum(np.linalg.norm(vectors, axis=-1, keepdims=True), 1e-12)
 
 
 def _parameters(globals_: np.ndarray, targets: np.ndarray, rest: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

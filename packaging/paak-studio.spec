@@ -23,7 +23,7 @@ TRIM = os.environ.get("PAAK_BUNDLE_TRIM", "1") != "0"
 OPEN3D = Path(importlib.util.find_spec("open3d").origin).parent  # located, not imported
 # --- what the bundle carries besides the traced Python modules -----------------------------------------------------
 RESOURCES = ROOT / "paak" / "resources"
-datas = [(str(RESOURCES / part), f"paak/resources/{part}") for part in ("keyframes", "postures", "demo", "clips")]
+datas = [(str(RESOURCES / part), f"paak/resources/{part}") for part in ("keyframes", "postures", "demo", "clips", "body")]
 datas += [
     (str(RESOURCES / "labels.json"), "paak/resources"),
     (str(OPEN3D / "resources"), "open3d/resources"),  # Filament materials, fonts, IBL: the renderer needs them

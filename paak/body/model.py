@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import version
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -16,6 +18,7 @@ from paak.body.sampling import farthest_point_sample
 from paak.body.skinning import skin, weight_matrix
 from paak.io.clips import Clip
 from paak.joints import NUM_BODY_JOINTS
+from paak.resources import resource
 
 # mannequin-x and SciPy (0.4-0.6 s to import) are imported when a body is first posed: the application imports
 # this module (BodySequence) with its window and poses clips later, in a worker.
@@ -23,6 +26,7 @@ if TYPE_CHECKING:
     from mannequin import Mannequin
 
 MANNEQUIN_VERSION = version("mannequin-x")
+MANNEQUIN_SAMPLE = resource("body", "mannequin_sample.npz")  # the mean shape's vertex sample (``_mannequin_sample``)
 SKIN_INFLUENCES = 4
 
 
@@ -209,8 +213,27 @@ def _mannequin_sequence(clip: Clip) -> BodySequence:
 
 @lru_cache(maxsize=1)
 def _mannequin_sample() -> np.ndarray:
-    # Sampled once on the mean-shape rest mesh so every mannequin clip shares the same vertex set.
-    return farthest_point_sample(mannequin_body().bind_vertices)
+    # Sampled once on the mean-shape rest mesh so every mannequin clip shares the same vertex set. The sample is
+    # shipped (the sampling is 0.1-0.15 s of every command that poses a clip) and used while the mesh is the one it
+    # was sampled on; another mesh (a new mannequin-x) is sampled here.
+    rest = mannequin_body().bind_vertices
+    with np.load(MANNEQUIN_SAMPLE) as shipped:
+        if str(shipped["rest_sha256"]) == rest_digest(rest):
+            return shipped["sample"]
+    return farthest_point_sample(rest)
+
+
+def rest_digest(vertices: np.ndarray) -> str:
+    """The SHA-256 of a rest mesh's vertices (float32): which mesh a shipped sample was drawn on."""
+    return hashlib.sha256(np.ascontiguousarray(vertices, np.float32).tobytes()).hexdigest()
+
+
+def write_mannequin_sample(path: Path = MANNEQUIN_SAMPLE) -> None:
+    """Sample the mean-shape mannequin and write the shipped sample (``scripts/make_mannequin_sample.py``)."""
+    from paak.io.atomic import write_npz
+
+    rest = mannequin_body().bind_vertices
+    write_npz(path, sample=farthest_point_sample(rest), rest_sha256=np.array(rest_digest(rest)))
 
 
 def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:

@@ -28,13 +28,13 @@ from paak.errors import InputError
 from paak.io.atomic import remove_stale_temporaries, write_npz
 from paak.io.scene_mesh import SceneMesh
 
-GRID_VERSION = 6  # bump whenever the grid computation changes: it is part of the cache key
+GRID_VERSION = 7  # bump whenever the grid computation changes: it is part of the cache key
 MAX_GB_ENV = "PAAK_CACHE_MAX_GB"
 DEFAULT_MAX_GB = 4.0  # about 40 rooms of 60-100 MB
 LOCK_SUFFIX = ".lock"
 
-Grids = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # sdf, classes, floor_height, floor_top
-GRID_KEYS = ("sdf", "classes", "floor_height", "floor_top")
+Grids = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # under GRID_KEYS
+GRID_KEYS = ("sdf", "classes", "floor_height", "floor_top", "floor_nearest")
 
 
 def cache_dir_default() -> Path:
@@ -75,14 +75,15 @@ def read_cache(path: Path, shape: tuple[int, int, int]) -> tuple[Grids | None, s
     wait_for_cache_writes(path)
     try:
         with np.load(path) as data:
-            grids: Grids = (data["sdf"], data["classes"], data["floor_height"], data["floor_top"])
+            grids: Grids = (data["sdf"], data["classes"], data["floor_height"], data["floor_top"],
+                            data["floor_nearest"])
     except FileNotFoundError:
         return None, ""
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as error:  # damaged on disk
         remove_entry(path)
         return None, f"the cached grids {path} cannot be read ({type(error).__name__}: {error}): removed and rebuilt"
     shapes = [grid.shape for grid in grids]
-    if shapes != [shape, shape, shape[:2], shape[:2]]:
+    if shapes != [shape, shape, shape[:2], shape[:2], (2, *shape[:2])]:
         remove_entry(path)
         return None, f"the cached grids {path} have shapes {shapes}, not {shape}: removed and rebuilt"
     with contextlib.suppress(OSError):  # a read-only cache still serves
@@ -216,9 +217,10 @@ def wait_for_cache_writes(path: Path | None = None) -> None:
 
 def write_cache(path: Path, grids: Grids) -> None:
     """Write the grids atomically; an unwritable cache only costs a rebuild next time."""
-    sdf, classes, floor_height, floor_top = grids  # under GRID_KEYS
+    sdf, classes, floor_height, floor_top, floor_nearest = grids  # under GRID_KEYS
     with contextlib.suppress(OSError):
-        write_npz(path, sdf=sdf, classes=classes, floor_height=floor_height, floor_top=floor_top)
+        write_npz(path, sdf=sdf, classes=classes, floor_height=floor_height, floor_top=floor_top,
+                  floor_nearest=floor_nearest)
 
 
 # ---------------------------------------------------------------- the folder: size bound, stale files, info, clear

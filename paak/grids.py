@@ -67,8 +67,9 @@ def _band(slab: np.ndarray, limit: float, deep: np.ndarray | None) -> np.ndarray
 
 def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple[int, int, int],
                   report: ReportLoading, exact_signs: bool = False
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(sdf, classes, floor_height, floor_top) of a mesh on a grid; see docs/architecture.md, section Scene.
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(sdf, classes, floor_height, floor_top, floor_nearest) of a mesh on a grid; see docs/architecture.md, section
+    Scene, and ``nearest_floor``.
 
     ``exact_signs``: every node near a surface gets its own winding number instead of a sign copied from the
     level above (slower: the path taken when the grids fail their self-check, ``paak.grid_check``)."""
@@ -91,7 +92,17 @@ def compute_grids(mesh: SceneMesh, origin: np.ndarray, cell: float, shape: tuple
     below_floor.apply(sdf)
     floor = _walkable(sdf, standable(floor_top, cell, bool(np.isin(mesh.face_class, STAIRS).any())), origin, cell)
     report(0.99, f"grids computed in {time.perf_counter() - start:.1f} s")
-    return sdf, classes, floor, floor_top
+    return sdf, classes, floor, floor_top, nearest_floor(floor)
+
+
+def nearest_floor(floor_height: np.ndarray) -> np.ndarray:
+    """[2, X, Y] int32: per column the indices of the nearest column with a walkable floor (its own when it has
+    one), by scipy's exact Euclidean feature transform: what the search fills the columns under furniture from
+    (``paak.placement.search.floor_under_furniture``). Built and cached with the grids, as importing scipy.ndimage
+    costs a placement 0.2-0.3 s."""
+    from scipy import ndimage
+
+    return ndimage.distance_transform_edt(~np.isfinite(floor_height), return_distances=False, return_indices=True)
 
 
 def _negate_inside(sdf: np.ndarray, inside: np.ndarray) -> None:

@@ -20,7 +20,7 @@ from paak.readers import read_clip
 from paak.resources import resource
 from paak.transforms import transform_points
 
-# ``run_placement`` imports the search (paak.placement's objective and search modules, scipy.ndimage), the metrics and
+# ``run_placement`` imports the search (paak.placement's objective and search modules), the metrics and
 # the touch-up where they are used, so that preparing and weighing a clip (``paak info``, ``paak weights``) and the
 # application's first frame do without them.
 if TYPE_CHECKING:

@@ -30,6 +30,7 @@ class Scene:
     sdf: np.ndarray  # [X, Y, Z] float32, metres, negative inside solids and below floors
     classes: np.ndarray  # [X, Y, Z] uint8, class of the nearest surface
     floor_height: np.ndarray  # [X, Y] float32, walkable floor top per column, NaN where none
+    floor_nearest: np.ndarray  # [2, X, Y] int32, the nearest column with a floor (``paak.grids.nearest_floor``)
     grid_warnings: tuple[str, ...] = ()  # what the grids' self-check found at load (paak.grid_check)
 
     @property
@@ -145,9 +146,9 @@ def build_scene(mesh: SceneMesh, cell: float = 0.02, padding: float = 0.3,
                 grids = _compute_checked(mesh, lo, cell, shape, report, say)
                 grid_cache.write_behind(path, grids, lock)
                 report(1.0, "grids built")
-                return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
+                return Scene(mesh, lo, cell, *grids[:3], grids[4], grid_warnings=tuple(said))
     report(1.0, "loaded grids from cache")
-    return Scene(mesh, lo, cell, *grids[:3], grid_warnings=tuple(said))
+    return Scene(mesh, lo, cell, *grids[:3], grids[4], grid_warnings=tuple(said))
 
 
 def _checked_cache(mesh: SceneMesh, lo: np.ndarray, cell: float, path: Path, shape: tuple[int, int, int],

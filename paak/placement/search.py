@@ -13,7 +13,6 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from scipy import ndimage
 
 from paak.errors import InputError
 from paak.placement.adam import Adam
@@ -83,15 +82,16 @@ def frame_subset(terms: ObjectiveTerms, count: int) -> tuple[np.ndarray, np.ndar
     return frames, afford[frames] * share, collide[frames] * share, actor[frames] * share
 
 
-def floor_under_furniture(floor_height: np.ndarray, cell: float) -> np.ndarray:
-    """Floor heights with columns under furniture (NaN there) filled from the nearest free floor.
+def floor_under_furniture(scene: Scene) -> np.ndarray:
+    """Floor heights with columns under furniture (NaN there) filled from the nearest free floor within
+    ``FURNITURE_REACH`` (``Scene.floor_nearest``).
 
     The anchor of a clip that lies on a bed or sits on a sofa is above furniture, not free floor.
     """
-    valid = np.isfinite(floor_height)
-    distance, (ix, iy) = ndimage.distance_transform_edt(~valid, return_indices=True)
-    filled = floor_height[ix, iy]
-    return np.where(distance * cell <= FURNITURE_REACH, filled, np.nan)
+    ix, iy = scene.floor_nearest
+    offset = (scene.floor_nearest - np.indices(ix.shape, np.int32)).astype(np.float64)
+    distance = np.sqrt(np.add.reduce(offset * offset, axis=0))  # whole cells: exact, as scipy's distance transform
+    return np.where(distance * scene.cell <= FURNITURE_REACH, scene.floor_height[ix, iy], np.nan)
 
 
 def candidate_positions(heights: np.ndarray, scene: Scene, step: float, rng: np.random.Generator) -> np.ndarray:
@@ -181,7 +181,7 @@ def search(
                          cancelled, 1)
         return SearchResult(best=refined[0], candidates=refined,
                             timings_s={"search": 0.0, "refine": time.perf_counter() - started})
-    heights = floor_under_furniture(scene.floor_height, scene.cell)
+    heights = floor_under_furniture(scene)
     positions = candidate_positions(heights, scene, settings.grid_step, rng)
     yaws = np.arange(settings.yaws) * 2 * np.pi / settings.yaws
     screen = subset_terms(terms, settings.screen_frames, settings.screen_vertices, settings.screen_contacts,

@@ -5,7 +5,8 @@ report.
 An actor's touch-up is asked for with ``Actor.touch_up`` (saved in the project) and kept as ``Actor.touched`` with
 the clip and placement it was fitted from (``paak.session.TouchedUp``), so a new placement, a nudge or another
 candidate makes it out of date at once and the view draws the rigid body until the new one arrives; the stage is
-deterministic, so an opened project computes the same bodies again rather than storing them.
+deterministic, so an opened project computes the same bodies again rather than storing them, and a placement that
+comes back (an undone nudge, another candidate and back) gets the touch-up computed for it before at once.
 """
 
 from __future__ import annotations
@@ -24,8 +25,12 @@ from paak.touchup import TouchUpReport
 
 if TYPE_CHECKING:
     from app.placing import PlacingModel  # the floor that holds what a touch-up needs (not app.model, its user)
+    from paak.scene import Scene
 
 REFRESH_MS = 300  # a burst of placement changes (a drag's nudges) is touched up once, after it
+# The touch-ups of placements that may come back (an undone nudge, another candidate and back, a project reopened)
+# are kept up to this many bytes of fitted vertices: about ten of the demo clip's.
+RECENT_BYTES = 256 * 2**20
 GHOST_COLOUR = (0.55, 0.62, 0.75)  # the rigid placement drawn beside the touched-up body
 METRIC_NAMES = {"non_collision": "non-collision", "contact": "contact", "semantic_match": "semantic",
                 "foot_floor": "foot-floor", "pass_through": "pass-through"}
@@ -56,6 +61,7 @@ class TouchUps(QObject):
         self.model = model
         self.compare = False  # draw each touched-up actor's rigid placement as a ghost beside it
         self._computing: dict[Actor, tuple[PreparedClip, bytes]] = {}  # what each actor's running task fits
+        self._recent: list[tuple[Scene, TouchedUp]] = []  # the latest first, with the scene each was fitted in
         self._refresh = QTimer(self, singleShot=True, interval=REFRESH_MS, timeout=self._start_due)
         for signal in (model.placementChanged, model.actorsChanged, model.sceneChanged):
             signal.connect(lambda *_: self._refresh.start())  # not QTimer.start(msec) with the signal's argument
@@ -114,6 +120,12 @@ class TouchUps(QObject):
         for actor in model.session.actors:
             if not actor.touch_up_due or actor is model.placing_actor:
                 continue
+            recent = self._recent_fit(actor)
+            if recent is not None:
+                actor.touched = recent
+                self.changed.emit(actor)
+                model._inter_timer.start()  # the others meet its body as shown
+                continue
             wanted = (actor.ready, actor.transform.tobytes())
             running = self._computing.get(actor)
             if running is not None and running[0] is wanted[0] and running[1] == wanted[1]:
@@ -137,6 +149,7 @@ class TouchUps(QObject):
             over()
             if result is not None and model.scene is scene and actor in model.session.actors:
                 actor.touched = TouchedUp(prepared, transform, *result)
+                self._remember(scene, actor.touched)
                 self.changed.emit(actor)
                 model._inter_timer.start()  # the others meet its body as shown
 
@@ -147,6 +160,22 @@ class TouchUps(QObject):
         model._start(TaskKind.TOUCH_UP, f"Touching up {actor.name}", job, done, "Cannot touch up",
                      slot=(TaskKind.TOUCH_UP, id(actor)), failed=failed, cancelled=over)
         self.changed.emit(actor)
+
+
+    def _recent_fit(self, actor: Actor) -> TouchedUp | None:
+        """A touch-up computed before for the actor's clip and placement in this scene (the stage is deterministic)."""
+        return next((fit for scene, fit in self._recent
+                     if scene is self.model.scene and fit.fits(actor.ready, actor.transform)), None)
+
+    def _remember(self, scene: Scene, fit: TouchedUp) -> None:
+        """Keep a computed touch-up, the latest first, within ``RECENT_BYTES``."""
+        kept, size = [], 0
+        for entry in [(scene, fit), *self._recent]:
+            size += entry[1].prepared.body.vertices.nbytes
+            if size > RECENT_BYTES:
+                break
+            kept.append(entry)
+        self._recent = kept
 
 
 def describe_report(report: TouchUpReport) -> str:

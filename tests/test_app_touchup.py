@@ -22,6 +22,7 @@ from test_app import LOAD_MS, _frame, dialogs_shown  # noqa: F401 (the dialogs f
 from test_export import _Glb
 from test_touchup import CLIP_SEAT, _room_with_seat
 
+import app.touchup
 from app.window import MainWindow
 from app.workers import TaskKind
 from paak import synth
@@ -158,3 +159,27 @@ def test_export_glb_carries_the_touched_up_motion(qtbot, window, tmp_path: Path)
     (vertices,) = _Glb(out).posed((fitted.num_frames - 1) / fitted.fps).values()
     assert np.abs(vertices - fitted.vertices[-1]).max() < 0.01
     assert np.abs(vertices - rigid.vertices[-1]).max() > 0.03
+
+
+@pytest.mark.slow
+def test_a_placement_that_comes_back_gets_its_touch_up_at_once_within_the_bound(qtbot, window, monkeypatch):
+    model = window.model
+    actor = model.actor
+    model.touch_ups.set_enabled(actor, True)
+    qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
+    fitted = actor.fit
+    assert model.nudge(dx=0.02)  # a new placement, touched up in the placement process
+    assert actor.fit is None
+    qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
+    nudged = actor.fit
+    model.undo_stack.undo()
+    qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
+    assert actor.fit is fitted and not model.busy(TaskKind.TOUCH_UP)  # the one computed before: no task
+    # Kept within the bound: with room for one body only, the first placement's is computed again.
+    monkeypatch.setattr(app.touchup, "RECENT_BYTES", fitted.prepared.body.vertices.nbytes)
+    assert model.nudge(dx=0.01)
+    qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
+    assert len(model.touch_ups._recent) == 1 and actor.fit is not nudged
+    model.undo_stack.undo()
+    qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
+    assert actor.fit is not fitted

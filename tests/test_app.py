@@ -870,9 +870,13 @@ def test_second_actor_is_placed_clear_of_the_first(qtbot, placed_window):
     assert _place(qtbot, model, model.run_placement) == [True]
     assert first.placed and second.placed and model.last_placed == [second]
     assert np.linalg.norm(_seated_pelvis(first)[:2] - _seated_pelvis(second)[:2]) > 0.4  # not one seat
+    # Measured between the bodies as shown: once the second's touch-up (on by default) has arrived and the
+    # measurement it starts has ended.
+    qtbot.waitUntil(lambda: not second.touch_up_due and not model.busy(TaskKind.TOUCH_UP), timeout=PLACE_MS)
+    qtbot.waitUntil(lambda: not model._inter_timer.isActive() and not model.busy(TaskKind.METRICS)
+                    and model.inter_actor is not None, timeout=30_000)
     inter = model.session.inter_actor()
     assert inter["closest_m"] > 0 and inter["touching_frames"] == 0
-    qtbot.waitUntil(lambda: model.inter_actor is not None, timeout=30_000)
     assert model.inter_actor["closest_m"] == pytest.approx(inter["closest_m"])
     assert "closest" in placed_window.actors.inter.text()
 

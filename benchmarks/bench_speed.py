@@ -66,7 +66,9 @@ print(json.dumps(seconds))
 PAAK = "import sys; from paak.cli import main; sys.exit(main(sys.argv[1:]))"
 FLOOR = "import numpy, scipy.spatial"
 COMMAND_CLIP = DEMO_CLIP
-TARGETS = {"place": 1.6, "weights": 2.0, "info": 2.0}  # issue 27: at most this many times the floor
+# issue 27: at most this many times the floor; "place rigid" is ``paak place --no-touch-up`` (the touch-up, on by
+# default since issue 26, came after the issue: a tree without it places rigidly by default)
+TARGETS = {"place": 1.6, "place rigid": 1.6, "weights": 2.0, "info": 2.0}
 MEMORY_TARGET_GB = 0.5
 
 
@@ -93,6 +95,12 @@ def command_figures(tree: Path, out: Path) -> dict[str, float]:
         ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out)], tree)
     timings = json.loads(json_out.read_text())["timings_s"]
     figures["place_floor"] = timings["search"] + timings["refine"]
+    figures["touch_up"] = timings.get("touch_up", 0.0)
+    rigid = ["--no-touch-up"] if "touch-up" in (tree / "paak" / "cli.py").read_text() else []
+    figures["place rigid"] = run_timed(
+        ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out), *rigid], tree)[0]
+    timings = json.loads(json_out.read_text())["timings_s"]
+    figures["place rigid_floor"] = timings["search"] + timings["refine"]
     figures["weights"] = run_timed(["-c", PAAK, "weights", str(COMMAND_CLIP)], tree)[0]
     figures["info"] = run_timed(["-c", PAAK, "info", str(COMMAND_CLIP)], tree)[0]
     figures["weights_floor"] = figures["info_floor"] = run_timed(["-c", FLOOR], tree)[0]
@@ -113,7 +121,7 @@ def print_commands(trees: dict[str, Path], repeats: int) -> None:
     load = os.getloadavg()
     print(f"whole commands, start to exit (median of {repeats}; load average {load[0]:.2f} {load[1]:.2f} "
           f"{load[2]:.2f} after):")
-    print(f"{'command':<10} " + " ".join(f"{name + ' s':>9} {'floor s':>8} {'ratio':>6}" for name in trees)
+    print(f"{'command':<12} " + " ".join(f"{name + ' s':>9} {'floor s':>8} {'ratio':>6}" for name in trees)
           + f" {'target':>7}")
     for command, target in TARGETS.items():
         cells = []
@@ -122,11 +130,14 @@ def print_commands(trees: dict[str, Path], repeats: int) -> None:
             floor = statistics.median(r[f"{command}_floor"] for r in rounds[name])
             ratio = statistics.median(r[command] / r[f"{command}_floor"] for r in rounds[name])
             cells.append(f"{wall:>9.2f} {floor:>8.2f} {ratio:>6.2f}")
-        print(f"{command:<10} " + " ".join(cells) + f" {'<= ' + format(target, 'g'):>7}")
-    print(f"{'memory GB':<10} " + " ".join(f"{max(r['place_memory_gb'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}"
+        print(f"{command:<12} " + " ".join(cells) + f" {'<= ' + format(target, 'g'):>7}")
+    print(f"{'touch-up s':<12} " + " ".join(
+        f"{statistics.median(r['touch_up'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}" for name in trees))
+    print(f"{'memory GB':<12} " + " ".join(f"{max(r['place_memory_gb'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}"
                                           for name in trees) + f" {'< ' + format(MEMORY_TARGET_GB, 'g'):>7}")
-    print("(place's floor: its own search + refine; weights' and info's: a fresh interpreter importing numpy and "
-          "scipy.spatial; memory: the placing process's peak)\n")
+    print("(place's floor: its own search + refine, with the touch-up on by default and without it (rigid); "
+          "touch-up s: its own time in the default place; weights' and info's floor: a fresh interpreter importing "
+          "numpy and scipy.spatial; memory: the default place's peak)\n")
 
 
 def spin(stop: multiprocessing.synchronize.Event) -> None:

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from rooms import FURNITURE, furnished_room, write_scene
+from scipy.spatial import cKDTree
 
 from paak.classes import CLASS_NAMES
 from paak.cli import main
+from paak.grid_cache import wait_for_cache_writes
 from paak.grids import FOOT_WIDTH, standable
 from paak.io.mesh_export import write_obj, write_ply
 from paak.io.scenes import load_scene_mesh
+from paak.placement.search import FURNITURE_REACH, floor_under_furniture
 from paak.resources import resource
 from paak.scene import load_scene
 
@@ -160,3 +164,28 @@ def test_no_standing_on_a_strip_or_a_floor_up_in_the_air(tmp_path: Path) -> None
     heights = scene.floor_height[np.isfinite(scene.floor_height)]
     assert np.abs(heights).max() < 1e-4  # only the room's floor is a floor to stand on
     assert np.isfinite(scene.floor_height).mean() > 0.5
+
+
+@settings(max_examples=8)  # each example builds a room's grids
+@given(kinds=st.lists(st.sampled_from(FURNITURE), min_size=1, max_size=6), yaw=st.floats(0.0, 2 * np.pi),
+       floor_top=st.sampled_from([0.0, 0.013, -0.72]))
+def test_columns_under_furniture_take_the_nearest_free_floor_within_reach(kinds: list[str], yaw: float,
+                                                                         floor_top: float) -> None:
+    """The search's floor under furniture (from the nearest floor column cached with the grids) is the free floor's
+    height where a free column is within FURNITURE_REACH, by brute force over every free column, and NaN beyond (the
+    grid padded 1.6 m beyond the walls); the nearest columns read back from the cache are the ones built."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "room.obj"
+        write_scene(path, furnished_room(kinds, [yaw] * len(kinds), floor_top), "z", 1.0, names=True)
+        built = load_scene(path, cell=0.05, padding=1.6, cache_dir=Path(folder) / "cache")
+        wait_for_cache_writes()
+        scene = load_scene(path, cell=0.05, padding=1.6, cache_dir=Path(folder) / "cache")
+    assert np.array_equal(scene.floor_nearest, built.floor_nearest) and not scene.grid_warnings
+    free = np.argwhere(np.isfinite(scene.floor_height))
+    (height,) = np.unique(scene.floor_height[tuple(free.T)])  # one floor: any nearest column has its height
+    under = np.argwhere(~np.isfinite(scene.floor_height))
+    reach = cKDTree(free).query(under)[0] * scene.cell
+    filled = floor_under_furniture(scene)
+    np.testing.assert_array_equal(filled[tuple(under.T)], np.where(reach <= FURNITURE_REACH, height, np.nan))
+    np.testing.assert_array_equal(filled[tuple(free.T)], height)
+    assert np.isnan(filled).any() and (reach <= FURNITURE_REACH).any()  # both sides of the reach are seen

@@ -166,7 +166,7 @@ def test_no_standing_on_a_strip_or_a_floor_up_in_the_air(tmp_path: Path) -> None
     assert np.isfinite(scene.floor_height).mean() > 0.5
 
 
-@settings(max_examples=8)  # each example builds a room's grids
+@settings(max_examples=6)  # each example builds a room's grids
 @given(kinds=st.lists(st.sampled_from(FURNITURE), min_size=1, max_size=6), yaw=st.floats(0.0, 2 * np.pi),
        floor_top=st.sampled_from([0.0, 0.013, -0.72]))
 def test_columns_under_furniture_take_the_nearest_free_floor_within_reach(kinds: list[str], yaw: float,

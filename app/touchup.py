@@ -28,8 +28,8 @@ if TYPE_CHECKING:
     from paak.scene import Scene
 
 REFRESH_MS = 300  # a burst of placement changes (a drag's nudges) is touched up once, after it
-# The touch-ups of placements that may come back (an undone nudge, another candidate and back, a project reopened)
-# are kept up to this many bytes of fitted vertices: about ten of the demo clip's.
+# The touch-ups of placements that may come back (an undone nudge, another candidate and back) are kept up to this
+# many bytes of fitted vertices: about ten of the demo clip's.
 RECENT_BYTES = 256 * 2**20
 GHOST_COLOUR = (0.55, 0.62, 0.75)  # the rigid placement drawn beside the touched-up body
 METRIC_NAMES = {"non_collision": "non-collision", "contact": "contact", "semantic_match": "semantic",
@@ -115,6 +115,8 @@ class TouchUps(QObject):
         """Start the touch-up of every actor that asks for one its placement does not have yet (each in a worker,
         through the placement process)."""
         model = self.model
+        # Those of another scene are let go (with their scene's grids, a room's hundreds of megabytes).
+        self._recent = [entry for entry in self._recent if entry[0] is model.scene]
         if model.scene is None:
             return
         for actor in model.session.actors:
@@ -122,9 +124,7 @@ class TouchUps(QObject):
                 continue
             recent = self._recent_fit(actor)
             if recent is not None:
-                actor.touched = recent
-                self.changed.emit(actor)
-                model._inter_timer.start()  # the others meet its body as shown
+                self._show(actor, recent)
                 continue
             wanted = (actor.ready, actor.transform.tobytes())
             running = self._computing.get(actor)
@@ -148,10 +148,9 @@ class TouchUps(QObject):
         def done(result: tuple[PreparedClip, TouchUpReport] | None) -> None:
             over()
             if result is not None and model.scene is scene and actor in model.session.actors:
-                actor.touched = TouchedUp(prepared, transform, *result)
-                self._remember(scene, actor.touched)
-                self.changed.emit(actor)
-                model._inter_timer.start()  # the others meet its body as shown
+                fit = TouchedUp(prepared, transform, *result)
+                self._remember(scene, fit)
+                self._show(actor, fit)
 
         def failed(error: Exception) -> None:
             over()
@@ -161,6 +160,11 @@ class TouchUps(QObject):
                      slot=(TaskKind.TOUCH_UP, id(actor)), failed=failed, cancelled=over)
         self.changed.emit(actor)
 
+    def _show(self, actor: Actor, fit: TouchedUp) -> None:
+        """An actor's touch-up arrived: shown, and met by the other actors as shown."""
+        actor.touched = fit
+        self.changed.emit(actor)
+        self.model._inter_timer.start()
 
     def _recent_fit(self, actor: Actor) -> TouchedUp | None:
         """A touch-up computed before for the actor's clip and placement in this scene (the stage is deterministic)."""

@@ -4,6 +4,7 @@ ghost beside it, the report, the project keeps the setting and the GLB export ca
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -183,3 +184,6 @@ def test_a_placement_that_comes_back_gets_its_touch_up_at_once_within_the_bound(
     model.undo_stack.undo()
     qtbot.waitUntil(lambda: actor.fit is not None, timeout=LOAD_MS)
     assert actor.fit is not fitted
+    # Those of another scene are let go, with their scene: a session on another scene object keeps none.
+    model.set_session(Session(scene_path=model.session.scene_path, scene=dataclasses.replace(model.scene)))
+    qtbot.waitUntil(lambda: not model.touch_ups._recent, timeout=LOAD_MS)

@@ -91,16 +91,13 @@ def command_figures(tree: Path, out: Path) -> dict[str, float]:
     """One round of the three commands and their floors with the ``paak`` of ``tree``."""
     json_out = out / "placement.json"
     figures = {}
-    figures["place"], figures["place_memory_gb"] = run_timed(
-        ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out)], tree)
-    timings = json.loads(json_out.read_text())["timings_s"]
-    figures["place_floor"] = timings["search"] + timings["refine"]
-    figures["touch_up"] = timings.get("touch_up", 0.0)
     rigid = ["--no-touch-up"] if "touch-up" in (tree / "paak" / "cli.py").read_text() else []
-    figures["place rigid"] = run_timed(
-        ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out), *rigid], tree)[0]
-    timings = json.loads(json_out.read_text())["timings_s"]
-    figures["place rigid_floor"] = timings["search"] + timings["refine"]
+    for name, flags in (("place", []), ("place rigid", rigid)):
+        figures[name], figures[f"{name}_memory_gb"] = run_timed(
+            ["-c", PAAK, "place", str(DEMO_SCENE), str(COMMAND_CLIP), "--json", str(json_out), *flags], tree)
+        timings = json.loads(json_out.read_text())["timings_s"]
+        figures[f"{name}_floor"] = timings["search"] + timings["refine"]
+        figures[f"{name}_touch_up"] = timings.get("touch_up", 0.0)
     figures["weights"] = run_timed(["-c", PAAK, "weights", str(COMMAND_CLIP)], tree)[0]
     figures["info"] = run_timed(["-c", PAAK, "info", str(COMMAND_CLIP)], tree)[0]
     figures["weights_floor"] = figures["info_floor"] = run_timed(["-c", FLOOR], tree)[0]
@@ -132,7 +129,7 @@ def print_commands(trees: dict[str, Path], repeats: int) -> None:
             cells.append(f"{wall:>9.2f} {floor:>8.2f} {ratio:>6.2f}")
         print(f"{command:<12} " + " ".join(cells) + f" {'<= ' + format(target, 'g'):>7}")
     print(f"{'touch-up s':<12} " + " ".join(
-        f"{statistics.median(r['touch_up'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}" for name in trees))
+        f"{statistics.median(r['place_touch_up'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}" for name in trees))
     print(f"{'memory GB':<12} " + " ".join(f"{max(r['place_memory_gb'] for r in rounds[name]):>9.2f} {'':>8} {'':>6}"
                                           for name in trees) + f" {'< ' + format(MEMORY_TARGET_GB, 'g'):>7}")
     print("(place's floor: its own search + refine, with the touch-up on by default and without it (rigid); "

@@ -152,7 +152,7 @@ def touch_up_line(record: dict) -> str:
     from paak.touchup import TouchUpReport
 
     fields = {key: value for key, value in record.items() if key != "motion"}
-    fields["metrics_before"], fields["metrics_after"] = (Metrics(**fields[key]) for key in
+    fields["metrics_before"], fields["metrics_after"] = (Metrics.from_dict(fields[key]) for key in
                                                          ("metrics_before", "metrics_after"))
     return TouchUpReport(**fields).summary()
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -16,6 +17,22 @@ CONTACT_DISTANCE = 0.02
 SEMANTIC_DISTANCE = 0.05
 FOOT_FLOOR_DISTANCE = 0.03
 SDF_POINTS = 262_144  # points placed and looked up at a time: bounded temporaries (8 corner indices each)
+# A vertex deeper than this inside the scene is in it, not on it: the validation judge's collision rule, as a cushion
+# gives (the clips themselves, recorded on their own seat, sink the thighs' undersides up to 3 cm into it).
+DEEP = 0.015
+
+
+@dataclass(frozen=True)
+class Penetration:
+    """How far the body is in the scene, per frame: what the touch-up's depth test compares its fit with."""
+
+    deep_share: np.ndarray  # [T] the share of the frame's vertices deeper than DEEP
+    depth: np.ndarray  # [T] the frame's deepest vertex's depth, metres (0 when none is inside)
+
+
+def penetration(sdf: np.ndarray) -> Penetration:
+    """The ``Penetration`` of a body whose vertices have the sdf [T, N]."""
+    return Penetration((sdf < -DEEP).mean(axis=1), np.maximum(-sdf.min(axis=1), 0.0))
 
 
 @dataclass(frozen=True)
@@ -27,10 +44,22 @@ class Metrics:
     semantic_match: float  # fraction of contact vertices near a surface of a compatible class
     foot_floor: float  # fraction of floor-contact frames with the lowest sole within 3 cm of the floor
     pass_through: float  # fraction of frames with a bone through a scene surface (2.5 cm past it on both sides)
+    # Measured with the figures, so that a touch-up does not read the sdf of every vertex again; not one of design
+    # 4.5's figures (``as_dict`` leaves it out), None when the metrics were read from a file.
+    penetration: Penetration | None = field(default=None, compare=False, repr=False)
 
     def as_dict(self) -> dict[str, float]:
         """The metrics by name (the ``metrics`` of ``place --json``)."""
-        return asdict(self)
+        return {name: getattr(self, name) for name in FIGURES}
+
+    @classmethod
+    def from_dict(cls, figures: Mapping[str, float]) -> Metrics:
+        """The metrics of ``as_dict``'s figures (a record, a project file), without their penetration."""
+        return cls(float(figures["non_collision"]), float(figures["contact"]), float(figures["semantic_match"]),
+                   float(figures["foot_floor"]), float(figures["pass_through"]))
+
+
+FIGURES = tuple(item.name for item in fields(Metrics) if item.name != "penetration")  # design 4.5's, in order
 
 
 # Below these a placement is doubtful enough to say so: the demo clips' placements, the CMU walk's and the
@@ -122,4 +151,4 @@ def evaluate(scene: Scene, body: BodySequence, interactions: Interactions, trans
     else:
         foot_floor = 1.0
     pass_through = float(pass_through_frames(scene.mesh, transform_points(body.joints, transform)).mean())
-    return Metrics(non_collision, contact, semantic_match, foot_floor, pass_through)
+    return Metrics(non_collision, contact, semantic_match, foot_floor, pass_through, penetration(sdf))

@@ -27,7 +27,7 @@ from paak.io.labels import override_rules
 from paak.io.orientation import UP_AXES
 from paak.keyframes.geometric import LAMBDA_M, LAMBDA_S
 from paak.keyframes.weights import DEFAULT_METHOD, METHODS, KeyframeWeights
-from paak.metrics import Metrics
+from paak.metrics import FIGURES, Metrics
 from paak.pipeline import PlacementOutcome, PreparedClip, run_placement, touch_up_placement, weigh
 from paak.posture import POSTURE_INDEX
 from paak.scene import Scene
@@ -472,7 +472,6 @@ def _check_actor(path: str | Path, actor: Actor) -> None:
 
 def _metrics(saved: dict | None) -> Metrics | None:
     """Saved metrics, or None (measured again on opening) when absent or from a version with other metrics."""
-    names = {f.name for f in fields(Metrics)}
-    if not saved or set(saved) != names:
+    if not saved or set(saved) != set(FIGURES):
         return None
-    return Metrics(**{name: float(saved[name]) for name in names})
+    return Metrics.from_dict(saved)

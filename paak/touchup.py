@@ -34,15 +34,13 @@ from paak.transforms import transform_points
 # The metrics (and through them the scene's grids) are imported where a touch-up runs: the command line reads this
 # module's default for every command.
 if TYPE_CHECKING:
-    from paak.metrics import Metrics
+    from paak.metrics import Metrics, Penetration
     from paak.scene import Scene
 
 ALREADY_FITS = 0.005  # metres: a support whose gaps are all below this is left alone (a matched placement is not
 # touched)
-# A frame gains penetration when its share of vertices deeper than DEEP grows by more than DEEP_SHARE or its
-# deepest vertex goes past MAX_DEPTH deeper than before: the validation judge's collision rule, as a cushion gives
-# (the clips themselves, recorded on their own seat, sink the thighs' undersides up to 3 cm into it).
-DEEP = 0.015
+# A frame gains penetration when its share of vertices deeper than ``paak.metrics.DEEP`` grows by more than DEEP_SHARE
+# or its deepest vertex goes past MAX_DEPTH deeper than before.
 DEEP_SHARE = 0.01
 MAX_DEPTH = 0.04
 REACH_TOLERANCE = 0.01  # metres a planted foot or resting hand may miss its target
@@ -437,12 +435,6 @@ def _worst_gap(tracks: dict[str, np.ndarray]) -> float:
     return max((abs(offset) for track in tracks.values() for _, offset in _stretch_offsets(track)), default=0.0)
 
 
-def _penetration(sdf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """[T] the share of each frame's vertices (their sdf [T, N]) deeper than ``DEEP`` in the scene and [T] its
-    deepest vertex's depth."""
-    return (sdf < -DEEP).mean(axis=1), np.maximum(-sdf.min(axis=1), 0.0)
-
-
 def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
              metrics_before: Metrics | None = None, body_model: str | os.PathLike[str] | None = None,
              settings: TouchUpSettings = TouchUpSettings()) -> TouchUp:
@@ -450,20 +442,17 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     ``body_model`` as for ``pose_clip``; ``metrics_before`` saves measuring the rigid placement again. With the
     buttocks moved onto their seat along the floor when the rigid placement left them on its edge; when that fit is
     refused, the fit without it."""
-    from paak.metrics import evaluate, placed_sdf
+    from paak.metrics import evaluate, penetration, placed_sdf
 
-    known_sdf: np.ndarray | None = None
-    if metrics_before is None:
-        world, known_sdf = placed_sdf(scene, body.vertices, transform)
-        before = evaluate(scene, body, interactions, transform, (world, known_sdf))
-        del world  # the placed points, 12 bytes a vertex and frame, are not read again
-    else:
-        before = metrics_before
+    before = evaluate(scene, body, interactions, transform) if metrics_before is None else metrics_before
 
     @cache
-    def rigid_sdf() -> np.ndarray:
-        """The placed body's sdf [T, N], read once: by the metrics before and by every attempt's depth test."""
-        return known_sdf if known_sdf is not None else placed_sdf(scene, body.vertices, transform)[1]
+    def rigid_penetration() -> Penetration:
+        """The placed body's penetration, for every attempt's depth test: measured with the metrics before, or
+        read once (metrics from a file do not carry it)."""
+        if before.penetration is not None:
+            return before.penetration
+        return penetration(placed_sdf(scene, body.vertices, transform)[1])
 
     supports = _supports(body, interactions)
     skating_before = foot_skating(body, supports.feet)
@@ -486,7 +475,7 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
         # The seat's gaps are read where the shift puts the buttocks.
         attempt = _attempt(scene, clip, body, interactions, transform, before, body_model, settings, supports,
                            _gap_tracks(scene, body, transform, supports, shift) if shift.any() else tracks, shift,
-                           ramp, rigid_sdf)
+                           ramp, rigid_penetration)
         if isinstance(attempt, _Fit):
             assert attempt.metrics is not None  # an accepted fit is measured
             return TouchUp(attempt.clip, attempt.body, TouchUpReport(
@@ -504,9 +493,9 @@ def touch_up(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
 def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interactions, transform: np.ndarray,
              before: Metrics, body_model: str | os.PathLike[str] | None, settings: TouchUpSettings,
              supports: _Supports, tracks: dict[str, np.ndarray], shift: np.ndarray, ramp: int,
-             rigid_sdf: Callable[[], np.ndarray]) -> _Fit | str:
+             rigid_penetration: Callable[[], Penetration]) -> _Fit | str:
     """One fit of ``touch_up`` with the root moved along the floor by ``shift`` [T, 3] (its metrics measured), or
-    why it is refused ("" when there is nothing to fit); ``rigid_sdf`` gives the placed body's sdf [T, N]."""
+    why it is refused ("" when there is nothing to fit); ``rigid_penetration`` gives the placed body's."""
     frames = body.num_frames
     # A support whose every stretch fits already is left alone; one that needs fitting gets every stretch's offset,
     # the small ones too (left out, the blend between its neighbours would move that stretch: a planted foot).
@@ -545,11 +534,11 @@ def _attempt(scene: Scene, clip: Clip, body: BodySequence, interactions: Interac
     largest_offset = float(np.linalg.norm(fit.root_offset, axis=1).max())
     if largest_offset > settings.max_root_offset:
         return f"the root would move {100 * largest_offset:.0f} cm, more than {100 * settings.max_root_offset:.0f} cm"
-    from paak.metrics import evaluate, placed_sdf
+    from paak.metrics import evaluate, penetration, placed_sdf
 
     placed = placed_sdf(scene, fit.body.vertices, transform)
-    (share, depth), (share_before, depth_before) = _penetration(placed[1]), _penetration(rigid_sdf())
-    gained = (share > share_before + DEEP_SHARE) | (depth > np.maximum(depth_before, MAX_DEPTH))
+    now, rigid = penetration(placed[1]), rigid_penetration()
+    gained = (now.deep_share > rigid.deep_share + DEEP_SHARE) | (now.depth > np.maximum(rigid.depth, MAX_DEPTH))
     if gained.any():
         return f"{int(gained.sum())} frames would go deeper into the scene (first {int(np.argmax(gained))})"
     after = evaluate(scene, fit.body, interactions, transform, placed)

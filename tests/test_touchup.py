@@ -18,7 +18,7 @@ from paak.body import PART_INDEX, pose_clip
 from paak.ik import rotation_angles, two_bone_ik
 from paak.interaction import estimate_interactions
 from paak.io.clips import load_clip
-from paak.metrics import evaluate
+from paak.metrics import Metrics, Penetration, evaluate, penetration, placed_sdf
 from paak.pipeline import prepare_clip, touched_up_clip
 from paak.posture import POSTURE_INDEX
 from paak.ramps import held_blend, ramp_weights, runs_of
@@ -233,6 +233,28 @@ def test_a_sit_on_a_seat_5_cm_off_is_fitted(sit_clip, tmp_path: Path, difference
     assert after == report.metrics_after and after.pass_through <= report.metrics_before.pass_through
     # Smooth: the root offset's acceleration stays that of a minimum-jerk ramp over 0.4 s.
     assert report.largest_root_acceleration <= 10 / np.sqrt(3) * abs(difference) / 0.4**2 * 1.2
+
+
+@pytest.mark.slow
+def test_the_depth_test_compares_with_the_penetration_the_placements_metrics_carry(sit_clip, tmp_path: Path) -> None:
+    clip, body, interactions = sit_clip
+    scene = _room_with_seat(tmp_path, body, CLIP_SEAT + 0.05)
+    transform = np.eye(4)
+    measured = evaluate(scene, body, interactions, transform)
+    carried = measured.penetration
+    assert carried is not None
+    expected = penetration(placed_sdf(scene, body.vertices, transform)[1])
+    np.testing.assert_array_equal(carried.deep_share, expected.deep_share)
+    np.testing.assert_array_equal(carried.depth, expected.depth)
+    assert "penetration" not in measured.as_dict() and Metrics.from_dict(measured.as_dict()) == measured
+    # The same fit whether the metrics carry it, come from a file without it, or are measured by the touch-up.
+    reports = [touch_up(scene, clip, body, interactions, transform, before).report
+               for before in (measured, Metrics.from_dict(measured.as_dict()), None)]
+    assert reports[0].applied and reports[0] == reports[1] == reports[2]
+    # What the metrics carry is what the fit is compared with: a rigid body said to be in nothing at all refuses it.
+    clear = Penetration(np.full(body.num_frames, -1.0), np.full(body.num_frames, -1.0))
+    refused = touch_up(scene, clip, body, interactions, transform, dataclasses.replace(measured, penetration=clear))
+    assert not refused.report.applied and "deeper into the scene" in refused.report.reason
 
 
 @pytest.mark.slow

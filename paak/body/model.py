@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from importlib.metadata import version
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from mannequin import Mannequin
 
 MANNEQUIN_VERSION = version("mannequin-x")
-MANNEQUIN_SAMPLE = resource("body", "mannequin_sample.npz")  # the mean shape's vertex sample (``_mannequin_sample``)
+MANNEQUIN_REST = resource("body", "mannequin_rest.npz")  # the mean shape's vertex sample and parts (``_shipped_rest``)
 SKIN_INFLUENCES = 4
 
 
@@ -152,6 +152,25 @@ class MannequinBody:
         zeros = np.zeros((1, 165))
         return self.transforms(zeros, np.zeros((1, 3)))[0, :NUM_BODY_JOINTS, :3, 3]
 
+    @cached_property
+    def rest_sha256(self) -> str:
+        """The SHA-256 of the rest pose (vertices as float32, body joints as float64): which body shipped data fit."""
+        digest = hashlib.sha256(np.ascontiguousarray(self.bind_vertices, np.float32).tobytes())
+        digest.update(np.ascontiguousarray(self.rest_joints(), np.float64).tobytes())
+        return digest.hexdigest()
+
+    @cached_property
+    def parts(self) -> np.ndarray:
+        """Part index [N] of each vertex, labelled on the rest pose once per shape (a touch-up poses the body again);
+        the mean shape's are shipped."""
+        shipped = _shipped_rest()
+        if str(shipped["rest_sha256"]) == self.rest_sha256:
+            parts = shipped["parts"]
+        else:
+            parts = label_parts(self.bind_vertices, self.rest_joints())
+        parts.flags.writeable = False  # shared by every clip of this shape
+        return parts
+
     def skeleton(self, transforms: np.ndarray) -> Skeleton:
         """The export skeleton for these world transforms."""
         return Skeleton(
@@ -198,12 +217,11 @@ def _mannequin_sequence(clip: Clip) -> BodySequence:
     poses, trans, betas = clip.parameters()
     body = mannequin_body(betas)
     transforms = body.transforms(poses, trans)
-    rest = body.bind_vertices
     return BodySequence(
         vertices=body.vertices(transforms),
         faces=body.faces,
         joints=transforms[:, :NUM_BODY_JOINTS, :3, 3].astype(np.float32),
-        parts=label_parts(rest, body.rest_joints()),
+        parts=body.parts,
         sample=_mannequin_sample(),
         fps=clip.fps,
         source_frames=clip.source_frames,
@@ -214,26 +232,30 @@ def _mannequin_sequence(clip: Clip) -> BodySequence:
 @lru_cache(maxsize=1)
 def _mannequin_sample() -> np.ndarray:
     # Sampled once on the mean-shape rest mesh so every mannequin clip shares the same vertex set. The sample is
-    # shipped (the sampling is 0.1-0.15 s of every command that poses a clip) and used while the mesh is the one it
-    # was sampled on; another mesh (a new mannequin-x) is sampled here.
-    rest = mannequin_body().bind_vertices
-    with np.load(MANNEQUIN_SAMPLE) as shipped:
-        if str(shipped["rest_sha256"]) == rest_digest(rest):
-            return shipped["sample"]
-    return farthest_point_sample(rest)
+    # shipped (the sampling is 0.1-0.15 s of every command that poses a clip) and used while the body is the one it
+    # was sampled on; another body (a new mannequin-x) is sampled here.
+    body = mannequin_body()
+    shipped = _shipped_rest()
+    if str(shipped["rest_sha256"]) == body.rest_sha256:
+        return shipped["sample"]
+    return farthest_point_sample(body.bind_vertices)
 
 
-def rest_digest(vertices: np.ndarray) -> str:
-    """The SHA-256 of a rest mesh's vertices (float32): which mesh a shipped sample was drawn on."""
-    return hashlib.sha256(np.ascontiguousarray(vertices, np.float32).tobytes()).hexdigest()
+@lru_cache(maxsize=1)
+def _shipped_rest() -> dict[str, np.ndarray]:
+    """The mean-shape mannequin's vertex sample and part labels as shipped, with the ``rest_sha256`` of its rest pose
+    (labelling the parts is 0.05 s of every command that poses a clip)."""
+    with np.load(MANNEQUIN_REST) as shipped:
+        return {key: shipped[key] for key in shipped.files}
 
 
-def write_mannequin_sample(path: Path = MANNEQUIN_SAMPLE) -> None:
-    """Sample the mean-shape mannequin and write the shipped sample (``scripts/make_mannequin_sample.py``)."""
+def write_mannequin_rest(path: Path = MANNEQUIN_REST) -> None:
+    """Sample and label the mean-shape mannequin and write them as shipped (``scripts/make_mannequin_rest.py``)."""
     from paak.io.atomic import write_npz
 
-    rest = mannequin_body().bind_vertices
-    write_npz(path, sample=farthest_point_sample(rest), rest_sha256=np.array(rest_digest(rest)))
+    body = mannequin_body()
+    write_npz(path, sample=farthest_point_sample(body.bind_vertices),
+              parts=label_parts(body.bind_vertices, body.rest_joints()), rest_sha256=np.array(body.rest_sha256))
 
 
 def _smplx_sequence(clip: Clip, model: smplx.SmplxModel) -> BodySequence:

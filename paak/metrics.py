@@ -89,8 +89,7 @@ def doubts(metrics: Metrics) -> list[str]:
 def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The points [T, N, 3] placed by ``transform`` (clip -> world) as float32 and their sdf [T, N] (as
     ``Scene.sdf_at``: trilinear, growing outside the grid), in float32 and in pieces of frames (cache-sized
-    temporaries) on a thread per core (each piece writes its own frames: the same numbers on any number of cores)."""
-    from paak.parallel import map_on_threads
+    temporaries)."""
     from paak.trilinear import interpolate_growing
 
     rotation = np.asarray(transform[:3, :3].T, np.float32)
@@ -101,8 +100,8 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
     placed = np.empty(vertices.shape, np.float32)
     sdf = np.empty(vertices.shape[:2], np.float32)
     per_piece = max(1, SDF_POINTS // max(vertices.shape[1], 1))
-
-    def measure(piece: slice) -> None:
+    for start in range(0, len(vertices), per_piece):
+        piece = slice(start, start + per_piece)
         clip = np.asarray(vertices[piece], np.float32)
         points = placed[piece]
         # v @ R + t coordinate by coordinate, each added in one order (einsum does not vectorise a 3x3 product; BLAS
@@ -114,8 +113,6 @@ def placed_sdf(scene: Scene, vertices: np.ndarray, transform: np.ndarray) -> tup
             coordinate += clip[..., 2] * rotation[2, axis]
             coordinate += shift[axis]
         sdf[piece] = interpolate_growing(grid, points, origin, scene.cell, (low, high), scene.shape)
-
-    map_on_threads(measure, [slice(start, start + per_piece) for start in range(0, len(vertices), per_piece)])
     return placed, sdf
 
 

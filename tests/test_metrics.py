@@ -1,4 +1,4 @@
-"""The metrics' placed body: its sdf is the scene's at the placed points, in float32 and in pieces on threads."""
+"""The metrics' placed body: its sdf is the scene's at the placed points, in float32 and in pieces of frames."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def test_placed_sdf_is_the_scenes_sdf_at_the_placed_points_whatever_the_pieces(s
     np.testing.assert_allclose(placed, transform_points(vertices, transform), atol=1e-5)
     # float32 arithmetic: within 0.05 mm of the float64 lookup (the metrics' thresholds are centimetres)
     np.testing.assert_allclose(sdf, scene.sdf_at(placed).reshape(frames, VERTICES), atol=5e-5)
-    # Each frame measured alone (one piece, one thread) gives the same numbers bit for bit.
+    # Each frame measured alone (a piece of its own) gives the same numbers bit for bit.
     alone = [placed_sdf(scene, vertices[frame : frame + 1].astype(np.float32), transform) for frame in range(frames)]
     np.testing.assert_array_equal(placed, np.concatenate([points for points, _ in alone]))
     np.testing.assert_array_equal(sdf, np.concatenate([values for _, values in alone]))

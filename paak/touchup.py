@@ -29,6 +29,7 @@ from paak.io.clips import Clip
 from paak.joints import BODY_PARENTS, JOINT, NUM_BODY_JOINTS
 from paak.posture import POSTURE_INDEX
 from paak.ramps import blend, held_blend, minimum_jerk, ramp_weights, runs_of
+from paak.rotations import matrices_from_rotvecs, rotvecs_from_matrices
 from paak.transforms import transform_points
 
 # The metrics (and through them the scene's grids) are imported where a touch-up runs: the command line reads this
@@ -304,10 +305,8 @@ def foot_locks(body: BodySequence, planted: dict[str, np.ndarray], ramp: int) ->
 
 def _local_rotations(clip: Clip) -> np.ndarray:
     """[T, 22, 3, 3] the body joints' local rotations of a parameter clip (joint 0: the global orientation)."""
-    from scipy.spatial.transform import Rotation
-
     poses = clip.parameters()[0][:, : 3 * NUM_BODY_JOINTS].astype(np.float64)
-    return Rotation.from_rotvec(poses.reshape(-1, 3)).as_matrix().reshape(len(poses), NUM_BODY_JOINTS, 3, 3)
+    return matrices_from_rotvecs(poses.reshape(len(poses), NUM_BODY_JOINTS, 3))
 
 
 def _world_from_local(local: np.ndarray) -> np.ndarray:
@@ -384,8 +383,6 @@ def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.
     """The clip with the root moved by ``root_offset`` [T, 3] (world metres), the planted feet held where they were
     (moved by their ``end_offsets`` onto the floor and by their ``locks`` [T, 3], clip frame, to where their soles
     first touched), the hands moved by theirs while they rest (and held there), re-posed through the body model."""
-    from scipy.spatial.transform import Rotation
-
     frames = body.num_frames
     up = np.zeros((frames, 3))
     up[:, 2] = 1.0
@@ -416,7 +413,7 @@ def _fit(clip: Clip, body: BodySequence, transform: np.ndarray, root_offset: np.
             miss = max(miss, float(np.linalg.norm(reached[held] - target[held], axis=-1).max()))
     poses, trans, _ = clip.parameters()
     poses = poses.copy()
-    rotvecs = Rotation.from_matrix(new_local.reshape(-1, 3, 3)).as_rotvec().reshape(frames, -1)
+    rotvecs = rotvecs_from_matrices(new_local).reshape(frames, -1)
     poses[:, : 3 * NUM_BODY_JOINTS] = rotvecs.astype(poses.dtype)
     fitted = dataclasses.replace(clip, poses=poses, trans=(trans + offset).astype(trans.dtype))
     change = rotation_angles(np.swapaxes(local, -1, -2) @ new_local)

@@ -1,5 +1,6 @@
 """Placement of the demo clips in the demo scene: where they land, cancellation, keyframe pins."""
 
+import json
 import time
 
 import numpy as np
@@ -255,24 +256,29 @@ def test_adam_follows_torch_adam():
 def test_no_module_of_the_placement_path_imports_torch(tmp_path):
     """``paak place`` (active keyframes, the search, the refinement, the metrics) and ``paak weights`` run
     without torch: a fresh interpreter has not imported it after them (issue 27; torch alone took 3.4 s). Nor, on a
-    room whose grids are cached, Open3D (0.5-1.4 s), which only builds grids and draws."""
+    room whose grids are cached, Open3D (0.5-1.4 s), which only builds grids and draws. And the touch-up's
+    rotations are numpy's: ``paak place`` imports no scipy.spatial (0.12 s)."""
     import subprocess
     import sys
 
     code = (
         "import sys\n"
         "from paak.cli import main\n"
+        "def loaded(package):\n"
+        "    return ' '.join(sorted(n for n in sys.modules if (n + '.').startswith(package + '.'))) or 'none'\n"
         f"main(['place', {str(DEMO_SCENE)!r}, {str(RESOURCES / 'clips' / 'sit_down.npz')!r}, '--method', 'active',"
         f" '--json', {str(tmp_path / 'out.json')!r}])\n"
+        "print('spatial=' + loaded('scipy.spatial'))\n"
         f"main(['weights', {str(RESOURCES / 'clips' / 'walk.npz')!r}])\n"
-        "print(' '.join(sorted(name for name in sys.modules if name.split('.')[0] == 'open3d')) or 'none')\n"
+        "print('open3d=' + loaded('open3d'))\n"
         "import paak.batch, paak.session, paak.placement.search, paak.keyframes.active\n"
-        "print(' '.join(sorted(name for name in sys.modules if name.split('.')[0] == 'torch')) or 'none')\n"
+        "print('torch=' + loaded('torch'))\n"
     )
     load_scene(DEMO_SCENE)  # the grids cached
     wait_for_cache_writes()
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=True)
     assert (tmp_path / "out.json").exists()
-    open3d, torch = done.stdout.strip().splitlines()[-2:]
-    assert open3d == "none", open3d[:200]
-    assert torch == "none"
+    imported = dict(line.split("=", 1) for line in done.stdout.splitlines() if line.split("=")[0] in
+                    ("spatial", "open3d", "torch"))
+    assert json.loads((tmp_path / "out.json").read_text())["touch_up"]["applied"]
+    assert imported == {"spatial": "none", "open3d": "none", "torch": "none"}, str(imported)[:300]
